@@ -1,0 +1,419 @@
+//! The closed loop of one episode (planner-spec section 7, engine.md §3): truth, perception into
+//! the ego frame, pose-change estimation, planning, truth monitors and the outcome.
+//!
+//! `run(&scene, &profile, &sensors, &config, seed)` takes values and returns values: no files,
+//! clock, environment or global RNG. The planner only ever receives the perceived lanes and
+//! obstacles (exact relative to the truth) and the *estimated* start state.
+
+use crate::geometry::{wrap_angle, OrientedBox, Pose2};
+use crate::planner::{next_planned_state, plan_lane, select_across_lanes, LanePlan, LaneView, Mode, PerceivedObstacle, PlanRequest, TimeSamples};
+use crate::profile::{InitialHeading, LeaderSpeed, ObstaclePrediction, PoseUpdate, Profile};
+use crate::road::{first_chord_heading, points_to_local, CartesianState, Road, RoadError, Spline2d};
+use crate::scene::{Obstacle, Scene, EGO_SIZE};
+use crate::sensors::{estimate_pose_change, Estimator, SensorModel, SensorParamError, Sensors, StepEstimate};
+
+/// Goal radius around a lane's last waypoint [m] (planner-spec 1.4).
+const GOAL_RADIUS_M: f64 = 10.0;
+/// Default number of frames (20 s at 0.1 s).
+pub const DEFAULT_FRAME_LIMIT: usize = 200;
+
+/// In which frame the planner works (planner-spec 3.1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlanningMode {
+    /// The paper's method: plan in the ego frame P_k, carry the plan over by the estimated pose change.
+    Local,
+    /// Plan in the scene frame with perfect localization (no estimation error).
+    Global,
+}
+
+impl PlanningMode {
+    pub fn name(self) -> &'static str {
+        match self {
+            PlanningMode::Local => "local",
+            PlanningMode::Global => "global",
+        }
+    }
+}
+
+/// Episode settings that are not part of the planner profile or the sensors.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpisodeConfig {
+    pub mode: PlanningMode,
+    pub estimator: Estimator,
+    /// Largest number of planning frames.
+    pub frame_limit: usize,
+}
+
+impl Default for EpisodeConfig {
+    fn default() -> Self {
+        EpisodeConfig { mode: PlanningMode::Local, estimator: Estimator::PlannedPlusNoise, frame_limit: DEFAULT_FRAME_LIMIT }
+    }
+}
+
+/// Seeds of one episode: every random draw derives from (master seed, replicate, stream).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct EpisodeSeed {
+    pub master: u64,
+    pub replicate: u64,
+}
+
+/// How an episode ended (engine.md §3), in priority order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Outcome {
+    Collision,
+    OffRoad,
+    PlannerStarved,
+    Goal,
+    Completed,
+    /// Non-finite state or a panic: recorded, never lost.
+    Error,
+}
+
+impl Outcome {
+    pub const ALL: [Outcome; 6] =
+        [Outcome::Collision, Outcome::OffRoad, Outcome::PlannerStarved, Outcome::Goal, Outcome::Completed, Outcome::Error];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Outcome::Collision => "collision",
+            Outcome::OffRoad => "off_road",
+            Outcome::PlannerStarved => "planner_starved",
+            Outcome::Goal => "goal",
+            Outcome::Completed => "completed",
+            Outcome::Error => "error",
+        }
+    }
+
+    /// Collision, off-road and planner-starved count as failures.
+    pub fn is_failure(self) -> bool {
+        matches!(self, Outcome::Collision | Outcome::OffRoad | Outcome::PlannerStarved)
+    }
+}
+
+/// One planning frame, as recorded.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameRecord {
+    pub frame: usize,
+    /// Simulation time t_k [s].
+    pub t: f64,
+    /// True ego rear-centre state in the scene frame G, before this frame's plan is executed.
+    pub truth: CartesianState,
+    /// Selected lane and longitudinal mode of this frame's path.
+    pub lane_id: usize,
+    pub mode: Mode,
+    /// Total cost of the selected path (lane-change cost included).
+    pub cost: f64,
+    /// Per-lane best costs (None for lanes without a feasible path).
+    pub lane_costs: Vec<Option<f64>>,
+    /// Planning start state in the planning frame (P_k in local mode, G in global mode).
+    pub init: CartesianState,
+    /// Pose-change error ε of the step into this frame, in the frame of the step's start.
+    pub eps: Pose2,
+    /// Sensor readings and truth of the step into this frame (zeros at frame 0).
+    pub step: StepEstimate,
+    /// True pose change of the step into this frame (in the frame of its start).
+    pub true_change: Pose2,
+    /// Smallest true box-to-box gap to any obstacle [m] (no clearance); ∞ without obstacles.
+    pub min_gap: f64,
+    /// Index of the nearest obstacle (usize::MAX without any).
+    pub nearest_obstacle: usize,
+    /// Depth of the deepest ego box corner beyond the outermost road edge [m] (0 on the road).
+    pub off_road_m: f64,
+    /// Exact Frenet coordinates of the true rear centre on the reference line [m].
+    pub s_ref: f64,
+    pub d_ref: f64,
+    /// Number of obstacles whose pose is NaN (past the road end, reference behaviour).
+    pub obstacles_nan: usize,
+    /// Planned next state (in the planning frame).
+    pub planned_next: CartesianState,
+}
+
+/// Why an episode ended and everything recorded on the way.
+#[derive(Debug, Clone)]
+pub struct Episode {
+    pub outcome: Outcome,
+    /// Number of planning frames (rows of the trace).
+    pub frames: usize,
+    /// Time at which the episode ended [s].
+    pub end_time: f64,
+    /// Time of the first true collision [s].
+    pub first_collision_time: Option<f64>,
+    /// Time of the first road departure [s].
+    pub first_off_road_time: Option<f64>,
+    /// The state after the last executed frame (or the colliding one).
+    pub final_truth: CartesianState,
+    pub records: Vec<FrameRecord>,
+    /// Set for `Outcome::Error`.
+    pub error: Option<String>,
+}
+
+/// Invalid episode inputs (never a panic).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EpisodeError {
+    #[error("road geometry: {0}")]
+    Road(#[from] RoadError),
+    #[error(transparent)]
+    Sensor(#[from] SensorParamError),
+    #[error("frame_limit must be in [1, 100000], got {0}")]
+    FrameLimit(usize),
+}
+
+/// The truth monitors of one frame (engine.md §3).
+struct Monitor {
+    collision: bool,
+    min_gap: f64,
+    nearest: usize,
+    off_road_m: f64,
+    nan_obstacles: usize,
+}
+
+fn monitor(road: &Road, ego: &Pose2, obstacles: &[Obstacle]) -> Monitor {
+    let ego_box = OrientedBox::from_rear_pose(ego, EGO_SIZE, 0.0);
+    let mut m = Monitor { collision: false, min_gap: f64::INFINITY, nearest: usize::MAX, off_road_m: 0.0, nan_obstacles: 0 };
+    for (i, ob) in obstacles.iter().enumerate() {
+        if !ob.active {
+            continue;
+        }
+        if !ob.pose.is_finite() {
+            m.nan_obstacles += 1;
+            continue;
+        }
+        let b = ob.true_box();
+        if ego_box.overlaps(&b) {
+            m.collision = true;
+        }
+        let gap = ego_box.distance(&b);
+        if gap < m.min_gap {
+            m.min_gap = gap;
+            m.nearest = i;
+        }
+    }
+    for c in &ego_box.corners {
+        m.off_road_m = m.off_road_m.max(road.outside_road_m(c.x, c.y));
+    }
+    m
+}
+
+/// Runs one episode.
+pub fn run(
+    scene: &Scene,
+    profile: &Profile,
+    sensor_model: &SensorModel,
+    config: &EpisodeConfig,
+    seed: EpisodeSeed,
+) -> Result<Episode, EpisodeError> {
+    sensor_model.validate()?;
+    if !(1..=100_000).contains(&config.frame_limit) {
+        return Err(EpisodeError::FrameLimit(config.frame_limit));
+    }
+    let sw = &profile.switches;
+    let h = &profile.hyper;
+    let dt = h.dt;
+    let road = Road::new(&scene.waypoints, scene.lane_width, scene.lanes_left, scene.lanes_right, sw.projection, sw.waypoint_filter)?;
+    let times = TimeSamples::new(sw.time_grid, dt);
+    let prediction_steps = (h.maxt / dt).ceil() as usize;
+    let mut sensors = Sensors::new(*sensor_model, seed.master, seed.replicate);
+
+    let mut obstacles: Vec<Obstacle> = scene
+        .obstacles
+        .iter()
+        .map(|spec| {
+            let tmp = Obstacle::from_spec(spec, &road, h.obstacle_clearance, Vec::new());
+            let lanes = road.lanes_containing(tmp.pose.x, tmp.pose.y, sw.lane_membership);
+            Obstacle { lane_ids: lanes, ..tmp }
+        })
+        .collect();
+
+    // Ego start (planner-spec 7.1).
+    let mut ego_pose = scene.ego_start;
+    let start_lane = road.lanes_containing(ego_pose.x, ego_pose.y, sw.lane_membership).first().copied();
+    if let Some(id) = start_lane {
+        let lane = &road.lanes[id];
+        ego_pose.yaw = match sw.initial_heading {
+            InitialHeading::FirstSegmentChord => first_chord_heading(&lane.waypoints_world),
+            InitialHeading::SplineTangent => {
+                let s = lane.spline_world.find_s_exact(ego_pose.x, ego_pose.y);
+                lane.spline_world.ref_point(s).yaw
+            }
+        };
+    }
+    let mut truth = CartesianState { pose: ego_pose, twist: scene.ego_twist, ..Default::default() };
+    let mut start = truth;
+    if config.mode == PlanningMode::Local {
+        start.pose = Pose2::default();
+    }
+    let mut previous_lane = start_lane;
+    let mut last_step = StepEstimate::default();
+    let mut last_eps = Pose2::default();
+    let mut last_change = Pose2::default();
+
+    let mut records: Vec<FrameRecord> = Vec::with_capacity(config.frame_limit);
+    let mut t = 0.0;
+    let mut first_collision_time = None;
+    let mut first_off_road_time = None;
+    let mut end: Option<Outcome> = None;
+    let mut error = None;
+    let mut local_splines: Vec<Spline2d> = Vec::with_capacity(road.lanes.len());
+
+    for frame in 0..config.frame_limit {
+        if !truth.pose.is_finite() || !start.pose.is_finite() {
+            end = Some(Outcome::Error);
+            error = Some(format!("non-finite state at frame {frame}: truth {:?}, start {:?}", truth.pose, start.pose));
+            break;
+        }
+        let mon = monitor(&road, &truth.pose, &obstacles);
+        if mon.off_road_m > 0.0 && first_off_road_time.is_none() {
+            first_off_road_time = Some(t);
+        }
+        if mon.collision {
+            first_collision_time = Some(t);
+            end = Some(Outcome::Collision);
+            break;
+        }
+
+        // The lane loop (planner-spec 7.2).
+        let mut goal = false;
+        let mut plans: Vec<LanePlan> = Vec::with_capacity(road.lanes.len());
+        local_splines.clear();
+        for (li, lane) in road.lanes.iter().enumerate() {
+            if let Some(last) = lane.waypoints_world.last() {
+                if (truth.pose.x - last[0]).hypot(truth.pose.y - last[1]) < GOAL_RADIUS_M {
+                    goal = true;
+                    break;
+                }
+            }
+            if li == 0 || sw.obstacle_prediction == ObstaclePrediction::PerLane {
+                for ob in obstacles.iter_mut() {
+                    ob.predict(&road, t, dt, prediction_steps, sw.projection, sw.road_end, sw.snap_obstacle_pose);
+                }
+            }
+            let perceived: Vec<PerceivedObstacle> = obstacles
+                .iter()
+                .filter(|ob| ob.active)
+                .map(|ob| {
+                    let following_speed = match sw.leader_speed {
+                        LeaderSpeed::InitialTwist => ob.initial_twist.vx,
+                        LeaderSpeed::TableAtTime => ob.speed.speed_at(t),
+                    };
+                    match config.mode {
+                        PlanningMode::Local => PerceivedObstacle {
+                            lane_ids: ob.lane_ids.clone(),
+                            pose: ob.pose.to_local(&truth.pose),
+                            following_speed,
+                            boxes: ob
+                                .predicted
+                                .iter()
+                                .map(|p| OrientedBox::from_rear_pose(&p.to_local(&truth.pose), ob.size, ob.clearance))
+                                .collect(),
+                        },
+                        PlanningMode::Global => PerceivedObstacle {
+                            lane_ids: ob.lane_ids.clone(),
+                            pose: ob.pose,
+                            following_speed,
+                            boxes: ob.predicted_boxes.clone(),
+                        },
+                    }
+                })
+                .collect();
+            let spline = match config.mode {
+                PlanningMode::Local => Spline2d::new(&points_to_local(&lane.waypoints_world, &truth.pose), sw.waypoint_filter)?,
+                PlanningMode::Global => lane.spline_world.clone(),
+            };
+            let req = PlanRequest {
+                lane: LaneView { id: lane.id, width: lane.width, spline: &spline },
+                obstacles: &perceived,
+                start: &start,
+                previous_lane,
+                target_speed: scene.target_speed,
+                stop_target: scene.stop_target,
+            };
+            plans.push(plan_lane(&req, profile, &times));
+            local_splines.push(spline);
+        }
+        if goal {
+            end = Some(Outcome::Goal);
+            break;
+        }
+        let Some(best_index) = select_across_lanes(&plans) else {
+            end = Some(Outcome::PlannerStarved);
+            break;
+        };
+        let best = plans[best_index].best.as_ref().expect("select_across_lanes returns a lane with a path");
+        let (s_ref, d_ref) = road.reference_frenet(truth.pose.x, truth.pose.y);
+        let planned_next = next_planned_state(best, &local_splines[best_index], dt);
+        records.push(FrameRecord {
+            frame,
+            t,
+            truth,
+            lane_id: best.lane_id,
+            mode: best.mode,
+            cost: best.costs.total,
+            lane_costs: plans.iter().map(|p| p.best.as_ref().map(|b| b.costs.total)).collect(),
+            init: start,
+            eps: last_eps,
+            step: last_step,
+            true_change: last_change,
+            min_gap: mon.min_gap,
+            nearest_obstacle: mon.nearest,
+            off_road_m: mon.off_road_m,
+            s_ref,
+            d_ref,
+            obstacles_nan: mon.nan_obstacles,
+            planned_next,
+        });
+
+        // Execute (planner-spec 7.2 steps 11–15).
+        t += dt;
+        for ob in obstacles.iter_mut() {
+            ob.advance();
+        }
+        let s_next = planned_next;
+        let (true_change, next_truth) = match config.mode {
+            PlanningMode::Local => (s_next.pose, s_next.pose.to_global(&truth.pose)),
+            PlanningMode::Global => (s_next.pose.to_local(&truth.pose), s_next.pose),
+        };
+        let step = estimate_pose_change(config.estimator, &mut sensors, &true_change, s_next.twist.vx, s_next.twist.yaw_rate, dt);
+        truth = CartesianState { pose: next_truth, ..s_next };
+        start = s_next;
+        match config.mode {
+            PlanningMode::Local => {
+                let est = step.estimate;
+                start.pose = match sw.pose_update {
+                    PoseUpdate::ComponentWise => Pose2::new(s_next.pose.x - est.x, s_next.pose.y - est.y, s_next.pose.yaw - est.yaw),
+                    PoseUpdate::Se2 => s_next.pose.to_local(&est),
+                };
+                last_eps = Pose2::new(true_change.x - est.x, true_change.y - est.y, wrap_angle(true_change.yaw - est.yaw));
+            }
+            PlanningMode::Global => last_eps = Pose2::default(),
+        }
+        last_step = step;
+        last_change = true_change;
+        previous_lane = Some(best.lane_id);
+    }
+    let off_road = first_off_road_time.is_some();
+    let outcome = match end {
+        Some(Outcome::Collision) => Outcome::Collision,
+        Some(Outcome::Error) => Outcome::Error,
+        _ if off_road => Outcome::OffRoad,
+        Some(o) => o,
+        None => Outcome::Completed,
+    };
+    if end.is_none() {
+        // The frame limit: record the time after the last executed frame.
+        let mon = monitor(&road, &truth.pose, &obstacles);
+        if mon.collision {
+            first_collision_time = Some(t);
+        }
+    }
+    let outcome = if first_collision_time.is_some() { Outcome::Collision } else { outcome };
+    Ok(Episode {
+        outcome,
+        frames: records.len(),
+        end_time: t,
+        first_collision_time,
+        first_off_road_time,
+        final_truth: truth,
+        records,
+        error,
+    })
+}

@@ -1,0 +1,301 @@
+//! SE(2) poses, frame changes and oriented boxes with the separating-axis test (SAT) and
+//! box-to-box distance (planner-spec 3.2, 3.7, 5.6).
+//!
+//! Sign conventions: angles are counter-clockwise positive, in radians. A box's reference point
+//! is the centre of its rear edge; the box extends forward from it by its full length. Distances
+//! between boxes are `>= 0`; `0` means the boxes overlap or touch.
+
+use nalgebra::{Isometry2, Vector2};
+use std::f64::consts::PI;
+
+/// Maps an angle [rad] into [-π, π] by adding or subtracting 2π in a loop, as the published
+/// implementation does (bit-for-bit the same results as its loops).
+pub fn wrap_angle(mut angle_rad: f64) -> f64 {
+    if !angle_rad.is_finite() {
+        return angle_rad;
+    }
+    while angle_rad > PI {
+        angle_rad -= 2.0 * PI;
+    }
+    while angle_rad < -PI {
+        angle_rad += 2.0 * PI;
+    }
+    angle_rad
+}
+
+/// A planar pose: position [m] and heading [rad] of a body's reference point in some frame.
+/// The frame is named by the variable that holds it (`ego_in_world`, `obstacle_in_ego`, ...).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Pose2 {
+    /// Position along the frame's x axis [m].
+    pub x: f64,
+    /// Position along the frame's y axis [m].
+    pub y: f64,
+    /// Heading relative to the frame's x axis [rad], counter-clockwise positive.
+    pub yaw: f64,
+}
+
+impl Pose2 {
+    pub const fn new(x: f64, y: f64, yaw: f64) -> Self {
+        Self { x, y, yaw }
+    }
+
+    pub fn is_finite(&self) -> bool {
+        self.x.is_finite() && self.y.is_finite() && self.yaw.is_finite()
+    }
+
+    /// Expresses `self` (a pose in the parent frame) in the frame whose origin is `frame` (also a
+    /// pose in the parent frame): planner-spec 3.2 "to local". Heading is wrapped.
+    pub fn to_local(&self, frame: &Pose2) -> Pose2 {
+        let (s, c) = frame.yaw.sin_cos();
+        let dx = self.x - frame.x;
+        let dy = self.y - frame.y;
+        Pose2 {
+            x: c * dx + s * dy,
+            y: -s * dx + c * dy,
+            yaw: wrap_angle(self.yaw - frame.yaw),
+        }
+    }
+
+    /// Expresses `self` (a pose in the frame `frame`) in the parent frame: planner-spec 3.2
+    /// "to global", i.e. the SE(2) composition `frame ⊕ self`. Heading is wrapped.
+    pub fn to_global(&self, frame: &Pose2) -> Pose2 {
+        let (s, c) = frame.yaw.sin_cos();
+        Pose2 {
+            x: c * self.x - s * self.y + frame.x,
+            y: s * self.x + c * self.y + frame.y,
+            yaw: wrap_angle(self.yaw + frame.yaw),
+        }
+    }
+
+    /// Only the position part of [`Pose2::to_local`].
+    pub fn point_to_local(x: f64, y: f64, frame: &Pose2) -> (f64, f64) {
+        let (s, c) = frame.yaw.sin_cos();
+        let dx = x - frame.x;
+        let dy = y - frame.y;
+        (c * dx + s * dy, -s * dx + c * dy)
+    }
+
+    /// The same pose as a nalgebra isometry (for callers that want nalgebra's algebra).
+    pub fn to_isometry(&self) -> Isometry2<f64> {
+        Isometry2::new(Vector2::new(self.x, self.y), self.yaw)
+    }
+}
+
+/// Full extents of a vehicle box [m]. The pose point is the centre of the rear edge.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoxSize {
+    /// Full length from the rear edge forward [m].
+    pub length: f64,
+    /// Full width [m].
+    pub width: f64,
+}
+
+/// An oriented rectangle given by its 4 corners in order (front-left, front-right, rear-right,
+/// rear-left), plus its axis-aligned bounds and bounding circle for quick rejection.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OrientedBox {
+    pub corners: [Vector2<f64>; 4],
+    /// Axis-aligned bounds: min x, max x, min y, max y [m].
+    pub aabb: [f64; 4],
+    /// Centre of the bounding circle [m].
+    pub centre: Vector2<f64>,
+    /// Radius of the bounding circle [m] (half the diagonal).
+    pub radius: f64,
+}
+
+impl OrientedBox {
+    /// The box of a body at `pose` (rear-centre reference) with the given full size, inflated by
+    /// `clearance` [m] on every side (planner-spec 3.7).
+    pub fn from_rear_pose(pose: &Pose2, size: BoxSize, clearance: f64) -> Self {
+        let (s, c) = pose.yaw.sin_cos();
+        let half_w = size.width / 2.0 + clearance;
+        let front = size.length + clearance;
+        let rear = -clearance;
+        let body = [(front, half_w), (front, -half_w), (rear, -half_w), (rear, half_w)];
+        let corners = body.map(|(bx, by)| Vector2::new(c * bx - s * by + pose.x, s * bx + c * by + pose.y));
+        let mut aabb = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
+        for p in &corners {
+            aabb[0] = aabb[0].min(p.x);
+            aabb[1] = aabb[1].max(p.x);
+            aabb[2] = aabb[2].min(p.y);
+            aabb[3] = aabb[3].max(p.y);
+        }
+        let mid_x = (front + rear) / 2.0;
+        let centre = Vector2::new(c * mid_x + pose.x, s * mid_x + pose.y);
+        let radius = 0.5 * (front - rear).hypot(2.0 * half_w);
+        OrientedBox { corners, aabb, centre, radius }
+    }
+
+    /// True when any coordinate is NaN or infinite (an obstacle predicted past the road end).
+    pub fn is_finite(&self) -> bool {
+        self.corners.iter().all(|p| p.x.is_finite() && p.y.is_finite())
+    }
+
+    /// Box overlap by the separating-axis test (planner-spec 5.6). Touching counts as overlap.
+    /// Non-finite boxes never overlap anything.
+    pub fn overlaps(&self, other: &OrientedBox) -> bool {
+        // Axis-aligned pre-check: a strict gap in x or in y means no collision. Written with
+        // `!(a <= b)` so that NaN bounds also count as "no collision", as in the reference.
+        if !(self.aabb[0] <= other.aabb[1] && other.aabb[0] <= self.aabb[1]) {
+            return false;
+        }
+        if !(self.aabb[2] <= other.aabb[3] && other.aabb[2] <= self.aabb[3]) {
+            return false;
+        }
+        let axes = [
+            self.corners[1] - self.corners[0],
+            self.corners[2] - self.corners[1],
+            other.corners[1] - other.corners[0],
+            other.corners[2] - other.corners[1],
+        ];
+        for axis in &axes {
+            let (min_a, max_a) = project(&self.corners, axis);
+            let (min_b, max_b) = project(&other.corners, axis);
+            if max_a < min_b || max_b < min_a {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// Quick exact rejection: `true` means the boxes certainly do not overlap or touch.
+    #[inline]
+    pub fn circles_apart(&self, other: &OrientedBox) -> bool {
+        let r = self.radius + other.radius;
+        (self.centre - other.centre).norm_squared() > r * r
+    }
+
+    /// Minimum distance between the two boxes [m]; 0 if they overlap (planner-spec 5.6): the
+    /// smallest corner-to-edge distance in both directions. NaN if either box is non-finite.
+    pub fn distance(&self, other: &OrientedBox) -> f64 {
+        if !self.is_finite() || !other.is_finite() {
+            return f64::NAN;
+        }
+        if self.overlaps(other) {
+            return 0.0;
+        }
+        corners_to_edges(&self.corners, &other.corners).min(corners_to_edges(&other.corners, &self.corners))
+    }
+}
+
+fn project(corners: &[Vector2<f64>; 4], axis: &Vector2<f64>) -> (f64, f64) {
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    for p in corners {
+        let v = p.x * axis.x + p.y * axis.y;
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    (lo, hi)
+}
+
+fn corners_to_edges(points: &[Vector2<f64>; 4], polygon: &[Vector2<f64>; 4]) -> f64 {
+    let mut best = f64::MAX;
+    for p in points {
+        for i in 0..4 {
+            let d = point_segment_distance(p, &polygon[i], &polygon[(i + 1) % 4]);
+            if d < best {
+                best = d;
+            }
+        }
+    }
+    best
+}
+
+/// Distance from point `p` to the segment `a`–`b` [m] (projection clamped to the end points).
+pub fn point_segment_distance(p: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
+    let ab = b - a;
+    let len2 = ab.norm_squared();
+    let t = if len2 > 0.0 { ((p - a).dot(&ab) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    let q = a + ab * t;
+    (p - q).norm()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    const CAR: BoxSize = BoxSize { length: 4.93, width: 1.86 };
+
+    #[test]
+    fn wrap_keeps_range() {
+        assert_eq!(wrap_angle(0.5), 0.5);
+        assert!((wrap_angle(3.0 * PI + 0.1) - (-PI + 0.1)).abs() < 1e-12);
+        assert!((wrap_angle(-3.0 * PI - 0.1) - (PI - 0.1)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn boxes_near_but_apart_do_not_collide() {
+        let a = OrientedBox::from_rear_pose(&Pose2::new(0.0, 0.0, 0.0), CAR, 0.0);
+        let b = OrientedBox::from_rear_pose(&Pose2::new(5.0, 0.0, 0.0), CAR, 0.0);
+        assert!(!a.overlaps(&b));
+        assert!((a.distance(&b) - 0.07).abs() < 1e-12);
+        let c = OrientedBox::from_rear_pose(&Pose2::new(4.93, 0.0, 0.0), CAR, 0.0);
+        assert!(a.overlaps(&c), "touching counts as a collision");
+        assert_eq!(a.distance(&c), 0.0);
+    }
+
+    #[test]
+    fn clearance_inflates_every_side() {
+        let b = OrientedBox::from_rear_pose(&Pose2::new(0.0, 0.0, 0.0), BoxSize { length: 5.0, width: 2.2 }, 0.2);
+        assert_eq!(b.aabb, [-0.2, 5.2, -1.3, 1.3]);
+    }
+
+    #[test]
+    fn nan_boxes_never_collide() {
+        let a = OrientedBox::from_rear_pose(&Pose2::new(0.0, 0.0, 0.0), CAR, 0.0);
+        let b = OrientedBox::from_rear_pose(&Pose2::new(f64::NAN, 0.0, 0.0), CAR, 0.0);
+        assert!(!a.overlaps(&b));
+        assert!(a.distance(&b).is_nan());
+    }
+
+    fn pose() -> impl Strategy<Value = Pose2> {
+        (-20.0..20.0f64, -20.0..20.0f64, -PI..PI).prop_map(|(x, y, t)| Pose2::new(x, y, t))
+    }
+
+    proptest! {
+        #[test]
+        fn sat_is_symmetric(p in pose(), q in pose(), l in 1.0..10.0f64, w in 0.5..3.0f64) {
+            let a = OrientedBox::from_rear_pose(&p, CAR, 0.0);
+            let b = OrientedBox::from_rear_pose(&q, BoxSize { length: l, width: w }, 0.2);
+            prop_assert_eq!(a.overlaps(&b), b.overlaps(&a));
+            let (dab, dba) = (a.distance(&b), b.distance(&a));
+            prop_assert!((dab - dba).abs() < 1e-9);
+            prop_assert_eq!(dab == 0.0, a.overlaps(&b));
+            // The circle test never rejects overlapping boxes.
+            if a.overlaps(&b) { prop_assert!(!a.circles_apart(&b)); }
+        }
+
+        #[test]
+        fn sat_is_invariant_under_rigid_motion(p in pose(), q in pose(), m in pose()) {
+            let a = OrientedBox::from_rear_pose(&p, CAR, 0.0);
+            let b = OrientedBox::from_rear_pose(&q, CAR, 0.2);
+            let a2 = OrientedBox::from_rear_pose(&p.to_global(&m), CAR, 0.0);
+            let b2 = OrientedBox::from_rear_pose(&q.to_global(&m), CAR, 0.2);
+            let (d1, d2) = (a.distance(&b), a2.distance(&b2));
+            // Overlap may flip only when the boxes are within round-off of touching.
+            if d1 > 1e-9 || d2 > 1e-9 { prop_assert!((d1 - d2).abs() < 1e-9, "{d1} vs {d2}"); }
+            else if !(a.overlaps(&b) == a2.overlaps(&b2)) { prop_assert!(d1 < 1e-9 && d2 < 1e-9); }
+        }
+
+        #[test]
+        fn frame_round_trip(p in pose(), frame in pose()) {
+            let back = p.to_local(&frame).to_global(&frame);
+            prop_assert!((back.x - p.x).abs() < 1e-9 && (back.y - p.y).abs() < 1e-9);
+            prop_assert!(wrap_angle(back.yaw - p.yaw).abs() < 1e-12);
+            let back2 = p.to_global(&frame).to_local(&frame);
+            prop_assert!((back2.x - p.x).abs() < 1e-9 && (back2.y - p.y).abs() < 1e-9);
+        }
+
+        #[test]
+        fn to_global_matches_nalgebra(p in pose(), frame in pose()) {
+            let ours = p.to_global(&frame);
+            let theirs = frame.to_isometry() * p.to_isometry();
+            prop_assert!((ours.x - theirs.translation.x).abs() < 1e-9);
+            prop_assert!((ours.y - theirs.translation.y).abs() < 1e-9);
+            prop_assert!(wrap_angle(ours.yaw - theirs.rotation.angle()).abs() < 1e-12);
+        }
+    }
+}

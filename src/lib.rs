@@ -1,0 +1,15 @@
+//! driftsweep: Monte-Carlo stability sweeps of local Frenet trajectory planning without absolute
+//! localization (Zhu et al. 2023, arXiv 2309.03051).
+//!
+//! Layers (a module may use only the layers below it): `geometry`, `poly` → `road` → `scene`,
+//! `sensors` → `profile`, `planner` → `episode` → `metrics`. See ARCHITECTURE.md.
+
+pub mod episode;
+pub mod geometry;
+pub mod metrics;
+pub mod planner;
+pub mod poly;
+pub mod profile;
+pub mod road;
+pub mod scene;
+pub mod sensors;

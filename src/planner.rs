@@ -1,0 +1,734 @@
+//! The per-lane Frenet optimal-trajectory sampler (Werling et al. 2010; the published
+//! implementation of Zhu et al. 2023, planner-spec sections 4 and 6): velocity-keeping and
+//! following/stopping candidates, feasibility, the exact published cost, selection within and
+//! across lanes, and the extraction of the next planned state (planner-spec 7.3).
+//!
+//! The planner sees only [`PlanRequest`]: the lane and obstacles as perceived in the planning
+//! frame, and the *estimated* start state. It never sees the truth.
+//!
+//! Selection is exact branch-and-bound: every candidate's lateral and longitudinal cost is
+//! computed from its Frenet profile alone (cheap), candidates are visited in ascending cheap
+//! cost, and the expensive part (Cartesian conversion, collision check, obstacle cost, which is
+//! non-negative) stops once the next cheap cost exceeds the best full cost. The result is the
+//! same candidate an exhaustive search picks, with the same tie rule.
+
+use crate::geometry::{wrap_angle, OrientedBox, Pose2};
+use crate::poly::Poly5;
+use crate::profile::{CurvatureAngle, LateralOffsets, LeaderSelection, LimitCompare, Profile, TimeGrid};
+use crate::road::{offset_point, to_cartesian, to_frenet, CartesianState, FrenetState, Spline2d, Twist};
+use crate::scene::{StopTarget, EGO_SIZE};
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// Trajectory length of every candidate [s] (planner-spec 1.4).
+pub const TRAJECTORY_LENGTH_S: f64 = 5.0;
+/// Paths whose Frenet s advances less than this are "short" (planner-spec 4.7, 7.3) [m].
+const SHORT_PATH_M: f64 = 10.0;
+/// Following time gaps [s] and the one the end-s cost aims at (planner-spec 6.2).
+const FOLLOW_GAPS_S: [f64; 5] = [2.0, 2.5, 3.0, 3.5, 4.0];
+const FOLLOW_TARGET_GAP_S: f64 = 3.0;
+/// Smallest leader speed used in the gap formula [m/s].
+const MIN_LEADER_SPEED: f64 = 3.0;
+/// Leader search window [s] (times max(v_lead, v_ego, 1 m/s)).
+const LEADER_WINDOW_S: f64 = 20.0;
+/// Following horizon sampling step and half window [s].
+const FOLLOW_T_STEP_S: f64 = 0.1;
+const FOLLOW_T_HALF_WINDOW_S: f64 = 1.0;
+
+/// Longitudinal mode of a path. The numbers are the published log's tags.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Following / stopping behind a leader or at a stop point (tag 1).
+    Following = 1,
+    /// Velocity keeping (tag 2).
+    VelocityKeeping = 2,
+}
+
+impl Mode {
+    /// The short label used in traces: `FLW` or `VK`.
+    pub fn label(self) -> &'static str {
+        match self {
+            Mode::Following => "FLW",
+            Mode::VelocityKeeping => "VK",
+        }
+    }
+}
+
+/// An obstacle as perceived in the planning frame.
+#[derive(Debug, Clone)]
+pub struct PerceivedObstacle {
+    /// Lanes the obstacle was assigned to at start-up.
+    pub lane_ids: Vec<usize>,
+    /// Rear-centre pose in the planning frame.
+    pub pose: Pose2,
+    /// Forward speed used for following [m/s] (the profile decides which speed this is).
+    pub following_speed: f64,
+    /// Predicted inflated boxes in the planning frame, index k ↔ t_k after now.
+    pub boxes: Vec<OrientedBox>,
+}
+
+/// A lane as perceived in the planning frame.
+#[derive(Debug, Clone, Copy)]
+pub struct LaneView<'a> {
+    pub id: usize,
+    /// Lane width [m].
+    pub width: f64,
+    /// Centre-line spline in the planning frame.
+    pub spline: &'a Spline2d,
+}
+
+/// Everything the sampler may use for one lane.
+#[derive(Debug, Clone, Copy)]
+pub struct PlanRequest<'a> {
+    pub lane: LaneView<'a>,
+    pub obstacles: &'a [PerceivedObstacle],
+    /// Estimated planning start state in the planning frame.
+    pub start: &'a CartesianState,
+    /// The lane of the previously selected path (None before any: then every lane pays).
+    pub previous_lane: Option<usize>,
+    /// Desired cruise speed [m/s].
+    pub target_speed: f64,
+    /// A scene's fixed stop point, if any.
+    pub stop_target: Option<StopTarget>,
+}
+
+/// Cost terms of a path (planner-spec 4.9). Raw terms are unweighted; `c_lat`, `c_lon`, `total`
+/// are weighted.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Costs {
+    pub c_d: f64,
+    pub c_ed: f64,
+    pub c_d_dot: f64,
+    pub c_d_ddot: f64,
+    pub c_d_dddot: f64,
+    pub c_lat: f64,
+    pub c_s_ddot: f64,
+    pub c_s_dddot: f64,
+    /// Horizon T [s].
+    pub horizon_s: f64,
+    /// |target speed − ṡ_end| (velocity keeping) [m/s].
+    pub end_speed_error: f64,
+    /// |s_target − s_end| (following) [m].
+    pub end_s_error: f64,
+    pub c_eff: f64,
+    pub c_lon: f64,
+    /// Σ 1/distance to obstacles [1/m].
+    pub c_o: f64,
+    /// |lane − previous lane| (only on a lane's best).
+    pub c_lane: f64,
+    pub total: f64,
+}
+
+/// A planned path in the planning frame, with its Frenet profile (51 samples) and its
+/// Cartesian geometry (fewer samples if truncated at the road end).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Path {
+    pub lane_id: usize,
+    pub mode: Mode,
+    /// End offset [m] (VK) or 0 (FLW).
+    pub d_end: f64,
+    /// End speed [m/s] (VK) or stop point s_f [m] (FLW).
+    pub end_value: f64,
+    pub t: Vec<f64>,
+    pub d: Vec<f64>,
+    pub d_d: Vec<f64>,
+    pub d_dd: Vec<f64>,
+    pub d_ddd: Vec<f64>,
+    pub s: Vec<f64>,
+    pub s_d: Vec<f64>,
+    pub s_dd: Vec<f64>,
+    pub s_ddd: Vec<f64>,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub yaw: Vec<f64>,
+    pub ds: Vec<f64>,
+    pub curvature: Vec<f64>,
+    pub costs: Costs,
+}
+
+/// Why candidates were rejected or skipped in one lane (planner-spec 4.8).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct CandidateCounts {
+    pub generated: u32,
+    pub too_fast: u32,
+    pub too_much_accel: u32,
+    pub too_curved: u32,
+    pub yaw_rate: u32,
+    pub collision: u32,
+    /// Fewer than two Cartesian samples (entirely past the road end).
+    pub off_spline: u32,
+    /// Fully evaluated (Cartesian + collision + obstacle cost).
+    pub evaluated: u32,
+    /// Never fully evaluated: their cheap cost already exceeded the best full cost.
+    pub pruned: u32,
+}
+
+/// The result of planning one lane.
+#[derive(Debug, Clone)]
+pub struct LanePlan {
+    /// The lane's best path with the lane-change cost added, or None if nothing is feasible.
+    pub best: Option<Path>,
+    pub counts: CandidateCounts,
+    /// Whether the lane had a leader (and so following candidates).
+    pub leader_s: Option<f64>,
+}
+
+/// A one-dimensional sampled profile (lateral d(t) or longitudinal s(t)).
+#[derive(Debug, Clone)]
+struct Profile1d {
+    value: Vec<f64>,
+    first: Vec<f64>,
+    second: Vec<f64>,
+    third: Vec<f64>,
+    /// Weighted lateral or longitudinal cost (c_lat or c_lon).
+    cost: f64,
+    raw: [f64; 5],
+    /// Kinematic limits respected (longitudinal only; always true for lateral).
+    ok_speed: bool,
+    ok_accel: bool,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    lat: usize,
+    lon: usize,
+    mode: Mode,
+    d_end: f64,
+    end_value: f64,
+    horizon_s: f64,
+    /// Following horizon for the short-path heading correction [s].
+    stop_point: f64,
+    cheap: f64,
+}
+
+/// The 51 sample times (planner-spec 4.1) and the "inside the polynomial" rule.
+#[derive(Debug, Clone)]
+pub struct TimeSamples {
+    pub t: Vec<f64>,
+    grid: TimeGrid,
+    dt: f64,
+}
+
+impl TimeSamples {
+    pub fn new(grid: TimeGrid, dt: f64) -> Self {
+        let mut t = Vec::with_capacity(64);
+        match grid {
+            TimeGrid::Accumulated => {
+                let mut ti = 0.0;
+                while ti <= TRAJECTORY_LENGTH_S {
+                    t.push(ti);
+                    ti += dt;
+                }
+            }
+            TimeGrid::IntegerIndex => {
+                let n = (TRAJECTORY_LENGTH_S / dt).round() as usize;
+                t.extend((0..=n).map(|k| k as f64 * dt));
+            }
+        }
+        TimeSamples { t, grid, dt }
+    }
+
+    /// Number of leading samples inside a polynomial segment of horizon `horizon_s`.
+    pub fn inside(&self, horizon_s: f64) -> usize {
+        match self.grid {
+            TimeGrid::Accumulated => self.t.partition_point(|&tk| tk <= horizon_s),
+            TimeGrid::IntegerIndex => {
+                let k = (horizon_s / self.dt).round();
+                if k < 0.0 {
+                    0
+                } else {
+                    ((k as usize) + 1).min(self.t.len())
+                }
+            }
+        }
+    }
+}
+
+/// Lateral end offsets of velocity keeping for a lane of width `lane_width` (planner-spec 4.3).
+pub fn lateral_offsets(kind: LateralOffsets, lane_width: f64, step: f64) -> Vec<f64> {
+    let half = (lane_width - EGO_SIZE.width) / 2.0;
+    let mut out = Vec::new();
+    match kind {
+        LateralOffsets::FromRightEdge => {
+            let max_count = (lane_width / step) as usize + 1;
+            let mut d = -half;
+            while d <= half && out.len() < max_count {
+                out.push(d);
+                d += step;
+            }
+        }
+        LateralOffsets::SymmetricWithZero => {
+            let k_max = (half / step + 1e-9).floor() as i64;
+            out.extend((-k_max..=k_max).map(|k| k as f64 * step));
+        }
+    }
+    out
+}
+
+fn inclusive_range(start: f64, stop: f64, step: f64, tolerance: f64) -> Vec<f64> {
+    let mut out = Vec::new();
+    let mut v = start;
+    while v <= stop + tolerance {
+        out.push(v);
+        v += step;
+        if out.len() > 10_000 {
+            break;
+        }
+    }
+    out
+}
+
+#[inline]
+fn exceeds(value: f64, limit: f64, compare: LimitCompare) -> bool {
+    match compare {
+        LimitCompare::IntegerTruncated => value.trunc().abs() > limit,
+        LimitCompare::Real => value.abs() > limit,
+    }
+}
+
+struct Builder<'a> {
+    profile: &'a Profile,
+    times: &'a TimeSamples,
+}
+
+impl Builder<'_> {
+    /// Lateral profile: polynomial inside, then hold `d_end` (planner-spec 4.4, 4.5).
+    fn lateral(&self, poly: &Poly5, horizon_s: f64, d_end: f64) -> Profile1d {
+        let h = &self.profile.hyper;
+        let n = self.times.t.len();
+        let n_in = self.times.inside(horizon_s);
+        let mut p = Profile1d::with_len(n);
+        for k in 0..n {
+            if k < n_in {
+                let e = poly.eval(self.times.t[k]);
+                p.value[k] = e.value;
+                p.first[k] = e.first;
+                p.second[k] = e.second;
+                p.third[k] = e.third;
+            } else {
+                p.value[k] = d_end;
+            }
+        }
+        let c_d: f64 = p.value.iter().map(|v| v.abs()).sum();
+        let c_dd: f64 = p.first[..n_in].iter().map(|v| v.abs()).sum();
+        let c_ddd: f64 = p.second[..n_in].iter().map(|v| v.abs()).sum();
+        let c_dddd: f64 = p.third[..n_in].iter().map(|v| v.abs()).sum();
+        let c_ed = p.value[n - 1].abs();
+        p.raw = [c_d, c_ed, c_dd, c_ddd, c_dddd];
+        p.cost = h.kd * c_d + h.k_ed * c_ed + h.kv * c_dd + h.ka * c_ddd + h.kj * c_dddd;
+        p
+    }
+
+    /// Longitudinal profile. `hold` is `Some(s_f)` for stopping (hold s_f after the horizon),
+    /// `None` for velocity keeping (constant-speed extension at `end_speed`).
+    fn longitudinal(&self, poly: &Poly5, horizon_s: f64, hold: Option<f64>, end_speed: f64, end_term: f64) -> Profile1d {
+        let h = &self.profile.hyper;
+        let sw = &self.profile.switches;
+        let n = self.times.t.len();
+        let n_in = self.times.inside(horizon_s);
+        let mut p = Profile1d::with_len(n);
+        for k in 0..n {
+            if k < n_in {
+                let e = poly.eval(self.times.t[k]);
+                p.value[k] = e.value;
+                p.first[k] = e.first;
+                p.second[k] = e.second;
+                p.third[k] = e.third;
+            } else {
+                match hold {
+                    Some(s_f) => p.value[k] = s_f,
+                    None => {
+                        p.value[k] = p.value[k - 1] + end_speed * h.dt;
+                        p.first[k] = end_speed;
+                    }
+                }
+            }
+        }
+        p.ok_speed = !p.first.iter().any(|&v| exceeds(v, h.max_speed, sw.limit_compare));
+        p.ok_accel = !p.second.iter().any(|&v| exceeds(v, h.max_accel, sw.limit_compare));
+        let c_sdd: f64 = p.second[..n_in].iter().map(|v| v.abs()).sum();
+        let c_sddd: f64 = p.third[..n_in].iter().map(|v| v.abs()).sum();
+        let c_eff = 100.0 / (p.value[n - 1] - p.value[0]).max(10.0);
+        let end_error = match hold {
+            None => (end_term - p.first[n - 1]).abs(),
+            Some(_) => (end_term - p.value[n - 1]).abs(),
+        };
+        let end_weight = if hold.is_none() { h.k_ev } else { h.k_es };
+        p.raw = [c_sdd, c_sddd, c_eff, end_error, 0.0];
+        p.cost = h.ka * c_sdd + h.kj * c_sddd + h.kt * horizon_s + end_weight * end_error + h.k_ef * c_eff;
+        p
+    }
+}
+
+impl Profile1d {
+    fn with_len(n: usize) -> Self {
+        Profile1d {
+            value: vec![0.0; n],
+            first: vec![0.0; n],
+            second: vec![0.0; n],
+            third: vec![0.0; n],
+            cost: 0.0,
+            raw: [0.0; 5],
+            ok_speed: true,
+            ok_accel: true,
+        }
+    }
+}
+
+/// Cartesian geometry of one candidate (planner-spec 4.6–4.7).
+struct Geometry {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    yaw: Vec<f64>,
+    ds: Vec<f64>,
+    curvature: Vec<f64>,
+}
+
+fn geometry(
+    spline: &Spline2d,
+    lat: &Profile1d,
+    lon: &Profile1d,
+    curvature_angle: CurvatureAngle,
+) -> Option<(Geometry, f64)> {
+    let n = lon.value.len();
+    let mut x = Vec::with_capacity(n);
+    let mut y = Vec::with_capacity(n);
+    let mut last_ref_yaw = f64::NAN;
+    for k in 0..n {
+        let r = spline.ref_point(lon.value[k]);
+        if !(r.x.is_finite() && r.y.is_finite()) {
+            break;
+        }
+        let (px, py) = offset_point(&r, lat.value[k]);
+        x.push(px);
+        y.push(py);
+        last_ref_yaw = r.yaw;
+    }
+    let m = x.len();
+    if m < 2 {
+        return None;
+    }
+    let mut yaw = Vec::with_capacity(m);
+    let mut ds = Vec::with_capacity(m);
+    for k in 0..m - 1 {
+        let (dx, dy) = (x[k + 1] - x[k], y[k + 1] - y[k]);
+        yaw.push(wrap_angle(dy.atan2(dx)));
+        ds.push(dx.hypot(dy));
+    }
+    yaw.push(yaw[m - 2]);
+    ds.push(ds[m - 2]);
+    let mut curvature = Vec::with_capacity(m - 1);
+    for k in 0..m - 1 {
+        let mut delta = yaw[k + 1] - yaw[k];
+        match curvature_angle {
+            CurvatureAngle::Fold => {
+                if delta > FRAC_PI_2 {
+                    delta -= PI;
+                } else if delta < -FRAC_PI_2 {
+                    delta += PI;
+                }
+            }
+            CurvatureAngle::Wrap => delta = wrap_angle(delta),
+        }
+        curvature.push(if ds[k] > 0.1 { delta / ds[k] } else { 0.0 });
+    }
+    Some((Geometry { x, y, yaw, ds, curvature }, last_ref_yaw))
+}
+
+/// Plans one lane (planner-spec 4 and 6) and adds the lane-change cost to its best.
+pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples) -> LanePlan {
+    let h = &profile.hyper;
+    let sw = &profile.switches;
+    let spline = req.lane.spline;
+    let f0 = to_frenet(spline, req.start, sw.projection);
+    let (s0, s0d, s0dd) = (f0.s, f0.s_d, f0.s_dd);
+    let (d0, d0d, d0dd) = (f0.d, f0.d_d, f0.d_dd);
+    let yaw_start = req.start.pose.yaw;
+    let b = Builder { profile, times };
+
+    let mut lats: Vec<Profile1d> = Vec::new();
+    let mut lons: Vec<Profile1d> = Vec::new();
+    let mut cands: Vec<Candidate> = Vec::new();
+
+    // Velocity keeping (planner-spec 4.4).
+    let offsets = lateral_offsets(sw.lateral_offsets, req.lane.width, h.d_road_w);
+    let horizons = inclusive_range(h.mint, h.maxt, h.t_sample_step, 1e-9);
+    let spread = h.v_sample_step * h.n_s_sample;
+    let speeds = inclusive_range(req.target_speed - spread, req.target_speed + spread, h.v_sample_step, 1e-9);
+    let lon_base = lons.len();
+    for &horizon in &horizons {
+        for &v in &speeds {
+            let poly = Poly5::quartic(s0, s0d, s0dd, v, 0.0, horizon);
+            lons.push(b.longitudinal(&poly, horizon, None, v, req.target_speed));
+        }
+    }
+    for &d_end in &offsets {
+        for (ti, &horizon) in horizons.iter().enumerate() {
+            let poly = Poly5::quintic(d0, d0d, d0dd, d_end, 0.0, 0.0, horizon);
+            lats.push(b.lateral(&poly, horizon, d_end));
+            let lat = lats.len() - 1;
+            for (vi, &v) in speeds.iter().enumerate() {
+                let lon = lon_base + ti * speeds.len() + vi;
+                cands.push(Candidate {
+                    lat,
+                    lon,
+                    mode: Mode::VelocityKeeping,
+                    d_end,
+                    end_value: v,
+                    horizon_s: horizon,
+                    stop_point: f64::NAN,
+                    cheap: 0.0,
+                });
+            }
+        }
+    }
+
+    // Following / stopping (planner-spec 4.5, 6).
+    let mut leader: Option<(f64, f64)> = None;
+    for ob in req.obstacles {
+        if !ob.lane_ids.contains(&req.lane.id) {
+            continue;
+        }
+        let state = CartesianState { pose: ob.pose, twist: Twist { vx: ob.following_speed, ..Default::default() }, ..Default::default() };
+        let f = to_frenet(spline, &state, sw.projection);
+        if f.s < s0 {
+            continue;
+        }
+        if f.s - s0 < LEADER_WINDOW_S * f.s_d.max(s0d).max(1.0) {
+            match (sw.leader_selection, leader) {
+                (LeaderSelection::Nearest, Some((s_prev, _))) if s_prev <= f.s => {}
+                _ => leader = Some((f.s, ob.following_speed)),
+            }
+        }
+    }
+    if let Some((s_leader, v_leader_raw)) = leader {
+        let v_leader = v_leader_raw.max(MIN_LEADER_SPEED);
+        let s_target = s_leader - FOLLOW_TARGET_GAP_S * v_leader;
+        let mut stops: Vec<f64> =
+            FOLLOW_GAPS_S.iter().map(|tau| s_leader - tau * v_leader).filter(|&s| s > s0).collect();
+        if stops.is_empty() || s_target < s0 {
+            stops.push(s0 + 1e-6);
+        }
+        if let Some(target) = req.stop_target {
+            if target.lane_id == req.lane.id {
+                stops = vec![target.s_m];
+            }
+        }
+        for &s_f in &stops {
+            let t_mid = 2.0 * (s_f - s0).abs() / s0d.abs().max(1.0);
+            let t_lo = (t_mid - FOLLOW_T_HALF_WINDOW_S).max(FOLLOW_T_STEP_S);
+            let t_hi = t_mid + FOLLOW_T_HALF_WINDOW_S;
+            for t_f in inclusive_range(t_lo, t_hi, FOLLOW_T_STEP_S, 1e-6) {
+                let t_lat = t_f.min(TRAJECTORY_LENGTH_S);
+                let lat_poly = Poly5::quintic(d0, d0d, d0dd, 0.0, 0.0, 0.0, t_lat);
+                lats.push(b.lateral(&lat_poly, t_lat, 0.0));
+                let lon_poly = Poly5::quintic(s0, s0d, s0dd, s_f, 0.0, 0.0, t_f);
+                lons.push(b.longitudinal(&lon_poly, t_f, Some(s_f), 0.0, s_target));
+                cands.push(Candidate {
+                    lat: lats.len() - 1,
+                    lon: lons.len() - 1,
+                    mode: Mode::Following,
+                    d_end: 0.0,
+                    end_value: s_f,
+                    horizon_s: t_f,
+                    stop_point: s_f,
+                    cheap: 0.0,
+                });
+            }
+        }
+    }
+
+    // Kinematic feasibility (Frenet only) and cheap costs.
+    let mut counts = CandidateCounts { generated: cands.len() as u32, ..Default::default() };
+    let mut order: Vec<usize> = Vec::with_capacity(cands.len());
+    for (i, c) in cands.iter_mut().enumerate() {
+        let lon = &lons[c.lon];
+        if !lon.ok_speed {
+            counts.too_fast += 1;
+            continue;
+        }
+        if !lon.ok_accel {
+            counts.too_much_accel += 1;
+            continue;
+        }
+        c.cheap = h.klat * lats[c.lat].cost + h.klon * lon.cost;
+        order.push(i);
+    }
+    order.sort_by(|&a, &b| cands[a].cheap.total_cmp(&cands[b].cheap).then(a.cmp(&b)));
+
+    let mut best: Option<(f64, usize, Geometry, f64)> = None;
+    let mut ego_boxes: Vec<OrientedBox> = Vec::with_capacity(times.t.len());
+    for (rank, &i) in order.iter().enumerate() {
+        let c = &cands[i];
+        if let Some((best_total, ..)) = &best {
+            if c.cheap > *best_total {
+                counts.pruned += (order.len() - rank) as u32;
+                break;
+            }
+        }
+        let (lat, lon) = (&lats[c.lat], &lons[c.lon]);
+        let Some((mut g, last_ref_yaw)) = geometry(spline, lat, lon, sw.curvature_angle) else {
+            counts.off_spline += 1;
+            continue;
+        };
+        counts.evaluated += 1;
+        if c.mode == Mode::Following && (c.stop_point - s0).abs() < SHORT_PATH_M {
+            // Short-path heading correction (planner-spec 4.7).
+            let yaw_end = wrap_angle(last_ref_yaw);
+            let rate = wrap_angle(yaw_end - yaw_start) / c.horizon_s;
+            let n_in = times.inside(c.horizon_s);
+            for (k, yaw) in g.yaw.iter_mut().enumerate() {
+                *yaw = if k < n_in { wrap_angle(yaw_start + rate * times.t[k]) } else { yaw_end };
+            }
+        }
+        if g.curvature.iter().any(|&v| exceeds(v, h.max_curvature, sw.limit_compare)) {
+            counts.too_curved += 1;
+            continue;
+        }
+        if sw.yaw_rate_check && g.yaw.windows(2).any(|w| (wrap_angle(w[1] - w[0]) / h.dt).abs() > h.max_yaw_rate) {
+            counts.yaw_rate += 1;
+            continue;
+        }
+        ego_boxes.clear();
+        for k in 0..g.x.len() {
+            ego_boxes.push(OrientedBox::from_rear_pose(&Pose2::new(g.x[k], g.y[k], g.yaw[k]), EGO_SIZE, 0.0));
+        }
+        let collides = req.obstacles.iter().any(|ob| {
+            ego_boxes.iter().zip(&ob.boxes).any(|(e, o)| !e.circles_apart(o) && e.overlaps(o))
+        });
+        if collides {
+            counts.collision += 1;
+            continue;
+        }
+        let mut c_o = 0.0;
+        for ob in req.obstacles {
+            for (e, o) in ego_boxes.iter().zip(&ob.boxes) {
+                let dist = e.distance(o);
+                if dist.is_finite() {
+                    c_o += 1.0 / dist;
+                }
+            }
+        }
+        let total = c.cheap + h.ko * c_o;
+        let better = match &best {
+            None => true,
+            Some((bt, bi, ..)) => total < *bt || (total == *bt && i > *bi),
+        };
+        if better {
+            best = Some((total, i, g, c_o));
+        }
+    }
+
+    let best = best.map(|(total, i, g, c_o)| {
+        let c = &cands[i];
+        let (lat, lon) = (&lats[c.lat], &lons[c.lon]);
+        let c_lane = match req.previous_lane {
+            Some(prev) => (req.lane.id as f64 - prev as f64).abs(),
+            None => req.lane.id as f64 + 1.0,
+        };
+        let costs = Costs {
+            c_d: lat.raw[0],
+            c_ed: lat.raw[1],
+            c_d_dot: lat.raw[2],
+            c_d_ddot: lat.raw[3],
+            c_d_dddot: lat.raw[4],
+            c_lat: lat.cost,
+            c_s_ddot: lon.raw[0],
+            c_s_dddot: lon.raw[1],
+            horizon_s: c.horizon_s,
+            end_speed_error: if c.mode == Mode::VelocityKeeping { lon.raw[3] } else { 0.0 },
+            end_s_error: if c.mode == Mode::Following { lon.raw[3] } else { 0.0 },
+            c_eff: lon.raw[2],
+            c_lon: lon.cost,
+            c_o,
+            c_lane,
+            total: total + h.klane * c_lane,
+        };
+        Path {
+            lane_id: req.lane.id,
+            mode: c.mode,
+            d_end: c.d_end,
+            end_value: c.end_value,
+            t: times.t.clone(),
+            d: lat.value.clone(),
+            d_d: lat.first.clone(),
+            d_dd: lat.second.clone(),
+            d_ddd: lat.third.clone(),
+            s: lon.value.clone(),
+            s_d: lon.first.clone(),
+            s_dd: lon.second.clone(),
+            s_ddd: lon.third.clone(),
+            x: g.x,
+            y: g.y,
+            yaw: g.yaw,
+            ds: g.ds,
+            curvature: g.curvature,
+            costs,
+        }
+    });
+    LanePlan { best, counts, leader_s: leader.map(|l| l.0) }
+}
+
+/// Index of the cheapest lane best; ties go to the first (planner-spec 4.10).
+pub fn select_across_lanes(plans: &[LanePlan]) -> Option<usize> {
+    let mut best: Option<(usize, f64)> = None;
+    for (i, p) in plans.iter().enumerate() {
+        if let Some(path) = &p.best {
+            if best.is_none_or(|(_, c)| path.costs.total < c) {
+                best = Some((i, path.costs.total));
+            }
+        }
+    }
+    best.map(|b| b.0)
+}
+
+/// The next planned state: the path at index 1 (t = dt) as a Cartesian state in the planning
+/// frame, with the short-path patch for stopping and creeping (planner-spec 7.3).
+pub fn next_planned_state(path: &Path, spline: &Spline2d, dt: f64) -> CartesianState {
+    let i = 1.min(path.s.len() - 1);
+    let (sd, dd, sdd, ddd) = (path.s_d[i], path.d_d[i], path.s_dd[i], path.d_dd[i]);
+    let yaw_f = wrap_angle(dd.atan2(sd));
+    let yaw_f_d = (sd * ddd - dd * sdd) / (sd * sd + dd * dd);
+    let f = FrenetState { s: path.s[i], d: path.d[i], yaw_f, s_d: sd, d_d: dd, yaw_f_d, s_dd: sdd, d_dd: ddd, yaw_f_dd: 0.0 };
+    let mut state = to_cartesian(spline, &f);
+    let n = path.s.len();
+    if (path.s[n - 1] - path.s[0]).abs() < SHORT_PATH_M && path.yaw.len() >= 3 {
+        let (p0, p1, p2) = (path.yaw[0], path.yaw[1], path.yaw[2]);
+        state.pose.yaw = wrap_angle(p1);
+        state.twist.yaw_rate = wrap_angle(p2 - p0) / (2.0 * dt);
+        state.twist.vx = (path.s[2] - path.s[0]) / (2.0 * dt);
+        state.twist.vy = 0.0;
+        state.accel.ax = (path.s_d[2] - path.s_d[0]) / (2.0 * dt);
+        state.accel.ay = 0.0;
+        state.accel.yaw_accel = wrap_angle(p2 - 2.0 * p1 + p0) / (dt * dt);
+    }
+    state
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn accumulated_time_grid_has_the_published_quirks() {
+        let g = TimeSamples::new(TimeGrid::Accumulated, 0.1);
+        assert_eq!(g.t.len(), 51);
+        assert_eq!(g.t[20], 2.0000000000000004);
+        assert_eq!(g.t[50], 4.999999999999998);
+        assert_eq!(g.inside(2.0), 20, "the sample at nominal 2.0 s is after the segment");
+        assert_eq!(g.inside(4.5), 46, "t_45 = 4.5 exactly is inside");
+        let c = TimeSamples::new(TimeGrid::IntegerIndex, 0.1);
+        assert_eq!(c.t.len(), 51);
+        assert_eq!(c.inside(2.0), 21);
+    }
+
+    #[test]
+    fn lateral_offsets_match_the_spec() {
+        let rc = lateral_offsets(LateralOffsets::FromRightEdge, 4.0, 0.5);
+        let expect = [-1.07, -0.57, -0.07, 0.43, 0.93];
+        assert_eq!(rc.len(), 5);
+        for (a, b) in rc.iter().zip(expect) {
+            assert!((a - b).abs() < 1e-12);
+        }
+        assert_eq!(lateral_offsets(LateralOffsets::SymmetricWithZero, 4.0, 0.5), vec![-1.0, -0.5, 0.0, 0.5, 1.0]);
+    }
+}

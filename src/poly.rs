@@ -1,0 +1,109 @@
+//! Quartic and quintic polynomials for Frenet trajectory generation (Werling et al. 2010;
+//! planner-spec 4.2), evaluated with their first three derivatives.
+
+/// Value and first three time derivatives of a polynomial at one instant.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Derivs {
+    pub value: f64,
+    pub first: f64,
+    pub second: f64,
+    pub third: f64,
+}
+
+/// A polynomial of degree ≤ 5 in time, `Σ c_i t^i`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Poly5 {
+    pub c: [f64; 6],
+}
+
+impl Poly5 {
+    /// Quintic from (x0, v0, a0) at t = 0 to (x1, v1, a1) at t = `horizon_s` (closed form).
+    pub fn quintic(x0: f64, v0: f64, a0: f64, x1: f64, v1: f64, a1: f64, horizon_s: f64) -> Self {
+        let t = horizon_s;
+        let t2 = t * t;
+        let t3 = t2 * t;
+        let h = x1 - x0 - v0 * t - a0 * t2 / 2.0;
+        let hv = v1 - v0 - a0 * t;
+        let ha = a1 - a0;
+        let c3 = (10.0 * h - 4.0 * hv * t + ha * t2 / 2.0) / t3;
+        let c4 = (-15.0 * h + 7.0 * hv * t - ha * t2) / (t3 * t);
+        let c5 = (6.0 * h - 3.0 * hv * t + ha * t2 / 2.0) / (t3 * t2);
+        Poly5 { c: [x0, v0, a0 / 2.0, c3, c4, c5] }
+    }
+
+    /// Quartic from (x0, v0, a0) at t = 0 to end velocity `v1` and end acceleration `a1` at
+    /// t = `horizon_s` (velocity keeping; the end position is free).
+    pub fn quartic(x0: f64, v0: f64, a0: f64, v1: f64, a1: f64, horizon_s: f64) -> Self {
+        let t = horizon_s;
+        let hv = v1 - v0 - a0 * t;
+        let ha = a1 - a0;
+        let c3 = hv / (t * t) - ha / (3.0 * t);
+        let c4 = ha / (4.0 * t * t) - hv / (2.0 * t * t * t);
+        Poly5 { c: [x0, v0, a0 / 2.0, c3, c4, 0.0] }
+    }
+
+    /// Value and derivatives at time `t` [s].
+    #[inline]
+    pub fn eval(&self, t: f64) -> Derivs {
+        let [c0, c1, c2, c3, c4, c5] = self.c;
+        let t2 = t * t;
+        let t3 = t2 * t;
+        let t4 = t3 * t;
+        let t5 = t4 * t;
+        Derivs {
+            value: c0 + c1 * t + c2 * t2 + c3 * t3 + c4 * t4 + c5 * t5,
+            first: c1 + 2.0 * c2 * t + 3.0 * c3 * t2 + 4.0 * c4 * t3 + 5.0 * c5 * t4,
+            second: 2.0 * c2 + 6.0 * c3 * t + 12.0 * c4 * t2 + 20.0 * c5 * t3,
+            third: 6.0 * c3 + 24.0 * c4 * t + 60.0 * c5 * t2,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn quintic_meets_its_boundary_conditions(
+            x0 in -50.0..50.0f64, v0 in -5.0..25.0f64, a0 in -5.0..5.0f64,
+            x1 in -50.0..50.0f64, v1 in -5.0..25.0f64, a1 in -5.0..5.0f64, t in 0.1..8.0f64,
+        ) {
+            let p = Poly5::quintic(x0, v0, a0, x1, v1, a1, t);
+            let s = p.eval(0.0);
+            prop_assert_eq!((s.value, s.first, s.second), (x0, v0, a0));
+            let e = p.eval(t);
+            let tol = 1e-7 * (1.0 + x1.abs() + x0.abs() + v0.abs() * t + a0.abs() * t * t) / t.min(1.0).powi(2);
+            prop_assert!((e.value - x1).abs() < tol, "x {} vs {}", e.value, x1);
+            prop_assert!((e.first - v1).abs() < tol, "v {} vs {}", e.first, v1);
+            prop_assert!((e.second - a1).abs() < tol, "a {} vs {}", e.second, a1);
+        }
+
+        #[test]
+        fn quartic_meets_its_boundary_conditions(
+            x0 in -50.0..50.0f64, v0 in -5.0..25.0f64, a0 in -5.0..5.0f64,
+            v1 in -5.0..25.0f64, a1 in -5.0..5.0f64, t in 0.1..8.0f64,
+        ) {
+            let p = Poly5::quartic(x0, v0, a0, v1, a1, t);
+            let s = p.eval(0.0);
+            prop_assert_eq!((s.value, s.first, s.second), (x0, v0, a0));
+            let e = p.eval(t);
+            let tol = 1e-8 * (1.0 + v0.abs() + v1.abs() + a0.abs() * t) / t.min(1.0);
+            prop_assert!((e.first - v1).abs() < tol);
+            prop_assert!((e.second - a1).abs() < tol);
+        }
+    }
+
+    #[test]
+    fn derivatives_match_finite_differences() {
+        let p = Poly5::quintic(1.0, 2.0, 0.5, 30.0, 0.0, 0.0, 4.0);
+        let h = 1e-5;
+        for &t in &[0.3, 1.7, 3.2] {
+            let (lo, mid, hi) = (p.eval(t - h), p.eval(t), p.eval(t + h));
+            assert!(((hi.value - lo.value) / (2.0 * h) - mid.first).abs() < 1e-6);
+            assert!(((hi.first - lo.first) / (2.0 * h) - mid.second).abs() < 1e-6);
+            assert!(((hi.second - lo.second) / (2.0 * h) - mid.third).abs() < 1e-6);
+        }
+    }
+}

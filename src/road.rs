@@ -1,0 +1,649 @@
+//! Road model: natural cubic splines, the 2-D reference line, lanes and their boundaries,
+//! nearest-point projection (the published 10/1/0.1/0.01 m grid search and an exact Newton
+//! refinement) and the Frenet ↔ Cartesian conversions of pose, twist and acceleration
+//! (planner-spec sections 2 and 3; the conversions are those of Werling et al. 2010 without the
+//! 1 − κd factor, as in the published implementation).
+
+use crate::geometry::{wrap_angle, Pose2};
+use std::f64::consts::FRAC_PI_2;
+
+/// A planar point [m].
+pub type Point = [f64; 2];
+
+/// Collinearity tolerance of the published waypoint filter [m²] (planner-spec 1.4).
+const COLLINEAR_TOLERANCE_M2: f64 = 0.01;
+
+/// One-dimensional natural cubic spline (planner-spec 2.2). Evaluations outside the knot range
+/// return NaN: no extrapolation.
+#[derive(Debug, Clone)]
+pub struct Spline1d {
+    x: Vec<f64>,
+    a: Vec<f64>,
+    b: Vec<f64>,
+    c: Vec<f64>,
+    d: Vec<f64>,
+}
+
+impl Spline1d {
+    /// Builds the spline through `(x[i], a[i])`. `x` must be strictly increasing with at least
+    /// two knots (the callers guarantee it: [`Spline2d::new`] removes duplicates).
+    fn new(x: &[f64], a: &[f64]) -> Self {
+        let n = x.len();
+        let h: Vec<f64> = x.windows(2).map(|w| w[1] - w[0]).collect();
+        // Tridiagonal system for c with natural end conditions c_0 = c_{n-1} = 0 (Thomas).
+        let mut c = vec![0.0; n];
+        if n > 2 {
+            let m = n - 2;
+            let mut diag = vec![0.0; m];
+            let mut upper = vec![0.0; m];
+            let mut rhs = vec![0.0; m];
+            for k in 0..m {
+                let i = k + 1;
+                diag[k] = 2.0 * (h[i - 1] + h[i]);
+                upper[k] = h[i];
+                rhs[k] = 3.0 * (a[i + 1] - a[i]) / h[i] - 3.0 * (a[i] - a[i - 1]) / h[i - 1];
+            }
+            for k in 1..m {
+                let lower = h[k];
+                let w = lower / diag[k - 1];
+                diag[k] -= w * upper[k - 1];
+                rhs[k] -= w * rhs[k - 1];
+            }
+            c[m] = rhs[m - 1] / diag[m - 1];
+            for k in (0..m - 1).rev() {
+                c[k + 1] = (rhs[k] - upper[k] * c[k + 2]) / diag[k];
+            }
+        }
+        let mut b = Vec::with_capacity(n - 1);
+        let mut d = Vec::with_capacity(n - 1);
+        for i in 0..n - 1 {
+            d.push((c[i + 1] - c[i]) / (3.0 * h[i]));
+            b.push((a[i + 1] - a[i]) / h[i] - h[i] * (c[i + 1] + 2.0 * c[i]) / 3.0);
+        }
+        Spline1d { x: x.to_vec(), a: a.to_vec(), b, c, d }
+    }
+
+    /// Segment index for parameter `t`, or `None` outside [x_0, x_{n-1}] (or NaN).
+    #[inline]
+    fn segment(&self, t: f64) -> Option<(usize, f64)> {
+        let n = self.x.len();
+        let last = self.x[n - 1];
+        if t.is_nan() || t < self.x[0] || t > last {
+            return None;
+        }
+        let i = if (t - last).abs() < 1e-6 { n - 2 } else { self.x.partition_point(|&k| k <= t) - 1 };
+        Some((i, t - self.x[i]))
+    }
+
+    #[inline]
+    fn eval3(&self, t: f64) -> (f64, f64, f64) {
+        match self.segment(t) {
+            None => (f64::NAN, f64::NAN, f64::NAN),
+            Some((i, u)) => {
+                let (a, b, c, d) = (self.a[i], self.b[i], self.c[i], self.d[i]);
+                (a + b * u + c * u * u + d * u * u * u, b + 2.0 * c * u + 3.0 * d * u * u, 2.0 * c + 6.0 * d * u)
+            }
+        }
+    }
+}
+
+/// The reference point of a 2-D spline at one arc length: position, heading and curvature.
+#[derive(Debug, Clone, Copy)]
+pub struct RefPoint {
+    pub x: f64,
+    pub y: f64,
+    /// Tangent heading θ = atan2(Y′, X′) [rad].
+    pub yaw: f64,
+    /// Curvature κ [1/m], positive when turning left.
+    pub kappa: f64,
+}
+
+impl RefPoint {
+    fn is_finite(&self) -> bool {
+        self.x.is_finite() && self.y.is_finite()
+    }
+}
+
+/// How Cartesian points are projected onto a spline (planner-spec 2.4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Projection {
+    /// The published grid search (10, 1, 0.1, 0.01 m): the result lies on a 0.01 m grid and the
+    /// along-track residual is discarded (quirk Q11).
+    Grid,
+    /// The grid search refined by Newton steps on (p − r(s))·r′(s) = 0.
+    Exact,
+}
+
+/// How waypoints are cleaned before a spline is built (planner-spec 2.1, quirk Q18).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WaypointFilter {
+    /// The published collinearity filter (compares unfiltered neighbours, never the last point).
+    CollinearReference,
+    /// Only exact consecutive duplicates are removed.
+    DedupeOnly,
+}
+
+/// A 2-D natural cubic spline parameterised by cumulative chord length (planner-spec 2.3).
+#[derive(Debug, Clone)]
+pub struct Spline2d {
+    s: Vec<f64>,
+    sx: Spline1d,
+    sy: Spline1d,
+}
+
+/// Errors building road geometry.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RoadError {
+    #[error("a spline needs at least 2 distinct waypoints, got {0}")]
+    TooFewWaypoints(usize),
+    #[error("waypoint {index} is not finite: ({x}, {y})")]
+    NonFiniteWaypoint { index: usize, x: f64, y: f64 },
+}
+
+impl Spline2d {
+    /// Builds the spline through `points` after filtering them.
+    pub fn new(points: &[Point], filter: WaypointFilter) -> Result<Self, RoadError> {
+        for (index, p) in points.iter().enumerate() {
+            if !(p[0].is_finite() && p[1].is_finite()) {
+                return Err(RoadError::NonFiniteWaypoint { index, x: p[0], y: p[1] });
+            }
+        }
+        let filtered = filter_waypoints(points, filter);
+        let mut s = Vec::with_capacity(filtered.len());
+        let mut xs = Vec::with_capacity(filtered.len());
+        let mut ys = Vec::with_capacity(filtered.len());
+        let mut acc = 0.0;
+        for (i, p) in filtered.iter().enumerate() {
+            if i > 0 {
+                let q = filtered[i - 1];
+                let step = (p[0] - q[0]).hypot(p[1] - q[1]);
+                if step <= 0.0 {
+                    continue; // consecutive equal arc lengths are removed (with their values)
+                }
+                acc += step;
+            }
+            s.push(acc);
+            xs.push(p[0]);
+            ys.push(p[1]);
+        }
+        if s.len() < 2 {
+            return Err(RoadError::TooFewWaypoints(s.len()));
+        }
+        Ok(Spline2d { sx: Spline1d::new(&s, &xs), sy: Spline1d::new(&s, &ys), s })
+    }
+
+    /// First knot's arc length (always 0) [m].
+    pub fn s_start(&self) -> f64 {
+        self.s[0]
+    }
+
+    /// Last knot's arc length: the spline's length [m].
+    pub fn s_end(&self) -> f64 {
+        self.s[self.s.len() - 1]
+    }
+
+    /// Position (X, Y) at `s`; NaN outside the range.
+    #[inline]
+    pub fn position(&self, s: f64) -> (f64, f64) {
+        (self.sx.eval3(s).0, self.sy.eval3(s).0)
+    }
+
+    /// Position, heading and curvature at `s`; NaN outside the range.
+    #[inline]
+    pub fn ref_point(&self, s: f64) -> RefPoint {
+        let (x, dx, ddx) = self.sx.eval3(s);
+        let (y, dy, ddy) = self.sy.eval3(s);
+        let yaw = dy.atan2(dx);
+        let kappa = (dx * ddy - ddx * dy) / (dx * dx + dy * dy).powf(1.5);
+        RefPoint { x, y, yaw, kappa }
+    }
+
+    /// The published grid search for the nearest arc length (planner-spec 2.4).
+    pub fn find_s_grid(&self, x: f64, y: f64) -> f64 {
+        let mut lo = self.s_start();
+        let mut hi = self.s_end();
+        let mut step = 10.0;
+        let mut best_s = lo;
+        while step > 1e-3 {
+            let mut best_dist = f64::INFINITY;
+            let mut s = lo;
+            while s <= hi {
+                let (px, py) = self.position(s);
+                let dist = ((px - x) * (px - x) + (py - y) * (py - y)).sqrt();
+                if dist < best_dist {
+                    best_dist = dist;
+                    best_s = s;
+                }
+                s += step;
+            }
+            lo = lo.max(best_s - 2.0 * step);
+            hi = hi.min(best_s + 2.0 * step);
+            step /= 10.0;
+        }
+        best_s
+    }
+
+    /// Nearest arc length by the grid search refined with Newton steps, clamped to the range.
+    pub fn find_s_exact(&self, x: f64, y: f64) -> f64 {
+        let mut s = self.find_s_grid(x, y);
+        let (lo, hi) = (self.s_start(), self.s_end());
+        for _ in 0..12 {
+            let (rx, drx, ddrx) = self.sx.eval3(s);
+            let (ry, dry, ddry) = self.sy.eval3(s);
+            let (ex, ey) = (x - rx, y - ry);
+            let g = ex * drx + ey * dry;
+            let dg = -(drx * drx + dry * dry) + ex * ddrx + ey * ddry;
+            if !(g.is_finite() && dg.is_finite()) || dg == 0.0 {
+                break;
+            }
+            let next = (s - g / dg).clamp(lo, hi);
+            let done = (next - s).abs() < 1e-12;
+            s = next;
+            if done {
+                break;
+            }
+        }
+        s
+    }
+
+    /// Nearest arc length with the chosen projection.
+    #[inline]
+    pub fn find_s(&self, x: f64, y: f64, projection: Projection) -> f64 {
+        match projection {
+            Projection::Grid => self.find_s_grid(x, y),
+            Projection::Exact => self.find_s_exact(x, y),
+        }
+    }
+}
+
+/// Filters waypoints before a spline is built (planner-spec 2.1).
+pub fn filter_waypoints(points: &[Point], filter: WaypointFilter) -> Vec<Point> {
+    let n = points.len();
+    let mut out: Vec<Point> = Vec::with_capacity(n + 1);
+    match filter {
+        WaypointFilter::CollinearReference if n >= 2 => {
+            out.push(points[0]);
+            out.push(points[1]);
+            for i in 2..n.saturating_sub(1) {
+                let (p1, p2, p3) = (points[i - 2], points[i - 1], points[i]);
+                let area = p1[0] * (p2[1] - p3[1]) + p2[0] * (p3[1] - p1[1]) + p3[0] * (p1[1] - p2[1]);
+                if area.abs() > COLLINEAR_TOLERANCE_M2 {
+                    out.push(p3);
+                }
+            }
+            out.push(points[n - 1]);
+        }
+        _ => out.extend_from_slice(points),
+    }
+    out
+}
+
+/// Body-frame velocity: forward, left [m/s] and yaw rate [rad/s].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Twist {
+    pub vx: f64,
+    pub vy: f64,
+    pub yaw_rate: f64,
+}
+
+/// Body-frame acceleration: forward, left [m/s²] and yaw acceleration [rad/s²].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Accel {
+    pub ax: f64,
+    pub ay: f64,
+    pub yaw_accel: f64,
+}
+
+/// A Cartesian kinematic state: pose in some frame, body twist and body acceleration.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CartesianState {
+    pub pose: Pose2,
+    pub twist: Twist,
+    pub accel: Accel,
+}
+
+/// A state in a lane's Frenet frame: arc length s [m], lateral offset d [m] (left positive),
+/// heading relative to the lane ψ_f [rad] and their first two time derivatives.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FrenetState {
+    pub s: f64,
+    pub d: f64,
+    pub yaw_f: f64,
+    pub s_d: f64,
+    pub d_d: f64,
+    pub yaw_f_d: f64,
+    pub s_dd: f64,
+    pub d_dd: f64,
+    pub yaw_f_dd: f64,
+}
+
+/// Cartesian → Frenet for pose, twist and acceleration (planner-spec 3.3).
+pub fn to_frenet(spline: &Spline2d, state: &CartesianState, projection: Projection) -> FrenetState {
+    let p = &state.pose;
+    let s = spline.find_s(p.x, p.y, projection);
+    let r = spline.ref_point(s);
+    let (ts, tc) = r.yaw.sin_cos();
+    let (tx, ty) = (tc, ts);
+    let (nx, ny) = (-ts, tc);
+    let d = tx * (p.y - r.y) - ty * (p.x - r.x);
+    let (ps, pc) = p.yaw.sin_cos();
+    let (ex, ey) = ((pc, ps), (-ps, pc));
+    let ext = ex.0 * tx + ex.1 * ty;
+    let eyt = ey.0 * tx + ey.1 * ty;
+    let exn = ex.0 * nx + ex.1 * ny;
+    let eyn = ey.0 * nx + ey.1 * ny;
+    let v = &state.twist;
+    let a = &state.accel;
+    let s_d = ext * v.vx + eyt * v.vy;
+    let d_d = exn * v.vx + eyn * v.vy;
+    let s_dd = ext * a.ax + eyt * a.ay;
+    let d_dd = exn * a.ax + eyn * a.ay;
+    FrenetState {
+        s,
+        d,
+        yaw_f: p.yaw - r.yaw,
+        s_d,
+        d_d,
+        yaw_f_d: v.yaw_rate - r.kappa * s_d,
+        s_dd,
+        d_dd,
+        yaw_f_dd: a.yaw_accel - r.kappa * s_dd,
+    }
+}
+
+/// Frenet → Cartesian for pose, twist and acceleration (planner-spec 3.4). NaN outside the
+/// spline's range.
+pub fn to_cartesian(spline: &Spline2d, f: &FrenetState) -> CartesianState {
+    let r = spline.ref_point(f.s);
+    from_frenet_at(&r, f)
+}
+
+/// [`to_cartesian`] with the reference point already evaluated at `f.s`.
+pub fn from_frenet_at(r: &RefPoint, f: &FrenetState) -> CartesianState {
+    let (ts, tc) = r.yaw.sin_cos();
+    let (tx, ty) = (tc, ts);
+    let (nx, ny) = (-ts, tc);
+    let yaw = f.yaw_f + r.yaw;
+    let (ps, pc) = yaw.sin_cos();
+    let (ex, ey) = ((pc, ps), (-ps, pc));
+    let ext = ex.0 * tx + ex.1 * ty;
+    let exn = ex.0 * nx + ex.1 * ny;
+    let eyt = ey.0 * tx + ey.1 * ty;
+    let eyn = ey.0 * nx + ey.1 * ny;
+    CartesianState {
+        pose: Pose2 { x: r.x + f.d * nx, y: r.y + f.d * ny, yaw },
+        twist: Twist { vx: ext * f.s_d + exn * f.d_d, vy: eyt * f.s_d + eyn * f.d_d, yaw_rate: f.yaw_f_d + r.kappa * f.s_d },
+        accel: Accel {
+            ax: ext * f.s_dd + exn * f.d_dd,
+            ay: eyt * f.s_dd + eyn * f.d_dd,
+            yaw_accel: f.yaw_f_dd + r.kappa * f.s_dd,
+        },
+    }
+}
+
+/// Position of the point at arc length `s` and lateral offset `d` with the normal written as
+/// (cos(θ + π/2), sin(θ + π/2)), exactly as the trajectory conversion of planner-spec 4.6 does.
+#[inline]
+pub fn offset_point(r: &RefPoint, d: f64) -> (f64, f64) {
+    (r.x + d * (r.yaw + FRAC_PI_2).cos(), r.y + d * (r.yaw + FRAC_PI_2).sin())
+}
+
+/// Shifts every waypoint sideways by `offset_m` (left positive) along the normal of the
+/// waypoints' own spline at its projection (planner-spec 2.5).
+pub fn shift_waypoints(
+    points: &[Point],
+    offset_m: f64,
+    projection: Projection,
+    filter: WaypointFilter,
+) -> Result<Vec<Point>, RoadError> {
+    let spline = Spline2d::new(points, filter)?;
+    Ok(points
+        .iter()
+        .map(|p| {
+            let s = spline.find_s(p[0], p[1], projection);
+            let r = spline.ref_point(s);
+            let (sn, cs) = r.yaw.sin_cos();
+            [r.x + offset_m * -sn, r.y + offset_m * cs]
+        })
+        .collect())
+}
+
+/// How lane membership of a point is decided (planner-spec 2.8, quirk Q12).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LaneMembership {
+    /// The published test: the axis-aligned box spanned by the foot points on both boundaries.
+    BoundaryFootBox,
+    /// |d| ≤ w/2 on the lane centre line, inside its arc-length range.
+    Frenet,
+}
+
+/// One lane: id (0 = leftmost), width, centre-line waypoints and boundaries in the scene frame.
+#[derive(Debug, Clone)]
+pub struct Lane {
+    pub id: usize,
+    /// Lane width [m].
+    pub width: f64,
+    /// Offset of the centre line from the reference line [m], left positive.
+    pub offset_m: f64,
+    /// Centre-line waypoints in the scene frame G [m].
+    pub waypoints_world: Vec<Point>,
+    /// Spline of the centre-line waypoints in G.
+    pub spline_world: Spline2d,
+    pub left_boundary_world: Vec<Point>,
+    pub right_boundary_world: Vec<Point>,
+    left_boundary_spline: Spline2d,
+    right_boundary_spline: Spline2d,
+}
+
+/// The road: the reference line and its lanes, ordered by id (leftmost first).
+#[derive(Debug, Clone)]
+pub struct Road {
+    pub reference_world: Vec<Point>,
+    pub reference_spline: Spline2d,
+    pub lanes: Vec<Lane>,
+    /// Lateral offset of the outermost left road edge from the reference line [m].
+    pub left_edge_offset_m: f64,
+    /// Lateral offset of the outermost right road edge from the reference line [m] (negative).
+    pub right_edge_offset_m: f64,
+}
+
+impl Road {
+    /// Builds lanes for i = −left … +right (planner-spec 2.6–2.7).
+    pub fn new(
+        reference: &[Point],
+        lane_width: f64,
+        lanes_left: usize,
+        lanes_right: usize,
+        projection: Projection,
+        filter: WaypointFilter,
+    ) -> Result<Self, RoadError> {
+        let reference_spline = Spline2d::new(reference, filter)?;
+        let left = lanes_left as f64;
+        let mut lanes = Vec::with_capacity(lanes_left + lanes_right + 1);
+        let mut left_boundary = shift_waypoints(reference, (left + 0.5) * lane_width, projection, filter)?;
+        for id in 0..=lanes_left + lanes_right {
+            let i = id as f64 - left;
+            let offset_m = -i * lane_width;
+            let waypoints_world =
+                if i == 0.0 { reference.to_vec() } else { shift_waypoints(reference, offset_m, projection, filter)? };
+            let right_boundary = shift_waypoints(reference, (-i - 0.5) * lane_width, projection, filter)?;
+            lanes.push(Lane {
+                id,
+                width: lane_width,
+                offset_m,
+                spline_world: Spline2d::new(&waypoints_world, filter)?,
+                waypoints_world,
+                left_boundary_spline: Spline2d::new(&left_boundary, filter)?,
+                right_boundary_spline: Spline2d::new(&right_boundary, filter)?,
+                left_boundary_world: std::mem::replace(&mut left_boundary, right_boundary.clone()),
+                right_boundary_world: right_boundary,
+            });
+        }
+        Ok(Road {
+            reference_world: reference.to_vec(),
+            reference_spline,
+            lanes,
+            left_edge_offset_m: (left + 0.5) * lane_width,
+            right_edge_offset_m: -(lanes_right as f64 + 0.5) * lane_width,
+        })
+    }
+
+    /// Whether the point (x, y) in G lies in lane `lane`.
+    pub fn lane_contains(&self, lane: &Lane, x: f64, y: f64, membership: LaneMembership) -> bool {
+        match membership {
+            LaneMembership::BoundaryFootBox => {
+                let sl = lane.left_boundary_spline.find_s_grid(x, y);
+                let sr = lane.right_boundary_spline.find_s_grid(x, y);
+                let (lx, ly) = lane.left_boundary_spline.position(sl);
+                let (rx, ry) = lane.right_boundary_spline.position(sr);
+                lx.min(rx) <= x && x <= lx.max(rx) && ly.min(ry) <= y && y <= ly.max(ry)
+            }
+            LaneMembership::Frenet => {
+                let (along, d) = signed_offsets(&lane.spline_world, x, y);
+                along.abs() <= 1e-6 && d.abs() <= lane.width / 2.0
+            }
+        }
+    }
+
+    /// Ids of all lanes that contain the point.
+    pub fn lanes_containing(&self, x: f64, y: f64, membership: LaneMembership) -> Vec<usize> {
+        self.lanes.iter().filter(|l| self.lane_contains(l, x, y, membership)).map(|l| l.id).collect()
+    }
+
+    /// How far the point lies beyond the outermost road edges [m] (0 inside), measured along
+    /// the reference line's normal with the exact projection. A point beyond the ends of the
+    /// reference line is measured against the end's normal line.
+    pub fn outside_road_m(&self, x: f64, y: f64) -> f64 {
+        let (_, d) = signed_offsets(&self.reference_spline, x, y);
+        (d - self.left_edge_offset_m).max(self.right_edge_offset_m - d).max(0.0)
+    }
+
+    /// Exact Frenet (s, d) of a point on the reference line [m].
+    pub fn reference_frenet(&self, x: f64, y: f64) -> (f64, f64) {
+        let s = self.reference_spline.find_s_exact(x, y);
+        let (_, d) = signed_offsets(&self.reference_spline, x, y);
+        (s, d)
+    }
+}
+
+/// Exact projection onto a spline: (along-track residual beyond the ends, signed lateral offset).
+fn signed_offsets(spline: &Spline2d, x: f64, y: f64) -> (f64, f64) {
+    let s = spline.find_s_exact(x, y);
+    let r = spline.ref_point(s);
+    let (sn, cs) = r.yaw.sin_cos();
+    let (ex, ey) = (x - r.x, y - r.y);
+    let along = ex * cs + ey * sn;
+    let d = cs * ey - sn * ex;
+    let inside = s > spline.s_start() && s < spline.s_end();
+    (if inside { 0.0 } else { along }, d)
+}
+
+/// Heading of the chord between a lane's first two waypoints [rad] (planner-spec 7.1, Q21).
+pub fn first_chord_heading(points: &[Point]) -> f64 {
+    match points {
+        [p0, p1, ..] => (p1[1] - p0[1]).atan2(p1[0] - p0[0]),
+        _ => 0.0,
+    }
+}
+
+/// Transforms waypoints from G into the frame `frame` (a pose in G).
+pub fn points_to_local(points: &[Point], frame: &Pose2) -> Vec<Point> {
+    points
+        .iter()
+        .map(|p| {
+            let (x, y) = Pose2::point_to_local(p[0], p[1], frame);
+            [x, y]
+        })
+        .collect()
+}
+
+/// Wrapped heading difference helper used by monitors: heading error to the lane [rad].
+pub fn heading_error(spline: &Spline2d, pose: &Pose2) -> f64 {
+    let s = spline.find_s_exact(pose.x, pose.y);
+    wrap_angle(pose.yaw - spline.ref_point(s).yaw)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    const TWO_LANES: [Point; 4] = [[0.0, 0.0], [50.0, 10.0], [100.0, 10.0], [150.0, 20.0]];
+
+    #[test]
+    fn two_lanes_knots_and_heading() {
+        let sp = Spline2d::new(&TWO_LANES, WaypointFilter::CollinearReference).expect("valid");
+        assert!((sp.s[1] - 50.9902).abs() < 1e-4 && (sp.s_end() - 151.9804).abs() < 1e-4);
+        assert!((sp.ref_point(0.0).yaw.to_degrees() - 15.050).abs() < 1e-3);
+        assert!(sp.position(sp.s_end() + 1e-7).0.is_nan(), "range test comes first");
+        assert!(sp.position(-1e-9).0.is_nan());
+    }
+
+    #[test]
+    fn spline_passes_through_its_knots() {
+        let sp = Spline2d::new(&TWO_LANES, WaypointFilter::DedupeOnly).expect("valid");
+        for (i, p) in TWO_LANES.iter().enumerate() {
+            let (x, y) = sp.position(sp.s[i]);
+            assert!((x - p[0]).abs() < 1e-9 && (y - p[1]).abs() < 1e-9, "knot {i}");
+        }
+    }
+
+    #[test]
+    fn shifted_lanes_match_the_spec() {
+        let road = Road::new(&TWO_LANES, 4.0, 0, 1, Projection::Grid, WaypointFilter::CollinearReference)
+            .expect("valid");
+        let right = &road.lanes[1].waypoints_world;
+        let expect = [[1.039, -3.863], [50.259, 6.008], [100.259, 6.008], [151.038, 16.137]];
+        for (p, e) in right.iter().zip(expect) {
+            assert!((p[0] - e[0]).abs() < 1e-3 && (p[1] - e[1]).abs() < 1e-3, "{p:?} vs {e:?}");
+        }
+        // Obstacle C at s 40 on the reference, d -4 is in lane 1 only; A at d 0 in lane 0 only.
+        for membership in [LaneMembership::BoundaryFootBox, LaneMembership::Frenet] {
+            let r = road.reference_spline.ref_point(40.0);
+            let (cx, cy) = (r.x + 4.0 * r.yaw.sin(), r.y - 4.0 * r.yaw.cos());
+            assert_eq!(road.lanes_containing(cx, cy, membership), vec![1]);
+            let a = road.reference_spline.ref_point(25.0);
+            assert_eq!(road.lanes_containing(a.x, a.y, membership), vec![0]);
+        }
+    }
+
+    #[test]
+    fn grid_projection_lands_on_a_centimetre_grid() {
+        let sp = Spline2d::new(&TWO_LANES, WaypointFilter::CollinearReference).expect("valid");
+        let r = sp.ref_point(37.1234);
+        let s = sp.find_s_grid(r.x, r.y);
+        assert!((s - 37.12).abs() < 1e-9, "{s}");
+        assert!((sp.find_s_exact(r.x, r.y) - 37.1234).abs() < 1e-9);
+    }
+
+    proptest! {
+        #[test]
+        fn frenet_round_trip(s in 1.0..150.0f64, d in -3.0..3.0f64, yaw_f in -0.5..0.5f64,
+                             sd in -5.0..25.0f64, dd in -2.0..2.0f64, sdd in -3.0..3.0f64, ddd in -1.0..1.0f64) {
+            let sp = Spline2d::new(&TWO_LANES, WaypointFilter::CollinearReference).expect("valid");
+            let f = FrenetState { s, d, yaw_f, s_d: sd, d_d: dd, yaw_f_d: 0.01, s_dd: sdd, d_dd: ddd, yaw_f_dd: 0.0 };
+            let c = to_cartesian(&sp, &f);
+            let back = to_frenet(&sp, &c, Projection::Exact);
+            prop_assert!((back.s - s).abs() < 1e-6, "s {} vs {}", back.s, s);
+            prop_assert!((back.d - d).abs() < 1e-6);
+            prop_assert!((back.yaw_f - yaw_f).abs() < 1e-9);
+            prop_assert!((back.s_d - sd).abs() < 1e-6 && (back.d_d - dd).abs() < 1e-6);
+            prop_assert!((back.s_dd - sdd).abs() < 1e-6 && (back.d_dd - ddd).abs() < 1e-6);
+            // The grid projection moves the point along the road by at most 5 mm (Q11).
+            let g = to_frenet(&sp, &c, Projection::Grid);
+            prop_assert!((g.s - s).abs() <= 0.0051 && (g.d - d).abs() < 1e-3);
+        }
+
+        #[test]
+        fn splines_of_moved_waypoints_are_moved_splines(fx in -50.0..50.0f64, fy in -50.0..50.0f64, fyaw in -3.0..3.0f64, s in 0.0..150.0f64) {
+            let frame = Pose2::new(fx, fy, fyaw);
+            let g = Spline2d::new(&TWO_LANES, WaypointFilter::CollinearReference).expect("valid");
+            let l = Spline2d::new(&points_to_local(&TWO_LANES, &frame), WaypointFilter::CollinearReference).expect("valid");
+            let rg = g.ref_point(s);
+            let rl = l.ref_point(s);
+            let (x, y) = Pose2::point_to_local(rg.x, rg.y, &frame);
+            prop_assert!((x - rl.x).abs() < 1e-8 && (y - rl.y).abs() < 1e-8);
+            prop_assert!(wrap_angle(rg.yaw - fyaw - rl.yaw).abs() < 1e-9);
+        }
+    }
+}

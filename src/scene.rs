@@ -1,0 +1,440 @@
+//! Scenes: the published scene-file format (planner-spec 1.1) with driftsweep's optional fixed
+//! `stop_target`, validated into core types; obstacle speed tables, prediction and state advance
+//! (planner-spec section 5).
+//!
+//! The serde structs (`file` module) mirror the file exactly; [`Scene::from_json`] validates them
+//! once into [`Scene`], which knows nothing of serde.
+
+use crate::geometry::{BoxSize, OrientedBox, Pose2};
+use crate::road::{to_cartesian, to_frenet, CartesianState, FrenetState, Point, Projection, Road, Twist};
+
+/// Ego vehicle size (Lincoln MKZ, planner-spec 1.4), full extents [m].
+pub const EGO_SIZE: BoxSize = BoxSize { length: 4.93, width: 1.86 };
+
+/// Errors in a scene file. Every variant names the file and the field.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SceneError {
+    #[error("scene file {file}: {message}")]
+    Parse { file: String, message: String },
+    #[error("scene file {file}: field `{field}`: {problem}")]
+    Field { file: String, field: String, problem: String },
+}
+
+mod file {
+    use serde::Deserialize;
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct SceneFile {
+        #[serde(default)]
+        pub name: Option<String>,
+        /// Unused by the published code; accepted for compatibility.
+        #[serde(default)]
+        pub s0: Option<f64>,
+        pub target_speed: f64,
+        pub wp: Vec<[f64; 2]>,
+        pub lane_width: f64,
+        pub num_lanes_left: i64,
+        pub num_lanes_right: i64,
+        pub obs: Vec<ObstacleFile>,
+        pub pose: [f64; 3],
+        pub vel: [f64; 3],
+        #[serde(default)]
+        pub stop_target: Option<StopTargetFile>,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct ObstacleFile {
+        #[serde(default)]
+        pub pose_coord: Option<String>,
+        pub pose: [f64; 3],
+        pub length: f64,
+        pub width: f64,
+        pub speed_profile: Vec<[f64; 2]>,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct StopTargetFile {
+        pub lane: i64,
+        pub s: f64,
+    }
+}
+
+/// A fixed following/stopping target: in lane `lane_id`, stop with the rear point at arc
+/// length `s_m` of that lane (the paper's stop scene, planner-spec Q2 and 6.2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StopTarget {
+    pub lane_id: usize,
+    pub s_m: f64,
+}
+
+/// Speed along the lane versus absolute simulation time (planner-spec 5.3).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpeedTable {
+    /// Sorted (time [s], speed [m/s]) pairs with unique times.
+    points: Vec<(f64, f64)>,
+}
+
+impl SpeedTable {
+    /// Sorts by time; duplicate times collapse to the last one read.
+    pub fn new(raw: &[[f64; 2]]) -> Self {
+        let mut points: Vec<(f64, f64)> = Vec::with_capacity(raw.len());
+        for p in raw {
+            match points.iter_mut().find(|q| q.0 == p[0]) {
+                Some(q) => q.1 = p[1],
+                None => points.push((p[0], p[1])),
+            }
+        }
+        points.sort_by(|a, b| a.0.total_cmp(&b.0));
+        SpeedTable { points }
+    }
+
+    /// Speed [m/s] at absolute time `t_s`: constant beyond the ends, linear in between.
+    pub fn speed_at(&self, t_s: f64) -> f64 {
+        let pts = &self.points;
+        let first = pts[0];
+        let last = pts[pts.len() - 1];
+        if t_s <= first.0 {
+            return first.1;
+        }
+        if t_s >= last.0 {
+            return last.1;
+        }
+        let i = pts.partition_point(|p| p.0 <= t_s);
+        let (t0, v0) = pts[i - 1];
+        if t0 == t_s {
+            return v0;
+        }
+        let (t1, v1) = pts[i];
+        v0 + (v1 - v0) * (t_s - t0) / (t1 - t0)
+    }
+
+    /// The speed of the earliest entry [m/s]: the obstacle's initial twist.
+    pub fn first_speed(&self) -> f64 {
+        self.points[0].1
+    }
+}
+
+/// An obstacle as the scene defines it: Frenet pose on the reference line, size, speed table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObstacleSpec {
+    /// Arc length of the rear centre on the reference line [m].
+    pub s_m: f64,
+    /// Lateral offset from the reference line [m], left positive.
+    pub d_m: f64,
+    /// Heading relative to the reference line [rad].
+    pub yaw_f_rad: f64,
+    pub size: BoxSize,
+    pub speed: SpeedTable,
+}
+
+/// A validated scene.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    pub name: String,
+    /// Desired cruise speed [m/s].
+    pub target_speed: f64,
+    /// Reference-line waypoints in the scene frame G [m].
+    pub waypoints: Vec<Point>,
+    /// Width of every lane [m].
+    pub lane_width: f64,
+    pub lanes_left: usize,
+    pub lanes_right: usize,
+    pub obstacles: Vec<ObstacleSpec>,
+    /// Ego rear-centre start pose in G.
+    pub ego_start: Pose2,
+    /// Ego start twist (body frame).
+    pub ego_twist: Twist,
+    pub stop_target: Option<StopTarget>,
+}
+
+/// Largest number of lanes on either side accepted in a scene file.
+const MAX_LANES_PER_SIDE: i64 = 8;
+
+impl Scene {
+    /// Parses and validates a scene from JSON text. `file` names the source in messages.
+    pub fn from_json(text: &str, file: &str) -> Result<Scene, SceneError> {
+        let raw: file::SceneFile = serde_json::from_str(text)
+            .map_err(|e| SceneError::Parse { file: file.to_string(), message: e.to_string() })?;
+        let err = |field: &str, problem: String| SceneError::Field {
+            file: file.to_string(),
+            field: field.to_string(),
+            problem,
+        };
+        let finite = |field: &str, v: f64| -> Result<f64, SceneError> {
+            if v.is_finite() {
+                Ok(v)
+            } else {
+                Err(err(field, format!("must be a finite number, got {v}")))
+            }
+        };
+        if let Some(s0) = raw.s0 {
+            finite("s0", s0)?;
+        }
+        let target_speed = finite("target_speed", raw.target_speed)?;
+        if !(target_speed > 0.0 && target_speed <= 60.0) {
+            return Err(err("target_speed", format!("must be in (0, 60] m/s, got {target_speed}")));
+        }
+        if raw.wp.len() < 2 {
+            return Err(err("wp", format!("needs at least 2 waypoints [x, y], got {}", raw.wp.len())));
+        }
+        for (i, p) in raw.wp.iter().enumerate() {
+            finite(&format!("wp[{i}][0]"), p[0])?;
+            finite(&format!("wp[{i}][1]"), p[1])?;
+        }
+        let distinct = raw.wp.windows(2).filter(|w| w[0] != w[1]).count();
+        if distinct == 0 {
+            return Err(err("wp", "needs at least 2 distinct waypoints".to_string()));
+        }
+        let lane_width = finite("lane_width", raw.lane_width)?;
+        if !(lane_width > EGO_SIZE.width && lane_width <= 20.0) {
+            return Err(err(
+                "lane_width",
+                format!("must be wider than the car ({} m) and at most 20 m, got {lane_width}", EGO_SIZE.width),
+            ));
+        }
+        for (field, v) in [("num_lanes_left", raw.num_lanes_left), ("num_lanes_right", raw.num_lanes_right)] {
+            if !(0..=MAX_LANES_PER_SIDE).contains(&v) {
+                return Err(err(field, format!("must be an integer in [0, {MAX_LANES_PER_SIDE}], got {v}")));
+            }
+        }
+        let n_lanes = (raw.num_lanes_left + raw.num_lanes_right + 1) as usize;
+        let mut obstacles = Vec::with_capacity(raw.obs.len());
+        for (i, o) in raw.obs.iter().enumerate() {
+            let f = |name: &str| format!("obs[{i}].{name}");
+            if let Some(coord) = &o.pose_coord {
+                if coord != "Frenet" {
+                    return Err(err(&f("pose_coord"), format!("only \"Frenet\" is supported, got \"{coord}\"")));
+                }
+            }
+            for (k, v) in o.pose.iter().enumerate() {
+                finite(&format!("obs[{i}].pose[{k}]"), *v)?;
+            }
+            for (name, v) in [("length", o.length), ("width", o.width)] {
+                let v = finite(&f(name), v)?;
+                if !(v > 0.0 && v <= 100.0) {
+                    return Err(err(&f(name), format!("must be in (0, 100] m, got {v}")));
+                }
+            }
+            if o.speed_profile.is_empty() {
+                return Err(err(&f("speed_profile"), "needs at least one [t, v] pair".to_string()));
+            }
+            for (k, p) in o.speed_profile.iter().enumerate() {
+                let t = finite(&format!("obs[{i}].speed_profile[{k}][0]"), p[0])?;
+                let v = finite(&format!("obs[{i}].speed_profile[{k}][1]"), p[1])?;
+                if t < 0.0 {
+                    return Err(err(&format!("obs[{i}].speed_profile[{k}][0]"), format!("time must be >= 0 s, got {t}")));
+                }
+                if !(0.0..=60.0).contains(&v) {
+                    return Err(err(
+                        &format!("obs[{i}].speed_profile[{k}][1]"),
+                        format!("speed must be in [0, 60] m/s, got {v}"),
+                    ));
+                }
+            }
+            obstacles.push(ObstacleSpec {
+                s_m: o.pose[0],
+                d_m: o.pose[1],
+                yaw_f_rad: o.pose[2],
+                size: BoxSize { length: o.length, width: o.width },
+                speed: SpeedTable::new(&o.speed_profile),
+            });
+        }
+        for (k, v) in raw.pose.iter().enumerate() {
+            finite(&format!("pose[{k}]"), *v)?;
+        }
+        for (k, v) in raw.vel.iter().enumerate() {
+            finite(&format!("vel[{k}]"), *v)?;
+        }
+        if !(0.0..=60.0).contains(&raw.vel[0]) {
+            return Err(err("vel[0]", format!("start speed must be in [0, 60] m/s, got {}", raw.vel[0])));
+        }
+        let stop_target = match raw.stop_target {
+            None => None,
+            Some(t) => {
+                if !(0..n_lanes as i64).contains(&t.lane) {
+                    return Err(err("stop_target.lane", format!("must be a lane id in [0, {}], got {}", n_lanes - 1, t.lane)));
+                }
+                let s = finite("stop_target.s", t.s)?;
+                if s < 0.0 {
+                    return Err(err("stop_target.s", format!("must be >= 0 m, got {s}")));
+                }
+                Some(StopTarget { lane_id: t.lane as usize, s_m: s })
+            }
+        };
+        Ok(Scene {
+            name: raw.name.unwrap_or_else(|| file_stem(file)),
+            target_speed,
+            waypoints: raw.wp.clone(),
+            lane_width,
+            lanes_left: raw.num_lanes_left as usize,
+            lanes_right: raw.num_lanes_right as usize,
+            obstacles,
+            ego_start: Pose2::new(raw.pose[0], raw.pose[1], raw.pose[2]),
+            ego_twist: Twist { vx: raw.vel[0], vy: raw.vel[1], yaw_rate: raw.vel[2] },
+            stop_target,
+        })
+    }
+}
+
+fn file_stem(file: &str) -> String {
+    let base = file.rsplit(['/', '\\']).next().unwrap_or(file);
+    base.strip_suffix(".json").unwrap_or(base).to_string()
+}
+
+/// What happens to an obstacle predicted past the end of its lane (planner-spec 5.7, Q19).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RoadEnd {
+    /// The published behaviour: poses become NaN and are silently ignored.
+    NanIgnored,
+    /// Predicted poses past the end are dropped; an obstacle whose pose runs past it is removed.
+    Drop,
+}
+
+/// The runtime state of one obstacle, in the scene frame G.
+#[derive(Debug, Clone)]
+pub struct Obstacle {
+    pub size: BoxSize,
+    /// Inflation of the planner's collision boxes on every side [m].
+    pub clearance: f64,
+    /// Current rear-centre pose in G (NaN once past the road end under [`RoadEnd::NanIgnored`]).
+    pub pose: Pose2,
+    /// Body twist as set at start-up: v_x is the table's first speed and is never updated (Q4).
+    pub initial_twist: Twist,
+    /// Lanes that contained the rear centre at start-up (never updated, planner-spec 2.8).
+    pub lane_ids: Vec<usize>,
+    pub speed: SpeedTable,
+    /// Predicted rear-centre poses in G at t_now + i·dt, i = 0..=50 (fewer under `Drop`).
+    pub predicted: Vec<Pose2>,
+    /// Inflated boxes of the predicted poses.
+    pub predicted_boxes: Vec<OrientedBox>,
+    /// False once removed past the road end.
+    pub active: bool,
+}
+
+impl Obstacle {
+    /// Places a scene obstacle on the reference line (planner-spec 5.2).
+    pub fn from_spec(spec: &ObstacleSpec, road: &Road, clearance: f64, lane_ids: Vec<usize>) -> Obstacle {
+        let v0 = spec.speed.first_speed();
+        let f = FrenetState { s: spec.s_m, d: spec.d_m, yaw_f: spec.yaw_f_rad, s_d: v0, ..Default::default() };
+        let c = to_cartesian(&road.reference_spline, &f);
+        Obstacle {
+            size: spec.size,
+            clearance,
+            pose: c.pose,
+            initial_twist: c.twist,
+            lane_ids,
+            speed: spec.speed.clone(),
+            predicted: vec![c.pose],
+            predicted_boxes: vec![OrientedBox::from_rear_pose(&c.pose, spec.size, clearance)],
+            active: true,
+        }
+    }
+
+    /// Predicts 50 steps of `dt_s` ahead from absolute time `t_now_s` along the obstacle's own
+    /// lane (planner-spec 5.4). With `snap_pose` the current pose is replaced by its Frenet
+    /// round trip, as the published code does.
+    pub fn predict(
+        &mut self,
+        road: &Road,
+        t_now_s: f64,
+        dt_s: f64,
+        steps: usize,
+        projection: Projection,
+        road_end: RoadEnd,
+        snap_pose: bool,
+    ) {
+        if !self.active {
+            return;
+        }
+        let lane_id = self.lane_ids.first().copied().unwrap_or(0);
+        let Some(lane) = road.lanes.get(lane_id) else {
+            self.active = false;
+            return;
+        };
+        let spline = &lane.spline_world;
+        self.predicted.clear();
+        self.predicted_boxes.clear();
+        if !self.pose.is_finite() {
+            let nan = Pose2::new(f64::NAN, f64::NAN, f64::NAN);
+            for _ in 0..=steps {
+                self.predicted.push(nan);
+                self.predicted_boxes.push(OrientedBox::from_rear_pose(&nan, self.size, self.clearance));
+            }
+            return;
+        }
+        let start = CartesianState { pose: self.pose, twist: self.initial_twist, ..Default::default() };
+        let mut f = to_frenet(spline, &start, projection);
+        let (s_end, yaw_f) = (spline.s_end(), f.yaw_f);
+        let (sin_f, cos_f) = yaw_f.sin_cos();
+        for i in 0..=steps {
+            if i > 0 {
+                let v = self.speed.speed_at(t_now_s + i as f64 * dt_s);
+                f.s += v * dt_s * cos_f;
+                f.d += v * dt_s * sin_f;
+            }
+            if road_end == RoadEnd::Drop && f.s > s_end {
+                break;
+            }
+            let p = to_cartesian(spline, &FrenetState { s: f.s, d: f.d, yaw_f, ..Default::default() }).pose;
+            self.predicted.push(p);
+            self.predicted_boxes.push(OrientedBox::from_rear_pose(&p, self.size, self.clearance));
+        }
+        match self.predicted.first() {
+            None => self.active = false,
+            Some(p0) if snap_pose => self.pose = *p0,
+            Some(_) => {}
+        }
+    }
+
+    /// Advances to the next frame: the pose becomes the prediction at index 1 (planner-spec 5.5).
+    pub fn advance(&mut self) {
+        if !self.active {
+            return;
+        }
+        match self.predicted.get(1) {
+            Some(p) => self.pose = *p,
+            None => self.active = false,
+        }
+    }
+
+    /// The obstacle's true box (no clearance) at its current pose.
+    pub fn true_box(&self) -> OrientedBox {
+        OrientedBox::from_rear_pose(&self.pose, self.size, 0.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn speed_table_interpolates_and_extrapolates() {
+        let t = SpeedTable::new(&[[10.0, 3.0], [0.0, 1.0]]);
+        assert_eq!(t.speed_at(-1.0), 1.0);
+        assert_eq!(t.speed_at(0.0), 1.0);
+        assert!((t.speed_at(5.0) - 2.0).abs() < 1e-12);
+        assert_eq!(t.speed_at(10.0), 3.0);
+        assert_eq!(t.speed_at(12.0), 3.0);
+        let dup = SpeedTable::new(&[[0.0, 0.0], [0.0, 2.0]]);
+        assert_eq!(dup.speed_at(4.0), 2.0, "duplicate keys collapse, last one wins");
+    }
+
+    #[test]
+    fn bad_fields_are_named() {
+        let ok = r#"{"target_speed": 20, "wp": [[0,0],[50,10]], "lane_width": 4, "num_lanes_left": 0,
+            "num_lanes_right": 1, "obs": [], "pose": [0,0,0], "vel": [5,0,0]}"#;
+        assert!(Scene::from_json(ok, "x.json").is_ok());
+        let narrow = ok.replace("\"lane_width\": 4", "\"lane_width\": 1.5");
+        let e = Scene::from_json(&narrow, "x.json").unwrap_err().to_string();
+        assert!(e.contains("x.json") && e.contains("lane_width") && e.contains("1.86"), "{e}");
+        let one = ok.replace("[[0,0],[50,10]]", "[[0,0]]");
+        let e = Scene::from_json(&one, "x.json").unwrap_err().to_string();
+        assert!(e.contains("`wp`") && e.contains("at least 2"), "{e}");
+        let unknown = ok.replace("\"obs\"", "\"obstacles\": [], \"obs\"");
+        let e = Scene::from_json(&unknown, "x.json").unwrap_err().to_string();
+        assert!(e.contains("unknown field `obstacles`"), "{e}");
+    }
+}
