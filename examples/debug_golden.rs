@@ -13,3 +13,5 @@ fn main() {
         println!("{},{:.9},{:.9},{:.9},{:.9},{:.9},{},{},{:.9},{:?},{:.6}", r.frame, r.t, r.truth.pose.x, r.truth.pose.y, r.truth.pose.yaw, r.truth.twist.vx, r.lane_id, r.mode.label(), r.cost, r.lane_costs, r.min_gap);
     }
 }
+#[allow(dead_code)]
+fn counts() {}

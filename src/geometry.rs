@@ -123,7 +123,8 @@ impl OrientedBox {
         }
         let mid_x = (front + rear) / 2.0;
         let centre = Vector2::new(c * mid_x + pose.x, s * mid_x + pose.y);
-        let radius = 0.5 * (front - rear).hypot(2.0 * half_w);
+        let (len, wid) = (front - rear, 2.0 * half_w);
+        let radius = 0.5 * (len * len + wid * wid).sqrt();
         OrientedBox { corners, aabb, centre, radius }
     }
 
@@ -190,26 +191,37 @@ fn project(corners: &[Vector2<f64>; 4], axis: &Vector2<f64>) -> (f64, f64) {
     (lo, hi)
 }
 
+/// Smallest corner-to-edge distance [m]. The minimum is taken over squared distances and
+/// rooted once: `sqrt` is monotone, so this equals the minimum of the distances bit for bit.
 fn corners_to_edges(points: &[Vector2<f64>; 4], polygon: &[Vector2<f64>; 4]) -> f64 {
     let mut best = f64::MAX;
     for p in points {
         for i in 0..4 {
-            let d = point_segment_distance(p, &polygon[i], &polygon[(i + 1) % 4]);
-            if d < best {
-                best = d;
+            let d2 = point_segment_distance_squared(p, &polygon[i], &polygon[(i + 1) % 4]);
+            if d2 < best {
+                best = d2;
             }
         }
     }
-    best
+    if best == f64::MAX {
+        best
+    } else {
+        best.sqrt()
+    }
 }
 
-/// Distance from point `p` to the segment `a`–`b` [m] (projection clamped to the end points).
-pub fn point_segment_distance(p: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
+#[inline]
+fn point_segment_distance_squared(p: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
     let ab = b - a;
     let len2 = ab.norm_squared();
     let t = if len2 > 0.0 { ((p - a).dot(&ab) / len2).clamp(0.0, 1.0) } else { 0.0 };
     let q = a + ab * t;
-    (p - q).norm()
+    (p - q).norm_squared()
+}
+
+/// Distance from point `p` to the segment `a`–`b` [m] (projection clamped to the end points).
+pub fn point_segment_distance(p: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
+    point_segment_distance_squared(p, a, b).sqrt()
 }
 
 #[cfg(test)]

@@ -145,7 +145,10 @@ pub struct Path {
     pub costs: Costs,
 }
 
-/// Why candidates were rejected or skipped in one lane (planner-spec 4.8).
+/// Why candidates were rejected or skipped in one lane (planner-spec 4.8). Each rejected
+/// candidate counts once: kinematic limits first, then collision (tested while tracing), then
+/// curvature and yaw rate. The published code tests curvature before collision; the set of
+/// rejected candidates is the same, only the reason recorded for a path failing both differs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct CandidateCounts {
     pub generated: u32,
@@ -195,7 +198,7 @@ struct Candidate {
     d_end: f64,
     end_value: f64,
     horizon_s: f64,
-    /// Following horizon for the short-path heading correction [s].
+    /// Stop point s_f of a following candidate [m] (NaN for velocity keeping).
     stop_point: f64,
     cheap: f64,
 }
@@ -383,42 +386,130 @@ struct Geometry {
     curvature: Vec<f64>,
 }
 
-fn geometry(
+/// Why tracing a candidate stopped early.
+enum TraceStop {
+    /// Fewer than two samples inside the spline.
+    OffSpline,
+    Collision,
+}
+
+/// The short-path heading correction of following paths (planner-spec 4.7): headings turn
+/// linearly from the start heading to the lane heading at the last converted sample.
+struct HeadingFix<'a> {
+    yaw_start: f64,
+    horizon_s: f64,
+    n_inside: usize,
+    times: &'a [f64],
+}
+
+/// Converts Frenet samples to Cartesian positions on demand (planner-spec 4.6): stops at the
+/// first sample outside the spline.
+struct Converter<'a> {
+    spline: &'a Spline2d,
+    d: &'a [f64],
+    s: &'a [f64],
+    x: Vec<f64>,
+    y: Vec<f64>,
+    done: bool,
+    last_ref_yaw: f64,
+}
+
+impl Converter<'_> {
+    /// Whether sample `k` exists (converting samples up to it if needed).
+    #[inline]
+    fn ensure(&mut self, k: usize) -> bool {
+        while self.x.len() <= k && !self.done {
+            let i = self.x.len();
+            match (i < self.s.len()).then(|| self.spline.position_heading(self.s[i])).flatten() {
+                Some((rx, ry, ryaw)) => {
+                    let (px, py) = offset_point(rx, ry, ryaw, self.d[i]);
+                    self.x.push(px);
+                    self.y.push(py);
+                    self.last_ref_yaw = ryaw;
+                }
+                None => self.done = true,
+            }
+        }
+        k < self.x.len()
+    }
+
+    #[inline]
+    fn chord_heading(&self, k: usize) -> f64 {
+        wrap_angle((self.y[k + 1] - self.y[k]).atan2(self.x[k + 1] - self.x[k]))
+    }
+}
+
+/// Traces one candidate: Cartesian conversion, headings, ego boxes and the collision test at
+/// every sample, stopping at the first collision (planner-spec 4.6–4.8). `collides(k, box)`
+/// tests the ego box at sample k. The boxes of a collision-free path are left in `ego_boxes`.
+fn trace_candidate(
     spline: &Spline2d,
     lat: &Profile1d,
     lon: &Profile1d,
+    fix: Option<HeadingFix<'_>>,
     curvature_angle: CurvatureAngle,
-) -> Option<(Geometry, f64)> {
+    ego_boxes: &mut Vec<OrientedBox>,
+    mut collides: impl FnMut(usize, &OrientedBox) -> bool,
+) -> Result<Geometry, TraceStop> {
     let n = lon.value.len();
-    let mut x = Vec::with_capacity(n);
-    let mut y = Vec::with_capacity(n);
-    let mut last_ref_yaw = f64::NAN;
-    for k in 0..n {
-        let r = spline.ref_point(lon.value[k]);
-        if !(r.x.is_finite() && r.y.is_finite()) {
-            break;
+    let mut conv = Converter {
+        spline,
+        d: &lat.value,
+        s: &lon.value,
+        x: Vec::with_capacity(n),
+        y: Vec::with_capacity(n),
+        done: false,
+        last_ref_yaw: f64::NAN,
+    };
+    if !conv.ensure(1) {
+        return Err(TraceStop::OffSpline);
+    }
+    ego_boxes.clear();
+    let mut yaw: Vec<f64> = Vec::with_capacity(n);
+    let mut check = |k: usize, x: f64, y: f64, heading: f64| -> Result<(), TraceStop> {
+        let e = OrientedBox::from_rear_pose(&Pose2::new(x, y, heading), EGO_SIZE, 0.0);
+        if collides(k, &e) {
+            return Err(TraceStop::Collision);
         }
-        let (px, py) = offset_point(&r, lat.value[k]);
-        x.push(px);
-        y.push(py);
-        last_ref_yaw = r.yaw;
+        ego_boxes.push(e);
+        Ok(())
+    };
+    match &fix {
+        None => {
+            // Sample by sample: a colliding candidate costs only the samples up to the collision.
+            let mut k = 0;
+            while conv.ensure(k) {
+                let heading = if conv.ensure(k + 1) { conv.chord_heading(k) } else { yaw[k - 1] };
+                yaw.push(heading);
+                check(k, conv.x[k], conv.y[k], heading)?;
+                k += 1;
+            }
+        }
+        Some(f) => {
+            while conv.ensure(conv.x.len()) {}
+            let yaw_end = wrap_angle(conv.last_ref_yaw);
+            let rate = wrap_angle(yaw_end - f.yaw_start) / f.horizon_s;
+            for k in 0..conv.x.len() {
+                let heading = if k < f.n_inside { wrap_angle(f.yaw_start + rate * f.times[k]) } else { yaw_end };
+                yaw.push(heading);
+                check(k, conv.x[k], conv.y[k], heading)?;
+            }
+        }
     }
-    let m = x.len();
-    if m < 2 {
-        return None;
-    }
-    let mut yaw = Vec::with_capacity(m);
+    let m = conv.x.len();
+    // Step lengths and curvature from the finite-difference headings (uncorrected by the fix).
     let mut ds = Vec::with_capacity(m);
+    let mut chord_yaw = Vec::with_capacity(m);
     for k in 0..m - 1 {
-        let (dx, dy) = (x[k + 1] - x[k], y[k + 1] - y[k]);
-        yaw.push(wrap_angle(dy.atan2(dx)));
-        ds.push(dx.hypot(dy));
+        let (dx, dy) = (conv.x[k + 1] - conv.x[k], conv.y[k + 1] - conv.y[k]);
+        ds.push((dx * dx + dy * dy).sqrt());
+        chord_yaw.push(if fix.is_none() { yaw[k] } else { conv.chord_heading(k) });
     }
-    yaw.push(yaw[m - 2]);
     ds.push(ds[m - 2]);
+    chord_yaw.push(chord_yaw[m - 2]);
     let mut curvature = Vec::with_capacity(m - 1);
     for k in 0..m - 1 {
-        let mut delta = yaw[k + 1] - yaw[k];
+        let mut delta = chord_yaw[k + 1] - chord_yaw[k];
         match curvature_angle {
             CurvatureAngle::Fold => {
                 if delta > FRAC_PI_2 {
@@ -431,7 +522,7 @@ fn geometry(
         }
         curvature.push(if ds[k] > 0.1 { delta / ds[k] } else { 0.0 });
     }
-    Some((Geometry { x, y, yaw, ds, curvature }, last_ref_yaw))
+    Ok(Geometry { x: conv.x, y: conv.y, yaw, ds, curvature })
 }
 
 /// Plans one lane (planner-spec 4 and 6) and adds the lane-change cost to its best.
@@ -566,20 +657,28 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples) 
             }
         }
         let (lat, lon) = (&lats[c.lat], &lons[c.lon]);
-        let Some((mut g, last_ref_yaw)) = geometry(spline, lat, lon, sw.curvature_angle) else {
-            counts.off_spline += 1;
-            continue;
+        let fix = (c.mode == Mode::Following && (c.stop_point - s0).abs() < SHORT_PATH_M).then(|| HeadingFix {
+            yaw_start,
+            horizon_s: c.horizon_s,
+            n_inside: times.inside(c.horizon_s),
+            times: &times.t,
+        });
+        let traced = trace_candidate(spline, lat, lon, fix, sw.curvature_angle, &mut ego_boxes, |k, e| {
+            req.obstacles.iter().any(|ob| ob.boxes.get(k).is_some_and(|o| !e.circles_apart(o) && e.overlaps(o)))
+        });
+        let g = match traced {
+            Ok(g) => g,
+            Err(TraceStop::OffSpline) => {
+                counts.off_spline += 1;
+                continue;
+            }
+            Err(TraceStop::Collision) => {
+                counts.evaluated += 1;
+                counts.collision += 1;
+                continue;
+            }
         };
         counts.evaluated += 1;
-        if c.mode == Mode::Following && (c.stop_point - s0).abs() < SHORT_PATH_M {
-            // Short-path heading correction (planner-spec 4.7).
-            let yaw_end = wrap_angle(last_ref_yaw);
-            let rate = wrap_angle(yaw_end - yaw_start) / c.horizon_s;
-            let n_in = times.inside(c.horizon_s);
-            for (k, yaw) in g.yaw.iter_mut().enumerate() {
-                *yaw = if k < n_in { wrap_angle(yaw_start + rate * times.t[k]) } else { yaw_end };
-            }
-        }
         if g.curvature.iter().any(|&v| exceeds(v, h.max_curvature, sw.limit_compare)) {
             counts.too_curved += 1;
             continue;
@@ -588,18 +687,11 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples) 
             counts.yaw_rate += 1;
             continue;
         }
-        ego_boxes.clear();
-        for k in 0..g.x.len() {
-            ego_boxes.push(OrientedBox::from_rear_pose(&Pose2::new(g.x[k], g.y[k], g.yaw[k]), EGO_SIZE, 0.0));
-        }
-        let collides = req.obstacles.iter().any(|ob| {
-            ego_boxes.iter().zip(&ob.boxes).any(|(e, o)| !e.circles_apart(o) && e.overlaps(o))
-        });
-        if collides {
-            counts.collision += 1;
-            continue;
-        }
+        // Obstacle cost, summed obstacle by obstacle as published; abandoned as soon as the
+        // partial sum already makes this candidate worse than the best (the terms are >= 0).
+        let bound = best.as_ref().map_or(f64::INFINITY, |b| b.0);
         let mut c_o = 0.0;
+        let mut abandoned = false;
         for ob in req.obstacles {
             for (e, o) in ego_boxes.iter().zip(&ob.boxes) {
                 let dist = e.distance(o);
@@ -607,6 +699,13 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples) 
                     c_o += 1.0 / dist;
                 }
             }
+            if c.cheap + h.ko * c_o > bound {
+                abandoned = true;
+                break;
+            }
+        }
+        if abandoned {
+            continue;
         }
         let total = c.cheap + h.ko * c_o;
         let better = match &best {

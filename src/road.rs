@@ -75,6 +75,13 @@ impl Spline1d {
         Some((i, t - self.x[i]))
     }
 
+    /// Value and slope on segment `i` at offset `u` (the same arithmetic as `eval3`).
+    #[inline]
+    fn value_slope(&self, i: usize, u: f64) -> (f64, f64) {
+        let (a, b, c, d) = (self.a[i], self.b[i], self.c[i], self.d[i]);
+        (a + b * u + c * u * u + d * u * u * u, b + 2.0 * c * u + 3.0 * d * u * u)
+    }
+
     #[inline]
     fn eval3(&self, t: f64) -> (f64, f64, f64) {
         match self.segment(t) {
@@ -96,12 +103,6 @@ pub struct RefPoint {
     pub yaw: f64,
     /// Curvature κ [1/m], positive when turning left.
     pub kappa: f64,
-}
-
-impl RefPoint {
-    fn is_finite(&self) -> bool {
-        self.x.is_finite() && self.y.is_finite()
-    }
 }
 
 /// How Cartesian points are projected onto a spline (planner-spec 2.4).
@@ -186,6 +187,16 @@ impl Spline2d {
     #[inline]
     pub fn position(&self, s: f64) -> (f64, f64) {
         (self.sx.eval3(s).0, self.sy.eval3(s).0)
+    }
+
+    /// Position and heading at `s` from one segment look-up (no curvature); None outside the
+    /// range. The same values as [`Spline2d::ref_point`], bit for bit.
+    #[inline]
+    pub fn position_heading(&self, s: f64) -> Option<(f64, f64, f64)> {
+        let (i, u) = self.sx.segment(s)?;
+        let (x, dx) = self.sx.value_slope(i, u);
+        let (y, dy) = self.sy.value_slope(i, u);
+        Some((x, y, dy.atan2(dx)))
     }
 
     /// Position, heading and curvature at `s`; NaN outside the range.
@@ -384,8 +395,9 @@ pub fn from_frenet_at(r: &RefPoint, f: &FrenetState) -> CartesianState {
 /// Position of the point at arc length `s` and lateral offset `d` with the normal written as
 /// (cos(θ + π/2), sin(θ + π/2)), exactly as the trajectory conversion of planner-spec 4.6 does.
 #[inline]
-pub fn offset_point(r: &RefPoint, d: f64) -> (f64, f64) {
-    (r.x + d * (r.yaw + FRAC_PI_2).cos(), r.y + d * (r.yaw + FRAC_PI_2).sin())
+pub fn offset_point(x: f64, y: f64, yaw: f64, d: f64) -> (f64, f64) {
+    let (sn, cs) = (yaw + FRAC_PI_2).sin_cos();
+    (x + d * cs, y + d * sn)
 }
 
 /// Shifts every waypoint sideways by `offset_m` (left positive) along the normal of the
