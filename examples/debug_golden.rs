@@ -10,7 +10,7 @@ fn main() {
     let ep = run(&scene, &prof, &SensorModel::default(), &EpisodeConfig::default(), EpisodeSeed::default()).unwrap();
     println!("outcome {:?} frames {} end {}", ep.outcome, ep.frames, ep.end_time);
     for r in &ep.records {
-        println!("{},{:.9},{:.9},{:.9},{:.9},{:.9},{},{},{:.9},{:?},{:.6}", r.frame, r.t, r.truth.pose.x, r.truth.pose.y, r.truth.pose.yaw, r.truth.twist.vx, r.lane_id, r.mode.label(), r.cost, r.lane_costs, r.min_gap);
+        println!("{},{:.9},{:.9},{:.9},{:.9},{:.9},{},{},{:.9},{:?},{:.6}", r.frame, r.t, r.truth.pose.x, r.truth.pose.y, r.truth.pose.yaw, r.truth.twist.vx, r.lane_id, r.mode.label(), r.cost, r.lane_bests.iter().map(|b| b.map(|b| b.costs.total)).collect::<Vec<_>>(), r.min_gap);
     }
 }
 #[allow(dead_code)]

@@ -6,7 +6,10 @@
 //! obstacles (exact relative to the truth) and the *estimated* start state.
 
 use crate::geometry::{wrap_angle, OrientedBox, Pose2};
-use crate::planner::{next_planned_state, plan_lane, select_across_lanes, LanePlan, LaneView, Mode, PerceivedObstacle, PlanRequest, TimeSamples};
+use crate::planner::{
+    next_planned_state, plan_lane, select_across_lanes, Costs, LanePlan, LaneView, Mode, Path, PerceivedObstacle, PlanRequest,
+    TimeSamples,
+};
 use crate::profile::{InitialHeading, LeaderSpeed, ObstaclePrediction, PoseUpdate, Profile};
 use crate::road::{first_chord_heading, points_to_local, CartesianState, Road, RoadError, Spline2d};
 use crate::scene::{Obstacle, Scene, EGO_SIZE};
@@ -42,11 +45,18 @@ pub struct EpisodeConfig {
     pub estimator: Estimator,
     /// Largest number of planning frames.
     pub frame_limit: usize,
+    /// Keep every lane's best path and per-offset candidates in each record (for pictures).
+    pub collect_candidates: bool,
 }
 
 impl Default for EpisodeConfig {
     fn default() -> Self {
-        EpisodeConfig { mode: PlanningMode::Local, estimator: Estimator::PlannedPlusNoise, frame_limit: DEFAULT_FRAME_LIMIT }
+        EpisodeConfig {
+            mode: PlanningMode::Local,
+            estimator: Estimator::PlannedPlusNoise,
+            frame_limit: DEFAULT_FRAME_LIMIT,
+            collect_candidates: false,
+        }
     }
 }
 
@@ -103,8 +113,16 @@ pub struct FrameRecord {
     pub mode: Mode,
     /// Total cost of the selected path (lane-change cost included).
     pub cost: f64,
-    /// Per-lane best costs (None for lanes without a feasible path).
-    pub lane_costs: Vec<Option<f64>>,
+    /// End speed [m/s] (VK) or stop point s_f [m] (FLW) of the selected path.
+    pub end_value: f64,
+    /// Horizon T of the selected path [s].
+    pub horizon_s: f64,
+    /// Per-lane summary of the lane's best (None for lanes without a feasible path).
+    pub lane_bests: Vec<Option<LaneBest>>,
+    /// With `collect_candidates`: every lane's best path, in the planning frame.
+    pub lane_paths: Vec<Option<Path>>,
+    /// With `collect_candidates`: per-offset candidates of every lane (planner-spec 4.12).
+    pub candidates: Vec<Path>,
     /// Planning start state in the planning frame (P_k in local mode, G in global mode).
     pub init: CartesianState,
     /// Pose-change error ε of the step into this frame, in the frame of the step's start.
@@ -126,6 +144,21 @@ pub struct FrameRecord {
     pub obstacles_nan: usize,
     /// Planned next state (in the planning frame).
     pub planned_next: CartesianState,
+}
+
+/// The summary of one lane's best path at one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LaneBest {
+    pub mode: Mode,
+    pub d_end: f64,
+    /// End speed [m/s] (VK) or stop point [m] (FLW).
+    pub end_value: f64,
+    /// Frenet s and ṡ at the last sample [m, m/s].
+    pub s_end: f64,
+    pub s_d_end: f64,
+    pub costs: Costs,
+    /// Arc length of the lane's leader [m].
+    pub leader_s: Option<f64>,
 }
 
 /// Why an episode ended and everything recorded on the way.
@@ -327,7 +360,7 @@ pub fn run(
                 target_speed: scene.target_speed,
                 stop_target: scene.stop_target,
             };
-            plans.push(plan_lane(&req, profile, &times));
+            plans.push(plan_lane(&req, profile, &times, config.collect_candidates));
             local_splines.push(spline);
         }
         if goal {
@@ -348,7 +381,24 @@ pub fn run(
             lane_id: best.lane_id,
             mode: best.mode,
             cost: best.costs.total,
-            lane_costs: plans.iter().map(|p| p.best.as_ref().map(|b| b.costs.total)).collect(),
+            end_value: best.end_value,
+            horizon_s: best.costs.horizon_s,
+            lane_bests: plans
+                .iter()
+                .map(|p| {
+                    p.best.as_ref().map(|b| LaneBest {
+                        mode: b.mode,
+                        d_end: b.d_end,
+                        end_value: b.end_value,
+                        s_end: b.s[b.s.len() - 1],
+                        s_d_end: b.s_d[b.s_d.len() - 1],
+                        costs: b.costs,
+                        leader_s: p.leader_s,
+                    })
+                })
+                .collect(),
+            lane_paths: if config.collect_candidates { plans.iter().map(|p| p.best.clone()).collect() } else { Vec::new() },
+            candidates: if config.collect_candidates { plans.iter().flat_map(|p| p.per_offset.iter().cloned()).collect() } else { Vec::new() },
             init: start,
             eps: last_eps,
             step: last_step,

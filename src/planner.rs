@@ -14,11 +14,13 @@
 
 use crate::geometry::{wrap_angle, OrientedBox, Pose2};
 use crate::poly::Poly5;
-use crate::profile::{CurvatureAngle, LateralOffsets, LeaderSelection, LimitCompare, Profile, TimeGrid};
+use crate::profile::{CurvatureAngle, LateralOffsets, LeaderSelection, LimitCompare, Profile, StationaryHeading, TimeGrid};
 use crate::road::{offset_point, to_cartesian, to_frenet, CartesianState, FrenetState, Spline2d, Twist};
 use crate::scene::{StopTarget, EGO_SIZE};
 use std::f64::consts::{FRAC_PI_2, PI};
 
+/// Steps shorter than this count as "no motion" for [`StationaryHeading::HoldPrevious`] [m].
+const STATIONARY_STEP_M: f64 = 1e-6;
 /// Trajectory length of every candidate [s] (planner-spec 1.4).
 pub const TRAJECTORY_LENGTH_S: f64 = 5.0;
 /// Paths whose Frenet s advances less than this are "short" (planner-spec 4.7, 7.3) [m].
@@ -171,8 +173,10 @@ pub struct LanePlan {
     /// The lane's best path with the lane-change cost added, or None if nothing is feasible.
     pub best: Option<Path>,
     pub counts: CandidateCounts,
-    /// Whether the lane had a leader (and so following candidates).
+    /// Arc length of the lane's leader, if it had one (and so following candidates) [m].
     pub leader_s: Option<f64>,
+    /// With `collect_all`: the cheapest feasible candidate per end offset (planner-spec 4.12).
+    pub per_offset: Vec<Path>,
 }
 
 /// A one-dimensional sampled profile (lateral d(t) or longitudinal s(t)).
@@ -410,6 +414,8 @@ struct Converter<'a> {
     s: &'a [f64],
     x: Vec<f64>,
     y: Vec<f64>,
+    /// Lane heading at each converted sample [rad].
+    ref_yaw: Vec<f64>,
     done: bool,
     last_ref_yaw: f64,
 }
@@ -425,6 +431,7 @@ impl Converter<'_> {
                     let (px, py) = offset_point(rx, ry, ryaw, self.d[i]);
                     self.x.push(px);
                     self.y.push(py);
+                    self.ref_yaw.push(ryaw);
                     self.last_ref_yaw = ryaw;
                 }
                 None => self.done = true,
@@ -437,6 +444,12 @@ impl Converter<'_> {
     fn chord_heading(&self, k: usize) -> f64 {
         wrap_angle((self.y[k + 1] - self.y[k]).atan2(self.x[k + 1] - self.x[k]))
     }
+
+    #[inline]
+    fn step_length(&self, k: usize) -> f64 {
+        let (dx, dy) = (self.x[k + 1] - self.x[k], self.y[k + 1] - self.y[k]);
+        (dx * dx + dy * dy).sqrt()
+    }
 }
 
 /// Traces one candidate: Cartesian conversion, headings, ego boxes and the collision test at
@@ -448,6 +461,7 @@ fn trace_candidate(
     lon: &Profile1d,
     fix: Option<HeadingFix<'_>>,
     curvature_angle: CurvatureAngle,
+    stationary: StationaryHeading,
     ego_boxes: &mut Vec<OrientedBox>,
     mut collides: impl FnMut(usize, &OrientedBox) -> bool,
 ) -> Result<Geometry, TraceStop> {
@@ -458,6 +472,7 @@ fn trace_candidate(
         s: &lon.value,
         x: Vec::with_capacity(n),
         y: Vec::with_capacity(n),
+        ref_yaw: Vec::with_capacity(n),
         done: false,
         last_ref_yaw: f64::NAN,
     };
@@ -479,7 +494,18 @@ fn trace_candidate(
             // Sample by sample: a colliding candidate costs only the samples up to the collision.
             let mut k = 0;
             while conv.ensure(k) {
-                let heading = if conv.ensure(k + 1) { conv.chord_heading(k) } else { yaw[k - 1] };
+                let heading = if !conv.ensure(k + 1) {
+                    yaw[k - 1]
+                } else if stationary == StationaryHeading::HoldPrevious && conv.step_length(k) < STATIONARY_STEP_M {
+                    // No motion: keep the previous heading (the lane heading at the first sample).
+                    if k == 0 {
+                        wrap_angle(conv.ref_yaw[0])
+                    } else {
+                        yaw[k - 1]
+                    }
+                } else {
+                    conv.chord_heading(k)
+                };
                 yaw.push(heading);
                 check(k, conv.x[k], conv.y[k], heading)?;
                 k += 1;
@@ -526,7 +552,10 @@ fn trace_candidate(
 }
 
 /// Plans one lane (planner-spec 4 and 6) and adds the lane-change cost to its best.
-pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples) -> LanePlan {
+///
+/// With `collect_all` every feasible candidate is evaluated (no pruning) and the per-offset
+/// bests of planner-spec 4.12 are returned too; the selected path is the same either way.
+pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, collect_all: bool) -> LanePlan {
     let h = &profile.hyper;
     let sw = &profile.switches;
     let spline = req.lane.spline;
@@ -647,11 +676,13 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples) 
     order.sort_by(|&a, &b| cands[a].cheap.total_cmp(&cands[b].cheap).then(a.cmp(&b)));
 
     let mut best: Option<(f64, usize, Geometry, f64)> = None;
+    // With `collect_all`, every feasible candidate is evaluated and kept (for pictures, 4.12).
+    let mut feasible: Vec<(f64, usize, Geometry, f64)> = Vec::new();
     let mut ego_boxes: Vec<OrientedBox> = Vec::with_capacity(times.t.len());
     for (rank, &i) in order.iter().enumerate() {
         let c = &cands[i];
         if let Some((best_total, ..)) = &best {
-            if c.cheap > *best_total {
+            if !collect_all && c.cheap > *best_total {
                 counts.pruned += (order.len() - rank) as u32;
                 break;
             }
@@ -663,7 +694,7 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples) 
             n_inside: times.inside(c.horizon_s),
             times: &times.t,
         });
-        let traced = trace_candidate(spline, lat, lon, fix, sw.curvature_angle, &mut ego_boxes, |k, e| {
+        let traced = trace_candidate(spline, lat, lon, fix, sw.curvature_angle, sw.stationary_heading, &mut ego_boxes, |k, e| {
             req.obstacles.iter().any(|ob| ob.boxes.get(k).is_some_and(|o| !e.circles_apart(o) && e.overlaps(o)))
         });
         let g = match traced {
@@ -689,7 +720,7 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples) 
         }
         // Obstacle cost, summed obstacle by obstacle as published; abandoned as soon as the
         // partial sum already makes this candidate worse than the best (the terms are >= 0).
-        let bound = best.as_ref().map_or(f64::INFINITY, |b| b.0);
+        let bound = if collect_all { f64::INFINITY } else { best.as_ref().map_or(f64::INFINITY, |b| b.0) };
         let mut c_o = 0.0;
         let mut abandoned = false;
         for ob in req.obstacles {
@@ -712,59 +743,99 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples) 
             None => true,
             Some((bt, bi, ..)) => total < *bt || (total == *bt && i > *bi),
         };
-        if better {
+        if collect_all {
+            if better {
+                best = Some((total, i, clone_geometry(&g), c_o));
+            }
+            feasible.push((total, i, g, c_o));
+        } else if better {
             best = Some((total, i, g, c_o));
         }
     }
 
-    let best = best.map(|(total, i, g, c_o)| {
+    let c_lane = match req.previous_lane {
+        Some(prev) => (req.lane.id as f64 - prev as f64).abs(),
+        None => req.lane.id as f64 + 1.0,
+    };
+    let build = |total: f64, i: usize, g: Geometry, c_o: f64, c_lane: f64| -> Path {
         let c = &cands[i];
-        let (lat, lon) = (&lats[c.lat], &lons[c.lon]);
-        let c_lane = match req.previous_lane {
-            Some(prev) => (req.lane.id as f64 - prev as f64).abs(),
-            None => req.lane.id as f64 + 1.0,
-        };
-        let costs = Costs {
-            c_d: lat.raw[0],
-            c_ed: lat.raw[1],
-            c_d_dot: lat.raw[2],
-            c_d_ddot: lat.raw[3],
-            c_d_dddot: lat.raw[4],
-            c_lat: lat.cost,
-            c_s_ddot: lon.raw[0],
-            c_s_dddot: lon.raw[1],
-            horizon_s: c.horizon_s,
-            end_speed_error: if c.mode == Mode::VelocityKeeping { lon.raw[3] } else { 0.0 },
-            end_s_error: if c.mode == Mode::Following { lon.raw[3] } else { 0.0 },
-            c_eff: lon.raw[2],
-            c_lon: lon.cost,
-            c_o,
-            c_lane,
-            total: total + h.klane * c_lane,
-        };
-        Path {
-            lane_id: req.lane.id,
-            mode: c.mode,
-            d_end: c.d_end,
-            end_value: c.end_value,
-            t: times.t.clone(),
-            d: lat.value.clone(),
-            d_d: lat.first.clone(),
-            d_dd: lat.second.clone(),
-            d_ddd: lat.third.clone(),
-            s: lon.value.clone(),
-            s_d: lon.first.clone(),
-            s_dd: lon.second.clone(),
-            s_ddd: lon.third.clone(),
-            x: g.x,
-            y: g.y,
-            yaw: g.yaw,
-            ds: g.ds,
-            curvature: g.curvature,
-            costs,
+        build_path(req.lane.id, c, &lats[c.lat], &lons[c.lon], g, times, total + h.klane * c_lane, c_o, c_lane)
+    };
+    let best_index = best.as_ref().map(|b| b.1);
+    let best = best.map(|(total, i, g, c_o)| build(total, i, g, c_o, c_lane));
+    // Per-offset bookkeeping (planner-spec 4.12): group by the end offset rounded to 0.1 m
+    // (half away from zero), keep the cheapest of each group in list order (strict "<"); the
+    // lane's best carries the lane-change cost.
+    feasible.sort_by_key(|f| f.1);
+    let mut groups: Vec<(f64, Path)> = Vec::new();
+    for (total, i, g, c_o) in feasible {
+        let key = (lats[cands[i].lat].value[times.t.len() - 1] * 10.0).round() / 10.0;
+        let lane_cost = if Some(i) == best_index { c_lane } else { 0.0 };
+        let path = build(total, i, g, c_o, lane_cost);
+        match groups.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, p)) if path.costs.total < p.costs.total => *p = path,
+            Some(_) => {}
+            None => groups.push((key, path)),
         }
-    });
-    LanePlan { best, counts, leader_s: leader.map(|l| l.0) }
+    }
+    LanePlan { best, counts, leader_s: leader.map(|l| l.0), per_offset: groups.into_iter().map(|g| g.1).collect() }
+}
+
+fn clone_geometry(g: &Geometry) -> Geometry {
+    Geometry { x: g.x.clone(), y: g.y.clone(), yaw: g.yaw.clone(), ds: g.ds.clone(), curvature: g.curvature.clone() }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn build_path(
+    lane_id: usize,
+    c: &Candidate,
+    lat: &Profile1d,
+    lon: &Profile1d,
+    g: Geometry,
+    times: &TimeSamples,
+    total: f64,
+    c_o: f64,
+    c_lane: f64,
+) -> Path {
+    let costs = Costs {
+        c_d: lat.raw[0],
+        c_ed: lat.raw[1],
+        c_d_dot: lat.raw[2],
+        c_d_ddot: lat.raw[3],
+        c_d_dddot: lat.raw[4],
+        c_lat: lat.cost,
+        c_s_ddot: lon.raw[0],
+        c_s_dddot: lon.raw[1],
+        horizon_s: c.horizon_s,
+        end_speed_error: if c.mode == Mode::VelocityKeeping { lon.raw[3] } else { 0.0 },
+        end_s_error: if c.mode == Mode::Following { lon.raw[3] } else { 0.0 },
+        c_eff: lon.raw[2],
+        c_lon: lon.cost,
+        c_o,
+        c_lane,
+        total,
+    };
+    Path {
+        lane_id,
+        mode: c.mode,
+        d_end: c.d_end,
+        end_value: c.end_value,
+        t: times.t.clone(),
+        d: lat.value.clone(),
+        d_d: lat.first.clone(),
+        d_dd: lat.second.clone(),
+        d_ddd: lat.third.clone(),
+        s: lon.value.clone(),
+        s_d: lon.first.clone(),
+        s_dd: lon.second.clone(),
+        s_ddd: lon.third.clone(),
+        x: g.x,
+        y: g.y,
+        yaw: g.yaw,
+        ds: g.ds,
+        curvature: g.curvature,
+        costs,
+    }
 }
 
 /// Index of the cheapest lane best; ties go to the first (planner-spec 4.10).

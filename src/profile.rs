@@ -79,6 +79,17 @@ pub enum CurvatureAngle {
     Wrap,
 }
 
+/// Heading of path samples that do not move (a following path that stops inside the horizon).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StationaryHeading {
+    /// atan2 of the (zero) step, as published: 0 rad, the planning frame's x axis, so the ego
+    /// boxes of the stopped tail point along the ego frame's x axis in local mode but along the
+    /// scene's x axis in global mode (local and global planning then differ).
+    Chord,
+    /// Keep the previous sample's heading when a step is shorter than 1 µm.
+    HoldPrevious,
+}
+
 /// All compatibility switches of a profile.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Switches {
@@ -97,6 +108,7 @@ pub struct Switches {
     pub waypoint_filter: WaypointFilter,
     pub lane_membership: LaneMembership,
     pub curvature_angle: CurvatureAngle,
+    pub stationary_heading: StationaryHeading,
     /// Replace an obstacle's pose by its snapped Frenet round trip at every prediction.
     pub snap_obstacle_pose: bool,
 }
@@ -195,6 +207,7 @@ mod file {
         pub waypoint_filter: String,
         pub lane_membership: String,
         pub curvature_angle: String,
+        pub stationary_heading: String,
         pub snap_obstacle_pose: bool,
     }
 
@@ -264,6 +277,8 @@ const WAYPOINT_FILTER: &[(&str, WaypointFilter)] =
     &[("collinear_reference", WaypointFilter::CollinearReference), ("dedupe_only", WaypointFilter::DedupeOnly)];
 const LANE_MEMBERSHIP: &[(&str, LaneMembership)] =
     &[("boundary_foot_box", LaneMembership::BoundaryFootBox), ("frenet", LaneMembership::Frenet)];
+const STATIONARY_HEADING: &[(&str, StationaryHeading)] =
+    &[("chord", StationaryHeading::Chord), ("hold_previous", StationaryHeading::HoldPrevious)];
 const CURVATURE_ANGLE: &[(&str, CurvatureAngle)] = &[("fold", CurvatureAngle::Fold), ("wrap", CurvatureAngle::Wrap)];
 
 impl Profile {
@@ -306,6 +321,7 @@ impl Profile {
             waypoint_filter: pick(file, "waypoint_filter", &s.waypoint_filter, WAYPOINT_FILTER)?,
             lane_membership: pick(file, "lane_membership", &s.lane_membership, LANE_MEMBERSHIP)?,
             curvature_angle: pick(file, "curvature_angle", &s.curvature_angle, CURVATURE_ANGLE)?,
+            stationary_heading: pick(file, "stationary_heading", &s.stationary_heading, STATIONARY_HEADING)?,
             snap_obstacle_pose: s.snap_obstacle_pose,
         };
         let h = &raw.hyper;
@@ -380,6 +396,7 @@ impl Profile {
                 waypoint_filter: name_of(s.waypoint_filter, WAYPOINT_FILTER).into(),
                 lane_membership: name_of(s.lane_membership, LANE_MEMBERSHIP).into(),
                 curvature_angle: name_of(s.curvature_angle, CURVATURE_ANGLE).into(),
+                stationary_heading: name_of(s.stationary_heading, STATIONARY_HEADING).into(),
                 snap_obstacle_pose: s.snap_obstacle_pose,
             },
             hyper: file::HyperFile {

@@ -298,7 +298,7 @@ mod tests {
     #[test]
     fn dead_reckoning_without_error_recovers_an_arc() {
         let mut s = Sensors::new(SensorModel::default(), 1, 0);
-        let (v, w, dt) = (10.0, 0.2, 0.1);
+        let (v, w, dt) = (10.0_f64, 0.2_f64, 0.1_f64);
         let th = w * dt;
         let change = Pose2::new(v / w * th.sin(), v / w * (1.0 - th.cos()), th);
         let e = estimate_pose_change(Estimator::DeadReckoningArc, &mut s, &change, 0.0, 0.0, dt);

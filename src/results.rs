@@ -1,0 +1,142 @@
+//! Output files of single episodes: the per-frame trace (CSV) and the summary (JSON). Pure
+//! functions from values to text; the CLI writes the files.
+
+use crate::episode::{Episode, EpisodeConfig, EpisodeSeed};
+use crate::metrics::{EpisodeMetrics, SeriesStats};
+use crate::profile::Profile;
+use crate::scene::Scene;
+use crate::sensors::SensorModel;
+use serde_json::{json, Value};
+use std::fmt::Write;
+
+/// The columns of `trace.csv`, in order.
+pub const TRACE_COLUMNS: &[&str] = &[
+    "frame", "t", "x", "y", "yaw", "vx", "vy", "yaw_rate", "ax", "lane_id", "mode", "cost", "init_x", "init_y",
+    "init_yaw", "init_vx", "eps_x", "eps_y", "eps_yaw", "speed_meas", "yaw_rate_meas", "speed_true", "yaw_rate_true",
+    "est_dx", "est_dy", "est_dyaw", "true_dx", "true_dy", "true_dyaw", "min_gap", "nearest_obstacle", "off_road_m",
+    "s_ref", "d_ref", "obstacles_nan",
+];
+
+/// A float as the shortest text that reads back to the same bits; empty for ±∞ and NaN.
+fn num(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v}")
+    } else {
+        String::new()
+    }
+}
+
+/// The per-frame trace: one row per planning frame (the goal frame is not a row).
+pub fn trace_csv(ep: &Episode) -> String {
+    let mut out = TRACE_COLUMNS.join(",");
+    out.push('\n');
+    for r in &ep.records {
+        let nearest = if r.nearest_obstacle == usize::MAX { String::new() } else { r.nearest_obstacle.to_string() };
+        let fields = [
+            r.frame.to_string(),
+            num(r.t),
+            num(r.truth.pose.x),
+            num(r.truth.pose.y),
+            num(r.truth.pose.yaw),
+            num(r.truth.twist.vx),
+            num(r.truth.twist.vy),
+            num(r.truth.twist.yaw_rate),
+            num(r.truth.accel.ax),
+            r.lane_id.to_string(),
+            r.mode.label().to_string(),
+            num(r.cost),
+            num(r.init.pose.x),
+            num(r.init.pose.y),
+            num(r.init.pose.yaw),
+            num(r.init.twist.vx),
+            num(r.eps.x),
+            num(r.eps.y),
+            num(r.eps.yaw),
+            num(r.step.reading.speed_meas),
+            num(r.step.reading.yaw_rate_meas),
+            num(r.step.true_speed),
+            num(r.step.true_yaw_rate),
+            num(r.step.estimate.x),
+            num(r.step.estimate.y),
+            num(r.step.estimate.yaw),
+            num(r.true_change.x),
+            num(r.true_change.y),
+            num(r.true_change.yaw),
+            num(r.min_gap),
+            nearest,
+            num(r.off_road_m),
+            num(r.s_ref),
+            num(r.d_ref),
+            r.obstacles_nan.to_string(),
+        ];
+        let _ = writeln!(out, "{}", fields.join(","));
+    }
+    out
+}
+
+fn stats_json(s: &SeriesStats) -> Value {
+    json!({ "mean": s.mean, "std": s.std, "max_abs": s.max_abs })
+}
+
+fn opt(v: Option<f64>) -> Value {
+    v.map_or(Value::Null, |x| json!(x))
+}
+
+fn finite_or_null(v: f64) -> Value {
+    if v.is_finite() {
+        json!(v)
+    } else {
+        Value::Null
+    }
+}
+
+/// The settings of a run as JSON (scene, profile, sensors, estimator, mode, seed).
+pub fn settings_json(scene: &Scene, profile: &Profile, sensors: &SensorModel, config: &EpisodeConfig, seed: EpisodeSeed) -> Value {
+    json!({
+        "scene": scene.name,
+        "profile": profile.to_json(),
+        "mode": config.mode.name(),
+        "estimator": config.estimator.name(),
+        "frame_limit": config.frame_limit,
+        "seed": { "master": seed.master, "replicate": seed.replicate },
+        "sensors": {
+            "speed_offset_mps": sensors.speed.offset,
+            "speed_sigma_mps": sensors.speed.sigma,
+            "speed_drift_q": sensors.speed.drift_q,
+            "speed_scale_error": sensors.speed.scale_error,
+            "yaw_rate_offset_radps": sensors.yaw_rate.offset,
+            "yaw_rate_offset_degps": sensors.yaw_rate.offset.to_degrees(),
+            "yaw_rate_sigma_radps": sensors.yaw_rate.sigma,
+            "yaw_rate_sigma_degps": sensors.yaw_rate.sigma.to_degrees(),
+            "yaw_rate_drift_q": sensors.yaw_rate.drift_q,
+            "yaw_rate_scale_error": sensors.yaw_rate.scale_error,
+        },
+    })
+}
+
+/// The summary of one episode: outcome, metrics and the resolved settings.
+pub fn summary_json(ep: &Episode, m: &EpisodeMetrics, settings: Value) -> Value {
+    json!({
+        "outcome": m.outcome.name(),
+        "failure": m.outcome.is_failure(),
+        "frames": m.frames,
+        "end_time": m.end_time,
+        "first_collision_time": opt(m.first_collision_time),
+        "first_off_road_time": opt(m.first_off_road_time),
+        "max_off_road_m": m.max_off_road_m,
+        "min_gap_m": finite_or_null(m.min_gap_m),
+        "lane_changes": m.lane_changes,
+        "divider_crossings_same_lane": m.divider_crossings_same_lane,
+        "eps_x_m": stats_json(&m.eps_x),
+        "eps_y_m": stats_json(&m.eps_y),
+        "eps_yaw_rad": stats_json(&m.eps_yaw),
+        "eps_norm_max": m.eps_norm_max,
+        "heading_scale_m_per_rad": m.heading_scale_m_per_rad,
+        "final_state": {
+            "x": ep.final_truth.pose.x, "y": ep.final_truth.pose.y, "yaw": ep.final_truth.pose.yaw,
+            "vx": ep.final_truth.twist.vx,
+        },
+        "error": ep.error,
+        "settings": settings,
+    })
+}

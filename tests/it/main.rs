@@ -1,0 +1,7 @@
+//! The one integration-test binary: behaviour across modules and of the real `driftsweep`
+//! executable. Run with `cargo test --release` (episodes are slow unoptimised).
+
+mod cli;
+mod golden;
+mod paper;
+mod support;
