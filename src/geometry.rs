@@ -180,6 +180,16 @@ impl OrientedBox {
     }
 }
 
+impl OrientedBox {
+    /// [`OrientedBox::distance`] for boxes already known not to overlap (skips the SAT).
+    pub fn distance_apart(&self, other: &OrientedBox) -> f64 {
+        if !self.is_finite() || !other.is_finite() {
+            return f64::NAN;
+        }
+        corners_to_edges(&self.corners, &other.corners).min(corners_to_edges(&other.corners, &self.corners))
+    }
+}
+
 fn project(corners: &[Vector2<f64>; 4], axis: &Vector2<f64>) -> (f64, f64) {
     let mut lo = f64::INFINITY;
     let mut hi = f64::NEG_INFINITY;

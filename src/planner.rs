@@ -15,7 +15,7 @@
 use crate::geometry::{wrap_angle, OrientedBox, Pose2};
 use crate::poly::Poly5;
 use crate::profile::{CurvatureAngle, LateralOffsets, LeaderSelection, LimitCompare, Profile, StationaryHeading, TimeGrid};
-use crate::road::{offset_point, to_cartesian, to_frenet, CartesianState, FrenetState, Spline2d, Twist};
+use crate::road::{to_cartesian, to_frenet, CartesianState, FrenetState, Spline2d, Twist};
 use crate::scene::{StopTarget, EGO_SIZE};
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -406,18 +406,36 @@ struct HeadingFix<'a> {
     times: &'a [f64],
 }
 
+/// Lane reference points (position, heading, left normal) along one longitudinal profile,
+/// computed on demand and shared by every candidate with that profile: the velocity-keeping
+/// end offsets share their s(t), so the spline is evaluated once per (T, v), not per offset.
+#[derive(Debug, Default, Clone)]
+struct RefSamples {
+    pts: Vec<RefSample>,
+    /// The profile left the spline after `pts.len()` samples.
+    ended: bool,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct RefSample {
+    x: f64,
+    y: f64,
+    yaw: f64,
+    /// (cos, sin) of yaw + π/2, as the published conversion computes the normal.
+    nx: f64,
+    ny: f64,
+}
+
 /// Converts Frenet samples to Cartesian positions on demand (planner-spec 4.6): stops at the
 /// first sample outside the spline.
 struct Converter<'a> {
     spline: &'a Spline2d,
     d: &'a [f64],
     s: &'a [f64],
+    refs: &'a mut RefSamples,
     x: Vec<f64>,
     y: Vec<f64>,
-    /// Lane heading at each converted sample [rad].
-    ref_yaw: Vec<f64>,
     done: bool,
-    last_ref_yaw: f64,
 }
 
 impl Converter<'_> {
@@ -426,18 +444,31 @@ impl Converter<'_> {
     fn ensure(&mut self, k: usize) -> bool {
         while self.x.len() <= k && !self.done {
             let i = self.x.len();
-            match (i < self.s.len()).then(|| self.spline.position_heading(self.s[i])).flatten() {
-                Some((rx, ry, ryaw)) => {
-                    let (px, py) = offset_point(rx, ry, ryaw, self.d[i]);
-                    self.x.push(px);
-                    self.y.push(py);
-                    self.ref_yaw.push(ryaw);
-                    self.last_ref_yaw = ryaw;
+            if i >= self.refs.pts.len() {
+                let next = if self.refs.ended || i >= self.s.len() { None } else { self.spline.position_heading(self.s[i]) };
+                match next {
+                    Some((x, y, yaw)) => {
+                        let (ny, nx) = (yaw + FRAC_PI_2).sin_cos();
+                        self.refs.pts.push(RefSample { x, y, yaw, nx, ny });
+                    }
+                    None => {
+                        self.refs.ended = true;
+                        self.done = true;
+                        break;
+                    }
                 }
-                None => self.done = true,
             }
+            let r = self.refs.pts[i];
+            self.x.push(r.x + self.d[i] * r.nx);
+            self.y.push(r.y + self.d[i] * r.ny);
         }
         k < self.x.len()
+    }
+
+    /// Lane heading at converted sample `k` [rad].
+    #[inline]
+    fn ref_yaw(&self, k: usize) -> f64 {
+        self.refs.pts[k].yaw
     }
 
     #[inline]
@@ -459,6 +490,7 @@ fn trace_candidate(
     spline: &Spline2d,
     lat: &Profile1d,
     lon: &Profile1d,
+    refs: &mut RefSamples,
     fix: Option<HeadingFix<'_>>,
     curvature_angle: CurvatureAngle,
     stationary: StationaryHeading,
@@ -466,16 +498,7 @@ fn trace_candidate(
     mut collides: impl FnMut(usize, &OrientedBox) -> bool,
 ) -> Result<Geometry, TraceStop> {
     let n = lon.value.len();
-    let mut conv = Converter {
-        spline,
-        d: &lat.value,
-        s: &lon.value,
-        x: Vec::with_capacity(n),
-        y: Vec::with_capacity(n),
-        ref_yaw: Vec::with_capacity(n),
-        done: false,
-        last_ref_yaw: f64::NAN,
-    };
+    let mut conv = Converter { spline, d: &lat.value, s: &lon.value, refs, x: Vec::with_capacity(n), y: Vec::with_capacity(n), done: false };
     if !conv.ensure(1) {
         return Err(TraceStop::OffSpline);
     }
@@ -499,7 +522,7 @@ fn trace_candidate(
                 } else if stationary == StationaryHeading::HoldPrevious && conv.step_length(k) < STATIONARY_STEP_M {
                     // No motion: keep the previous heading (the lane heading at the first sample).
                     if k == 0 {
-                        wrap_angle(conv.ref_yaw[0])
+                        wrap_angle(conv.ref_yaw(0))
                     } else {
                         yaw[k - 1]
                     }
@@ -513,7 +536,7 @@ fn trace_candidate(
         }
         Some(f) => {
             while conv.ensure(conv.x.len()) {}
-            let yaw_end = wrap_angle(conv.last_ref_yaw);
+            let yaw_end = wrap_angle(conv.ref_yaw(conv.x.len() - 1));
             let rate = wrap_angle(yaw_end - f.yaw_start) / f.horizon_s;
             for k in 0..conv.x.len() {
                 let heading = if k < f.n_inside { wrap_angle(f.yaw_start + rate * f.times[k]) } else { yaw_end };
@@ -633,18 +656,28 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
                 stops = vec![target.s_m];
             }
         }
+        let mut flw_lats: Vec<(f64, usize)> = Vec::new();
         for &s_f in &stops {
             let t_mid = 2.0 * (s_f - s0).abs() / s0d.abs().max(1.0);
             let t_lo = (t_mid - FOLLOW_T_HALF_WINDOW_S).max(FOLLOW_T_STEP_S);
             let t_hi = t_mid + FOLLOW_T_HALF_WINDOW_S;
             for t_f in inclusive_range(t_lo, t_hi, FOLLOW_T_STEP_S, 1e-6) {
+                // Every following candidate ends at d = 0, so its lateral profile depends on T_lat
+                // alone; horizons beyond 5 s all share T_lat = 5 s.
                 let t_lat = t_f.min(TRAJECTORY_LENGTH_S);
-                let lat_poly = Poly5::quintic(d0, d0d, d0dd, 0.0, 0.0, 0.0, t_lat);
-                lats.push(b.lateral(&lat_poly, t_lat, 0.0));
+                let lat = match flw_lats.iter().find(|(t, _)| *t == t_lat) {
+                    Some(&(_, index)) => index,
+                    None => {
+                        let lat_poly = Poly5::quintic(d0, d0d, d0dd, 0.0, 0.0, 0.0, t_lat);
+                        lats.push(b.lateral(&lat_poly, t_lat, 0.0));
+                        flw_lats.push((t_lat, lats.len() - 1));
+                        lats.len() - 1
+                    }
+                };
                 let lon_poly = Poly5::quintic(s0, s0d, s0dd, s_f, 0.0, 0.0, t_f);
                 lons.push(b.longitudinal(&lon_poly, t_f, Some(s_f), 0.0, s_target));
                 cands.push(Candidate {
-                    lat: lats.len() - 1,
+                    lat,
                     lon: lons.len() - 1,
                     mode: Mode::Following,
                     d_end: 0.0,
@@ -679,6 +712,7 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
     // With `collect_all`, every feasible candidate is evaluated and kept (for pictures, 4.12).
     let mut feasible: Vec<(f64, usize, Geometry, f64)> = Vec::new();
     let mut ego_boxes: Vec<OrientedBox> = Vec::with_capacity(times.t.len());
+    let mut ref_cache: Vec<RefSamples> = vec![RefSamples::default(); lons.len()];
     for (rank, &i) in order.iter().enumerate() {
         let c = &cands[i];
         if let Some((best_total, ..)) = &best {
@@ -694,7 +728,7 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
             n_inside: times.inside(c.horizon_s),
             times: &times.t,
         });
-        let traced = trace_candidate(spline, lat, lon, fix, sw.curvature_angle, sw.stationary_heading, &mut ego_boxes, |k, e| {
+        let traced = trace_candidate(spline, lat, lon, &mut ref_cache[c.lon], fix, sw.curvature_angle, sw.stationary_heading, &mut ego_boxes, |k, e| {
             req.obstacles.iter().any(|ob| ob.boxes.get(k).is_some_and(|o| !e.circles_apart(o) && e.overlaps(o)))
         });
         let g = match traced {
@@ -723,16 +757,17 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
         let bound = if collect_all { f64::INFINITY } else { best.as_ref().map_or(f64::INFINITY, |b| b.0) };
         let mut c_o = 0.0;
         let mut abandoned = false;
-        for ob in req.obstacles {
+        'sum: for ob in req.obstacles {
             for (e, o) in ego_boxes.iter().zip(&ob.boxes) {
-                let dist = e.distance(o);
+                // These pairs passed the collision test just above, so they are apart.
+                let dist = e.distance_apart(o);
                 if dist.is_finite() {
                     c_o += 1.0 / dist;
+                    if c.cheap + h.ko * c_o > bound {
+                        abandoned = true;
+                        break 'sum;
+                    }
                 }
-            }
-            if c.cheap + h.ko * c_o > bound {
-                abandoned = true;
-                break;
             }
         }
         if abandoned {
