@@ -5,9 +5,9 @@
 //! clock, environment or global RNG. The planner only ever receives the perceived lanes and
 //! obstacles (exact relative to the truth) and the *estimated* start state.
 
-use crate::geometry::{wrap_angle, OrientedBox, Pose2};
+use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Pose2};
 use crate::planner::{
-    next_planned_state, plan_lane, select_across_lanes, Costs, LanePlan, LaneView, Mode, Path, PerceivedObstacle, PlanRequest,
+    next_planned_state, plan_lane, select_across_lanes, CandidateCounts, Costs, LanePlan, LaneView, Mode, Path, PerceivedObstacle, PlanRequest,
     TimeSamples,
 };
 use crate::profile::{InitialHeading, LeaderSpeed, ObstaclePrediction, PoseUpdate, Profile};
@@ -119,6 +119,8 @@ pub struct FrameRecord {
     pub horizon_s: f64,
     /// Per-lane summary of the lane's best (None for lanes without a feasible path).
     pub lane_bests: Vec<Option<LaneBest>>,
+    /// Candidate bookkeeping of every lane (generated, rejected by reason, evaluated, pruned).
+    pub lane_counts: Vec<CandidateCounts>,
     /// With `collect_candidates`: every lane's best path, in the planning frame.
     pub lane_paths: Vec<Option<Path>>,
     /// With `collect_candidates`: per-offset candidates of every lane (planner-spec 4.12).
@@ -333,11 +335,10 @@ pub fn run(
                             lane_ids: ob.lane_ids.clone(),
                             pose: ob.pose.to_local(&truth.pose),
                             following_speed,
-                            boxes: ob
-                                .predicted
-                                .iter()
-                                .map(|p| OrientedBox::from_rear_pose(&p.to_local(&truth.pose), ob.size, ob.clearance))
-                                .collect(),
+                            boxes: {
+                                let shape = BoxShape::new(ob.size, ob.clearance);
+                                ob.predicted.iter().map(|p| shape.place(&p.to_local(&truth.pose))).collect()
+                            },
                         },
                         PlanningMode::Global => PerceivedObstacle {
                             lane_ids: ob.lane_ids.clone(),
@@ -397,6 +398,7 @@ pub fn run(
                     })
                 })
                 .collect(),
+            lane_counts: plans.iter().map(|p| p.counts).collect(),
             lane_paths: if config.collect_candidates { plans.iter().map(|p| p.best.clone()).collect() } else { Vec::new() },
             candidates: if config.collect_candidates { plans.iter().flat_map(|p| p.per_offset.iter().cloned()).collect() } else { Vec::new() },
             init: start,

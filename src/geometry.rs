@@ -92,7 +92,7 @@ pub struct BoxSize {
 }
 
 /// An oriented rectangle given by its 4 corners in order (front-left, front-right, rear-right,
-/// rear-left), plus its axis-aligned bounds and bounding circle for quick rejection.
+/// rear-left), with its axis-aligned bounds and bounding circle for quick rejection.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OrientedBox {
     pub corners: [Vector2<f64>; 4],
@@ -104,14 +104,32 @@ pub struct OrientedBox {
     pub radius: f64,
 }
 
-impl OrientedBox {
-    /// The box of a body at `pose` (rear-centre reference) with the given full size, inflated by
-    /// `clearance` [m] on every side (planner-spec 3.7).
-    pub fn from_rear_pose(pose: &Pose2, size: BoxSize, clearance: f64) -> Self {
-        let (s, c) = pose.yaw.sin_cos();
+/// The body-frame shape of a box (full size plus clearance), ready to be placed at many poses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoxShape {
+    front: f64,
+    rear: f64,
+    half_w: f64,
+    mid_x: f64,
+    radius: f64,
+}
+
+impl BoxShape {
+    /// A box of full size `size` whose reference point is the centre of its rear edge, inflated
+    /// by `clearance` [m] on every side (planner-spec 3.7).
+    pub fn new(size: BoxSize, clearance: f64) -> Self {
         let half_w = size.width / 2.0 + clearance;
         let front = size.length + clearance;
         let rear = -clearance;
+        let (len, wid) = (front - rear, 2.0 * half_w);
+        BoxShape { front, rear, half_w, mid_x: (front + rear) / 2.0, radius: 0.5 * (len * len + wid * wid).sqrt() }
+    }
+
+    /// The box at `pose` (rear-centre reference).
+    #[inline]
+    pub fn place(&self, pose: &Pose2) -> OrientedBox {
+        let (s, c) = pose.yaw.sin_cos();
+        let (front, rear, half_w) = (self.front, self.rear, self.half_w);
         let body = [(front, half_w), (front, -half_w), (rear, -half_w), (rear, half_w)];
         let corners = body.map(|(bx, by)| Vector2::new(c * bx - s * by + pose.x, s * bx + c * by + pose.y));
         let mut aabb = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
@@ -121,11 +139,16 @@ impl OrientedBox {
             aabb[2] = aabb[2].min(p.y);
             aabb[3] = aabb[3].max(p.y);
         }
-        let mid_x = (front + rear) / 2.0;
-        let centre = Vector2::new(c * mid_x + pose.x, s * mid_x + pose.y);
-        let (len, wid) = (front - rear, 2.0 * half_w);
-        let radius = 0.5 * (len * len + wid * wid).sqrt();
-        OrientedBox { corners, aabb, centre, radius }
+        let centre = Vector2::new(c * self.mid_x + pose.x, s * self.mid_x + pose.y);
+        OrientedBox { corners, aabb, centre, radius: self.radius }
+    }
+}
+
+impl OrientedBox {
+    /// The box of a body at `pose` (rear-centre reference) with the given full size, inflated by
+    /// `clearance` [m] on every side (planner-spec 3.7).
+    pub fn from_rear_pose(pose: &Pose2, size: BoxSize, clearance: f64) -> Self {
+        BoxShape::new(size, clearance).place(pose)
     }
 
     /// True when any coordinate is NaN or infinite (an obstacle predicted past the road end).
@@ -205,9 +228,12 @@ fn project(corners: &[Vector2<f64>; 4], axis: &Vector2<f64>) -> (f64, f64) {
 /// rooted once: `sqrt` is monotone, so this equals the minimum of the distances bit for bit.
 fn corners_to_edges(points: &[Vector2<f64>; 4], polygon: &[Vector2<f64>; 4]) -> f64 {
     let mut best = f64::MAX;
-    for p in points {
-        for i in 0..4 {
-            let d2 = point_segment_distance_squared(p, &polygon[i], &polygon[(i + 1) % 4]);
+    for i in 0..4 {
+        // The edge from corner i to corner i+1, shared by the four points.
+        let (a, ab) = (&polygon[i], polygon[(i + 1) % 4] - polygon[i]);
+        let len2 = ab.norm_squared();
+        for p in points {
+            let d2 = segment_distance_squared(p, a, &ab, len2);
             if d2 < best {
                 best = d2;
             }
@@ -220,13 +246,18 @@ fn corners_to_edges(points: &[Vector2<f64>; 4], polygon: &[Vector2<f64>; 4]) -> 
     }
 }
 
+/// Squared distance from `p` to the segment from `a` along `ab` (|ab|² = `len2`).
+#[inline]
+fn segment_distance_squared(p: &Vector2<f64>, a: &Vector2<f64>, ab: &Vector2<f64>, len2: f64) -> f64 {
+    let t = if len2 > 0.0 { ((p - a).dot(ab) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    let q = a + ab * t;
+    (p - q).norm_squared()
+}
+
 #[inline]
 fn point_segment_distance_squared(p: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
     let ab = b - a;
-    let len2 = ab.norm_squared();
-    let t = if len2 > 0.0 { ((p - a).dot(&ab) / len2).clamp(0.0, 1.0) } else { 0.0 };
-    let q = a + ab * t;
-    (p - q).norm_squared()
+    segment_distance_squared(p, a, &ab, ab.norm_squared())
 }
 
 /// Distance from point `p` to the segment `a`–`b` [m] (projection clamped to the end points).

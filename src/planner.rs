@@ -12,7 +12,7 @@
 //! non-negative) stops once the next cheap cost exceeds the best full cost. The result is the
 //! same candidate an exhaustive search picks, with the same tie rule.
 
-use crate::geometry::{wrap_angle, OrientedBox, Pose2};
+use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Pose2};
 use crate::poly::Poly5;
 use crate::profile::{CurvatureAngle, LateralOffsets, LeaderSelection, LimitCompare, Profile, StationaryHeading, TimeGrid};
 use crate::road::{to_cartesian, to_frenet, CartesianState, FrenetState, Spline2d, Twist};
@@ -495,6 +495,7 @@ fn trace_candidate(
     curvature_angle: CurvatureAngle,
     stationary: StationaryHeading,
     ego_boxes: &mut Vec<OrientedBox>,
+    hint: &mut Option<usize>,
     mut collides: impl FnMut(usize, &OrientedBox) -> bool,
 ) -> Result<Geometry, TraceStop> {
     let n = lon.value.len();
@@ -503,10 +504,43 @@ fn trace_candidate(
         return Err(TraceStop::OffSpline);
     }
     ego_boxes.clear();
+    let ego_shape = BoxShape::new(EGO_SIZE, 0.0);
+    // Neighbouring candidates tend to collide at the same time: test the sample where the last
+    // rejected candidate collided first. Any colliding sample rejects, so this is exact; every
+    // sample a surviving path needs is still tested below.
+    let mut fix_line: Option<(f64, f64)> = None;
+    if let Some(f) = &fix {
+        while conv.ensure(conv.x.len()) {}
+        let yaw_end = wrap_angle(conv.ref_yaw(conv.x.len() - 1));
+        fix_line = Some((yaw_end, wrap_angle(yaw_end - f.yaw_start) / f.horizon_s));
+    }
+    let fixed_heading = |k: usize, f: &HeadingFix<'_>, (yaw_end, rate): (f64, f64)| {
+        if k < f.n_inside {
+            wrap_angle(f.yaw_start + rate * f.times[k])
+        } else {
+            yaw_end
+        }
+    };
+    if let Some(h) = *hint {
+        let heading = match (&fix, fix_line) {
+            (Some(f), Some(line)) if h < conv.x.len() => Some(fixed_heading(h, f, line)),
+            (None, _) if h >= 1 && conv.ensure(h + 1) => {
+                let moving = stationary == StationaryHeading::Chord || conv.step_length(h) >= STATIONARY_STEP_M;
+                moving.then(|| conv.chord_heading(h))
+            }
+            _ => None,
+        };
+        if let Some(heading) = heading {
+            if collides(h, &ego_shape.place(&Pose2::new(conv.x[h], conv.y[h], heading))) {
+                return Err(TraceStop::Collision);
+            }
+        }
+    }
     let mut yaw: Vec<f64> = Vec::with_capacity(n);
     let mut check = |k: usize, x: f64, y: f64, heading: f64| -> Result<(), TraceStop> {
-        let e = OrientedBox::from_rear_pose(&Pose2::new(x, y, heading), EGO_SIZE, 0.0);
+        let e = ego_shape.place(&Pose2::new(x, y, heading));
         if collides(k, &e) {
+            *hint = Some(k);
             return Err(TraceStop::Collision);
         }
         ego_boxes.push(e);
@@ -535,11 +569,9 @@ fn trace_candidate(
             }
         }
         Some(f) => {
-            while conv.ensure(conv.x.len()) {}
-            let yaw_end = wrap_angle(conv.ref_yaw(conv.x.len() - 1));
-            let rate = wrap_angle(yaw_end - f.yaw_start) / f.horizon_s;
+            let line = fix_line.expect("set above for fixed headings");
             for k in 0..conv.x.len() {
-                let heading = if k < f.n_inside { wrap_angle(f.yaw_start + rate * f.times[k]) } else { yaw_end };
+                let heading = fixed_heading(k, f, line);
                 yaw.push(heading);
                 check(k, conv.x[k], conv.y[k], heading)?;
             }
@@ -713,6 +745,7 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
     let mut feasible: Vec<(f64, usize, Geometry, f64)> = Vec::new();
     let mut ego_boxes: Vec<OrientedBox> = Vec::with_capacity(times.t.len());
     let mut ref_cache: Vec<RefSamples> = vec![RefSamples::default(); lons.len()];
+    let mut collision_hint: Option<usize> = None;
     for (rank, &i) in order.iter().enumerate() {
         let c = &cands[i];
         if let Some((best_total, ..)) = &best {
@@ -728,7 +761,7 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
             n_inside: times.inside(c.horizon_s),
             times: &times.t,
         });
-        let traced = trace_candidate(spline, lat, lon, &mut ref_cache[c.lon], fix, sw.curvature_angle, sw.stationary_heading, &mut ego_boxes, |k, e| {
+        let traced = trace_candidate(spline, lat, lon, &mut ref_cache[c.lon], fix, sw.curvature_angle, sw.stationary_heading, &mut ego_boxes, &mut collision_hint, |k, e| {
             req.obstacles.iter().any(|ob| ob.boxes.get(k).is_some_and(|o| !e.circles_apart(o) && e.overlaps(o)))
         });
         let g = match traced {
@@ -755,6 +788,23 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
         // Obstacle cost, summed obstacle by obstacle as published; abandoned as soon as the
         // partial sum already makes this candidate worse than the best (the terms are >= 0).
         let bound = if collect_all { f64::INFINITY } else { best.as_ref().map_or(f64::INFINITY, |b| b.0) };
+        // A cheap lower bound first: the box centres lie inside the boxes, so the box distance
+        // is at most the centre distance and 1/distance at least its inverse.
+        if bound.is_finite() {
+            let mut lower = 0.0;
+            for ob in req.obstacles {
+                for (e, o) in ego_boxes.iter().zip(&ob.boxes) {
+                    let centre_dist = (e.centre - o.centre).norm();
+                    if centre_dist.is_finite() {
+                        lower += 1.0 / centre_dist;
+                    }
+                }
+            }
+            // The margin keeps the test conservative against rounding in the two sums.
+            if c.cheap + h.ko * lower * (1.0 - 1e-9) > bound {
+                continue;
+            }
+        }
         let mut c_o = 0.0;
         let mut abandoned = false;
         'sum: for ob in req.obstacles {

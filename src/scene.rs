@@ -5,7 +5,7 @@
 //! The serde structs (`file` module) mirror the file exactly; [`Scene::from_json`] validates them
 //! once into [`Scene`], which knows nothing of serde.
 
-use crate::geometry::{BoxSize, OrientedBox, Pose2};
+use crate::geometry::{BoxShape, BoxSize, OrientedBox, Pose2};
 use crate::road::{to_cartesian, to_frenet, CartesianState, FrenetState, Point, Projection, Road, Twist};
 
 /// Ego vehicle size (Lincoln MKZ, planner-spec 1.4), full extents [m].
@@ -369,6 +369,7 @@ impl Obstacle {
         let mut f = to_frenet(spline, &start, projection);
         let (s_end, yaw_f) = (spline.s_end(), f.yaw_f);
         let (sin_f, cos_f) = yaw_f.sin_cos();
+        let shape = BoxShape::new(self.size, self.clearance);
         for i in 0..=steps {
             if i > 0 {
                 let v = self.speed.speed_at(t_now_s + i as f64 * dt_s);
@@ -380,7 +381,7 @@ impl Obstacle {
             }
             let p = to_cartesian(spline, &FrenetState { s: f.s, d: f.d, yaw_f, ..Default::default() }).pose;
             self.predicted.push(p);
-            self.predicted_boxes.push(OrientedBox::from_rear_pose(&p, self.size, self.clearance));
+            self.predicted_boxes.push(shape.place(&p));
         }
         match self.predicted.first() {
             None => self.active = false,
