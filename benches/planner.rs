@@ -20,17 +20,34 @@ fn bench(c: &mut Criterion) {
     let none = SensorModel::default();
     let two_lanes = scene("two_lanes");
     let reference = Profile::reference();
-    let first = EpisodeConfig { frame_limit: 1, ..Default::default() };
+    let first = EpisodeConfig {
+        frame_limit: 1,
+        ..Default::default()
+    };
     c.bench_function("two_lanes_reference_first_frame", |b| {
         b.iter(|| run(black_box(&two_lanes), &reference, &none, &first, EpisodeSeed::default()).expect("runs"))
     });
     let mut group = c.benchmark_group("episode");
     group.sample_size(20).measurement_time(Duration::from_secs(8));
-    for (scene_name, profile) in [("two_lanes", "reference"), ("two_lanes", "clean"), ("paper_stop", "reference"), ("paper_stop", "clean")] {
+    for (scene_name, profile) in [
+        ("two_lanes", "reference"),
+        ("two_lanes", "clean"),
+        ("paper_stop", "reference"),
+        ("paper_stop", "clean"),
+    ] {
         let s = scene(scene_name);
         let p = Profile::preset(profile).expect("preset");
         group.bench_function(format!("{scene_name}_{profile}_noise_free"), |b| {
-            b.iter(|| run(black_box(&s), &p, &none, &EpisodeConfig::default(), EpisodeSeed::default()).expect("runs"))
+            b.iter(|| {
+                run(
+                    black_box(&s),
+                    &p,
+                    &none,
+                    &EpisodeConfig::default(),
+                    EpisodeSeed::default(),
+                )
+                .expect("runs")
+            })
         });
     }
     group.finish();

@@ -7,12 +7,12 @@
 
 use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Pose2};
 use crate::planner::{
-    next_planned_state, plan_lane, select_across_lanes, CandidateCounts, Costs, LanePlan, LaneView, Mode, Path, PerceivedObstacle, PlanRequest,
-    TimeSamples,
+    next_planned_state, plan_lane, select_across_lanes, CandidateCounts, Costs, LanePlan, LaneView, Mode, Path,
+    PerceivedObstacle, PlanRequest, TimeSamples,
 };
 use crate::profile::{InitialHeading, LeaderSpeed, ObstaclePrediction, PoseUpdate, Profile};
 use crate::road::{first_chord_heading, points_to_local, CartesianState, Road, RoadError, Spline2d};
-use crate::scene::{Obstacle, Scene, EGO_SIZE};
+use crate::scene::{Obstacle, PredictionSettings, Scene, EGO_SIZE};
 use crate::sensors::{estimate_pose_change, Estimator, SensorModel, SensorParamError, Sensors, StepEstimate};
 
 /// Goal radius around a lane's last waypoint [m] (planner-spec 1.4).
@@ -80,8 +80,14 @@ pub enum Outcome {
 }
 
 impl Outcome {
-    pub const ALL: [Outcome; 6] =
-        [Outcome::Collision, Outcome::OffRoad, Outcome::PlannerStarved, Outcome::Goal, Outcome::Completed, Outcome::Error];
+    pub const ALL: [Outcome; 6] = [
+        Outcome::Collision,
+        Outcome::OffRoad,
+        Outcome::PlannerStarved,
+        Outcome::Goal,
+        Outcome::Completed,
+        Outcome::Error,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -204,7 +210,13 @@ struct Monitor {
 
 fn monitor(road: &Road, ego: &Pose2, obstacles: &[Obstacle]) -> Monitor {
     let ego_box = OrientedBox::from_rear_pose(ego, EGO_SIZE, 0.0);
-    let mut m = Monitor { collision: false, min_gap: f64::INFINITY, nearest: usize::MAX, off_road_m: 0.0, nan_obstacles: 0 };
+    let mut m = Monitor {
+        collision: false,
+        min_gap: f64::INFINITY,
+        nearest: usize::MAX,
+        off_road_m: 0.0,
+        nan_obstacles: 0,
+    };
     for (i, ob) in obstacles.iter().enumerate() {
         if !ob.active {
             continue;
@@ -244,9 +256,22 @@ pub fn run(
     let sw = &profile.switches;
     let h = &profile.hyper;
     let dt = h.dt;
-    let road = Road::new(&scene.waypoints, scene.lane_width, scene.lanes_left, scene.lanes_right, sw.projection, sw.waypoint_filter)?;
+    let road = Road::new(
+        &scene.waypoints,
+        scene.lane_width,
+        scene.lanes_left,
+        scene.lanes_right,
+        sw.projection,
+        sw.waypoint_filter,
+    )?;
     let times = TimeSamples::new(sw.time_grid, dt);
-    let prediction_steps = (h.maxt / dt).ceil() as usize;
+    let prediction = PredictionSettings {
+        dt_s: dt,
+        steps: (h.maxt / dt).ceil() as usize,
+        projection: sw.projection,
+        road_end: sw.road_end,
+        snap_pose: sw.snap_obstacle_pose,
+    };
     let mut sensors = Sensors::new(*sensor_model, seed.master, seed.replicate);
 
     let mut obstacles: Vec<Obstacle> = scene
@@ -261,7 +286,10 @@ pub fn run(
 
     // Ego start (planner-spec 7.1).
     let mut ego_pose = scene.ego_start;
-    let start_lane = road.lanes_containing(ego_pose.x, ego_pose.y, sw.lane_membership).first().copied();
+    let start_lane = road
+        .lanes_containing(ego_pose.x, ego_pose.y, sw.lane_membership)
+        .first()
+        .copied();
     if let Some(id) = start_lane {
         let lane = &road.lanes[id];
         ego_pose.yaw = match sw.initial_heading {
@@ -272,7 +300,11 @@ pub fn run(
             }
         };
     }
-    let mut truth = CartesianState { pose: ego_pose, twist: scene.ego_twist, ..Default::default() };
+    let mut truth = CartesianState {
+        pose: ego_pose,
+        twist: scene.ego_twist,
+        ..Default::default()
+    };
     let mut start = truth;
     if config.mode == PlanningMode::Local {
         start.pose = Pose2::default();
@@ -293,7 +325,10 @@ pub fn run(
     for frame in 0..config.frame_limit {
         if !truth.pose.is_finite() || !start.pose.is_finite() {
             end = Some(Outcome::Error);
-            error = Some(format!("non-finite state at frame {frame}: truth {:?}, start {:?}", truth.pose, start.pose));
+            error = Some(format!(
+                "non-finite state at frame {frame}: truth {:?}, start {:?}",
+                truth.pose, start.pose
+            ));
             break;
         }
         let mon = monitor(&road, &truth.pose, &obstacles);
@@ -319,7 +354,7 @@ pub fn run(
             }
             if li == 0 || sw.obstacle_prediction == ObstaclePrediction::PerLane {
                 for ob in obstacles.iter_mut() {
-                    ob.predict(&road, t, dt, prediction_steps, sw.projection, sw.road_end, sw.snap_obstacle_pose);
+                    ob.predict(&road, t, &prediction);
                 }
             }
             let perceived: Vec<PerceivedObstacle> = obstacles
@@ -337,7 +372,10 @@ pub fn run(
                             following_speed,
                             boxes: {
                                 let shape = BoxShape::new(ob.size, ob.clearance);
-                                ob.predicted.iter().map(|p| shape.place(&p.to_local(&truth.pose))).collect()
+                                ob.predicted
+                                    .iter()
+                                    .map(|p| shape.place(&p.to_local(&truth.pose)))
+                                    .collect()
                             },
                         },
                         PlanningMode::Global => PerceivedObstacle {
@@ -350,11 +388,17 @@ pub fn run(
                 })
                 .collect();
             let spline = match config.mode {
-                PlanningMode::Local => Spline2d::new(&points_to_local(&lane.waypoints_world, &truth.pose), sw.waypoint_filter)?,
+                PlanningMode::Local => {
+                    Spline2d::new(&points_to_local(&lane.waypoints_world, &truth.pose), sw.waypoint_filter)?
+                }
                 PlanningMode::Global => lane.spline_world.clone(),
             };
             let req = PlanRequest {
-                lane: LaneView { id: lane.id, width: lane.width, spline: &spline },
+                lane: LaneView {
+                    id: lane.id,
+                    width: lane.width,
+                    spline: &spline,
+                },
                 obstacles: &perceived,
                 start: &start,
                 previous_lane,
@@ -372,7 +416,10 @@ pub fn run(
             end = Some(Outcome::PlannerStarved);
             break;
         };
-        let best = plans[best_index].best.as_ref().expect("select_across_lanes returns a lane with a path");
+        let best = plans[best_index]
+            .best
+            .as_ref()
+            .expect("select_across_lanes returns a lane with a path");
         let (s_ref, d_ref) = road.reference_frenet(truth.pose.x, truth.pose.y);
         let planned_next = next_planned_state(best, &local_splines[best_index], dt);
         records.push(FrameRecord {
@@ -399,8 +446,16 @@ pub fn run(
                 })
                 .collect(),
             lane_counts: plans.iter().map(|p| p.counts).collect(),
-            lane_paths: if config.collect_candidates { plans.iter().map(|p| p.best.clone()).collect() } else { Vec::new() },
-            candidates: if config.collect_candidates { plans.iter().flat_map(|p| p.per_offset.iter().cloned()).collect() } else { Vec::new() },
+            lane_paths: if config.collect_candidates {
+                plans.iter().map(|p| p.best.clone()).collect()
+            } else {
+                Vec::new()
+            },
+            candidates: if config.collect_candidates {
+                plans.iter().flat_map(|p| p.per_offset.iter().cloned()).collect()
+            } else {
+                Vec::new()
+            },
             init: start,
             eps: last_eps,
             step: last_step,
@@ -424,17 +479,33 @@ pub fn run(
             PlanningMode::Local => (s_next.pose, s_next.pose.to_global(&truth.pose)),
             PlanningMode::Global => (s_next.pose.to_local(&truth.pose), s_next.pose),
         };
-        let step = estimate_pose_change(config.estimator, &mut sensors, &true_change, s_next.twist.vx, s_next.twist.yaw_rate, dt);
-        truth = CartesianState { pose: next_truth, ..s_next };
+        let step = estimate_pose_change(
+            config.estimator,
+            &mut sensors,
+            &true_change,
+            s_next.twist.vx,
+            s_next.twist.yaw_rate,
+            dt,
+        );
+        truth = CartesianState {
+            pose: next_truth,
+            ..s_next
+        };
         start = s_next;
         match config.mode {
             PlanningMode::Local => {
                 let est = step.estimate;
                 start.pose = match sw.pose_update {
-                    PoseUpdate::ComponentWise => Pose2::new(s_next.pose.x - est.x, s_next.pose.y - est.y, s_next.pose.yaw - est.yaw),
+                    PoseUpdate::ComponentWise => {
+                        Pose2::new(s_next.pose.x - est.x, s_next.pose.y - est.y, s_next.pose.yaw - est.yaw)
+                    }
                     PoseUpdate::Se2 => s_next.pose.to_local(&est),
                 };
-                last_eps = Pose2::new(true_change.x - est.x, true_change.y - est.y, wrap_angle(true_change.yaw - est.yaw));
+                last_eps = Pose2::new(
+                    true_change.x - est.x,
+                    true_change.y - est.y,
+                    wrap_angle(true_change.yaw - est.yaw),
+                );
             }
             PlanningMode::Global => last_eps = Pose2::default(),
         }
@@ -457,7 +528,11 @@ pub fn run(
             first_collision_time = Some(t);
         }
     }
-    let outcome = if first_collision_time.is_some() { Outcome::Collision } else { outcome };
+    let outcome = if first_collision_time.is_some() {
+        Outcome::Collision
+    } else {
+        outcome
+    };
     Ok(Episode {
         outcome,
         frames: records.len(),

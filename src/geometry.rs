@@ -122,7 +122,13 @@ impl BoxShape {
         let front = size.length + clearance;
         let rear = -clearance;
         let (len, wid) = (front - rear, 2.0 * half_w);
-        BoxShape { front, rear, half_w, mid_x: (front + rear) / 2.0, radius: 0.5 * (len * len + wid * wid).sqrt() }
+        BoxShape {
+            front,
+            rear,
+            half_w,
+            mid_x: (front + rear) / 2.0,
+            radius: 0.5 * (len * len + wid * wid).sqrt(),
+        }
     }
 
     /// The box at `pose` (rear-centre reference).
@@ -140,7 +146,12 @@ impl BoxShape {
             aabb[3] = aabb[3].max(p.y);
         }
         let centre = Vector2::new(c * self.mid_x + pose.x, s * self.mid_x + pose.y);
-        OrientedBox { corners, aabb, centre, radius: self.radius }
+        OrientedBox {
+            corners,
+            aabb,
+            centre,
+            radius: self.radius,
+        }
     }
 }
 
@@ -249,7 +260,11 @@ fn corners_to_edges(points: &[Vector2<f64>; 4], polygon: &[Vector2<f64>; 4]) -> 
 /// Squared distance from `p` to the segment from `a` along `ab` (|ab|² = `len2`).
 #[inline]
 fn segment_distance_squared(p: &Vector2<f64>, a: &Vector2<f64>, ab: &Vector2<f64>, len2: f64) -> f64 {
-    let t = if len2 > 0.0 { ((p - a).dot(ab) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    let t = if len2 > 0.0 {
+        ((p - a).dot(ab) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let q = a + ab * t;
     (p - q).norm_squared()
 }
@@ -270,7 +285,10 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    const CAR: BoxSize = BoxSize { length: 4.93, width: 1.86 };
+    const CAR: BoxSize = BoxSize {
+        length: 4.93,
+        width: 1.86,
+    };
 
     #[test]
     fn wrap_keeps_range() {
@@ -292,7 +310,14 @@ mod tests {
 
     #[test]
     fn clearance_inflates_every_side() {
-        let b = OrientedBox::from_rear_pose(&Pose2::new(0.0, 0.0, 0.0), BoxSize { length: 5.0, width: 2.2 }, 0.2);
+        let b = OrientedBox::from_rear_pose(
+            &Pose2::new(0.0, 0.0, 0.0),
+            BoxSize {
+                length: 5.0,
+                width: 2.2,
+            },
+            0.2,
+        );
         assert_eq!(b.aabb, [-0.2, 5.2, -1.3, 1.3]);
     }
 
@@ -330,7 +355,7 @@ mod tests {
             let (d1, d2) = (a.distance(&b), a2.distance(&b2));
             // Overlap may flip only when the boxes are within round-off of touching.
             if d1 > 1e-9 || d2 > 1e-9 { prop_assert!((d1 - d2).abs() < 1e-9, "{d1} vs {d2}"); }
-            else if !(a.overlaps(&b) == a2.overlaps(&b2)) { prop_assert!(d1 < 1e-9 && d2 < 1e-9); }
+            else if a.overlaps(&b) != a2.overlaps(&b2) { prop_assert!(d1 < 1e-9 && d2 < 1e-9); }
         }
 
         #[test]

@@ -14,7 +14,11 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser, Debug)]
-#[command(name = "driftsweep", version, about = "Monte-Carlo stability sweeps of local Frenet planning without absolute localization")]
+#[command(
+    name = "driftsweep",
+    version,
+    about = "Monte-Carlo stability sweeps of local Frenet planning without absolute localization"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -115,7 +119,9 @@ fn main() -> ExitCode {
 
 /// Reads a scene file, naming it in every error.
 fn load_scene(path: &Path) -> Result<Scene, Failure> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading scene file {}", path.display())).map_err(bad)?;
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading scene file {}", path.display()))
+        .map_err(bad)?;
     Scene::from_json(&text, &path.display().to_string()).map_err(bad)
 }
 
@@ -126,9 +132,13 @@ fn load_profile(spec: &str) -> Result<Profile, Failure> {
     }
     let path = Path::new(spec);
     if !path.exists() {
-        return Err(bad(anyhow!("--profile: `{spec}` is neither a preset (reference, clean) nor an existing file")));
+        return Err(bad(anyhow!(
+            "--profile: `{spec}` is neither a preset (reference, clean) nor an existing file"
+        )));
     }
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading profile file {spec}")).map_err(bad)?;
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading profile file {spec}"))
+        .map_err(bad)?;
     Profile::from_toml(&text, spec).map_err(bad)
 }
 
@@ -137,15 +147,21 @@ fn check_flag(flag: &str, value: f64, lo: f64, hi: f64, unit: &str) -> Result<f6
     if value.is_finite() && (lo..=hi).contains(&value) {
         Ok(value)
     } else {
-        Err(bad(anyhow!("--{flag}: must be a finite number in [{lo}, {hi}] {unit}, got {value}")))
+        Err(bad(anyhow!(
+            "--{flag}: must be a finite number in [{lo}, {hi}] {unit}, got {value}"
+        )))
     }
 }
 
 /// Creates the output folder and proves it is writable before any work is done.
 fn prepare_out_dir(dir: &Path) -> Result<(), Failure> {
-    std::fs::create_dir_all(dir).with_context(|| format!("creating output folder {}", dir.display())).map_err(bad)?;
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("creating output folder {}", dir.display()))
+        .map_err(bad)?;
     let probe = dir.join(".driftsweep-write-test");
-    std::fs::write(&probe, b"").with_context(|| format!("output folder {} is not writable", dir.display())).map_err(bad)?;
+    std::fs::write(&probe, b"")
+        .with_context(|| format!("output folder {} is not writable", dir.display()))
+        .map_err(bad)?;
     let _ = std::fs::remove_file(probe);
     Ok(())
 }
@@ -160,22 +176,53 @@ fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
 fn run(args: RunArgs) -> Result<(), Failure> {
     let scene = load_scene(&args.scene)?;
     let profile = load_profile(&args.profile)?;
-    let base = if args.paper_baseline { SensorModel::paper_baseline() } else { SensorModel::default() };
+    let base = if args.paper_baseline {
+        SensorModel::paper_baseline()
+    } else {
+        SensorModel::default()
+    };
     let pick = |given: f64, default_value: f64, baseline: f64| if given != default_value { given } else { baseline };
     let sensors = SensorModel {
         speed: SensorError {
-            offset: check_flag("speed-offset", pick(args.speed_offset, 0.0, base.speed.offset), -50.0, 50.0, "m/s")?,
-            sigma: check_flag("speed-sigma", pick(args.speed_sigma, 0.0, base.speed.sigma), 0.0, 50.0, "m/s")?,
+            offset: check_flag(
+                "speed-offset",
+                pick(args.speed_offset, 0.0, base.speed.offset),
+                -50.0,
+                50.0,
+                "m/s",
+            )?,
+            sigma: check_flag(
+                "speed-sigma",
+                pick(args.speed_sigma, 0.0, base.speed.sigma),
+                0.0,
+                50.0,
+                "m/s",
+            )?,
             ..Default::default()
         },
         yaw_rate: SensorError {
-            offset: check_flag("yaw-rate-offset", pick(args.yaw_rate_offset, 0.0, base.yaw_rate.offset), -5.0, 5.0, "rad/s")?,
-            sigma: check_flag("yaw-rate-sigma", pick(args.yaw_rate_sigma, 0.0, base.yaw_rate.sigma), 0.0, 5.0, "rad/s")?,
+            offset: check_flag(
+                "yaw-rate-offset",
+                pick(args.yaw_rate_offset, 0.0, base.yaw_rate.offset),
+                -5.0,
+                5.0,
+                "rad/s",
+            )?,
+            sigma: check_flag(
+                "yaw-rate-sigma",
+                pick(args.yaw_rate_sigma, 0.0, base.yaw_rate.sigma),
+                0.0,
+                5.0,
+                "rad/s",
+            )?,
             ..Default::default()
         },
     };
     if !(1..=100_000).contains(&args.frame_limit) {
-        return Err(bad(anyhow!("--frame-limit: must be in [1, 100000], got {}", args.frame_limit)));
+        return Err(bad(anyhow!(
+            "--frame-limit: must be in [1, 100000], got {}",
+            args.frame_limit
+        )));
     }
     let config = EpisodeConfig {
         mode: match args.mode {
@@ -190,7 +237,10 @@ fn run(args: RunArgs) -> Result<(), Failure> {
         frame_limit: args.frame_limit,
         collect_candidates: false,
     };
-    let seed = EpisodeSeed { master: args.seed, replicate: args.replicate };
+    let seed = EpisodeSeed {
+        master: args.seed,
+        replicate: args.replicate,
+    };
     prepare_out_dir(&args.out)?;
 
     let ep = episode::run(&scene, &profile, &sensors, &config, seed)
@@ -219,7 +269,11 @@ fn run(args: RunArgs) -> Result<(), Failure> {
         .filter(|w| w[0].lane_id != w[1].lane_id || w[0].mode != w[1].mode)
         .map(|w| format!("{} lane {} at {:.1} s", w[1].mode.label(), w[1].lane_id, w[1].t))
         .collect();
-    let first = ep.records.first().map(|r| format!("{} lane {}", r.mode.label(), r.lane_id)).unwrap_or_else(|| "no plan".into());
+    let first = ep
+        .records
+        .first()
+        .map(|r| format!("{} lane {}", r.mode.label(), r.lane_id))
+        .unwrap_or_else(|| "no plan".into());
     println!(
         "{} ({} profile, {} planning, {} estimator; speed offset {} m/s, σ {} m/s; yaw-rate offset {} rad/s = {:.3} deg/s, σ {} rad/s; seed {}): \
          outcome {} after {} frames ({:.1} s). Started {}{}{}. Min gap {} m, max road departure {:.3} m, \

@@ -22,7 +22,11 @@ impl SeriesStats {
         let mean = values.clone().sum::<f64>() / n as f64;
         let var = values.clone().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n as f64;
         let max_abs = values.map(f64::abs).fold(0.0, f64::max);
-        SeriesStats { mean, std: var.sqrt(), max_abs }
+        SeriesStats {
+            mean,
+            std: var.sqrt(),
+            max_abs,
+        }
     }
 }
 
@@ -92,7 +96,9 @@ pub fn episode_metrics(ep: &Episode, lane_width: f64, left_edge_offset_m: f64, l
         eps_x: SeriesStats::of(steps().map(|e| e.x)),
         eps_y: SeriesStats::of(steps().map(|e| e.y)),
         eps_yaw: SeriesStats::of(steps().map(|e| e.yaw)),
-        eps_norm_max: steps().map(|e| pose_norm(&e, DEFAULT_HEADING_SCALE)).fold(0.0, f64::max),
+        eps_norm_max: steps()
+            .map(|e| pose_norm(&e, DEFAULT_HEADING_SCALE))
+            .fold(0.0, f64::max),
         heading_scale_m_per_rad: DEFAULT_HEADING_SCALE,
     }
 }

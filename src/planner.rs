@@ -14,7 +14,9 @@
 
 use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Pose2};
 use crate::poly::Poly5;
-use crate::profile::{CurvatureAngle, LateralOffsets, LeaderSelection, LimitCompare, Profile, StationaryHeading, TimeGrid};
+use crate::profile::{
+    CurvatureAngle, LateralOffsets, LeaderSelection, LimitCompare, Profile, StationaryHeading, Switches, TimeGrid,
+};
 use crate::road::{to_cartesian, to_frenet, CartesianState, FrenetState, Spline2d, Twist};
 use crate::scene::{StopTarget, EGO_SIZE};
 use std::f64::consts::{FRAC_PI_2, PI};
@@ -327,7 +329,14 @@ impl Builder<'_> {
 
     /// Longitudinal profile. `hold` is `Some(s_f)` for stopping (hold s_f after the horizon),
     /// `None` for velocity keeping (constant-speed extension at `end_speed`).
-    fn longitudinal(&self, poly: &Poly5, horizon_s: f64, hold: Option<f64>, end_speed: f64, end_term: f64) -> Profile1d {
+    fn longitudinal(
+        &self,
+        poly: &Poly5,
+        horizon_s: f64,
+        hold: Option<f64>,
+        end_speed: f64,
+        end_term: f64,
+    ) -> Profile1d {
         let h = &self.profile.hyper;
         let sw = &self.profile.switches;
         let n = self.times.t.len();
@@ -445,7 +454,11 @@ impl Converter<'_> {
         while self.x.len() <= k && !self.done {
             let i = self.x.len();
             if i >= self.refs.pts.len() {
-                let next = if self.refs.ended || i >= self.s.len() { None } else { self.spline.position_heading(self.s[i]) };
+                let next = if self.refs.ended || i >= self.s.len() {
+                    None
+                } else {
+                    self.spline.position_heading(self.s[i])
+                };
                 match next {
                     Some((x, y, yaw)) => {
                         let (ny, nx) = (yaw + FRAC_PI_2).sin_cos();
@@ -483,23 +496,42 @@ impl Converter<'_> {
     }
 }
 
+/// State kept across the candidates of one lane: the ego boxes of the last traced path and the
+/// sample at which the last rejected candidate collided.
+#[derive(Debug, Default)]
+struct TraceScratch {
+    ego_boxes: Vec<OrientedBox>,
+    hint: Option<usize>,
+}
+
 /// Traces one candidate: Cartesian conversion, headings, ego boxes and the collision test at
 /// every sample, stopping at the first collision (planner-spec 4.6–4.8). `collides(k, box)`
 /// tests the ego box at sample k. The boxes of a collision-free path are left in `ego_boxes`.
+// Eight distinct inputs (spline, the two profiles, their shared reference cache, the heading fix,
+// switches, scratch, the collision oracle); bundling them would only hide what the function reads.
+#[allow(clippy::too_many_arguments)]
 fn trace_candidate(
     spline: &Spline2d,
     lat: &Profile1d,
     lon: &Profile1d,
     refs: &mut RefSamples,
     fix: Option<HeadingFix<'_>>,
-    curvature_angle: CurvatureAngle,
-    stationary: StationaryHeading,
-    ego_boxes: &mut Vec<OrientedBox>,
-    hint: &mut Option<usize>,
+    switches: &Switches,
+    scratch: &mut TraceScratch,
     mut collides: impl FnMut(usize, &OrientedBox) -> bool,
 ) -> Result<Geometry, TraceStop> {
+    let (curvature_angle, stationary) = (switches.curvature_angle, switches.stationary_heading);
+    let TraceScratch { ego_boxes, hint } = scratch;
     let n = lon.value.len();
-    let mut conv = Converter { spline, d: &lat.value, s: &lon.value, refs, x: Vec::with_capacity(n), y: Vec::with_capacity(n), done: false };
+    let mut conv = Converter {
+        spline,
+        d: &lat.value,
+        s: &lon.value,
+        refs,
+        x: Vec::with_capacity(n),
+        y: Vec::with_capacity(n),
+        done: false,
+    };
     if !conv.ensure(1) {
         return Err(TraceStop::OffSpline);
     }
@@ -581,16 +613,15 @@ fn trace_candidate(
     // Step lengths and curvature from the finite-difference headings (uncorrected by the fix).
     let mut ds = Vec::with_capacity(m);
     let mut chord_yaw = Vec::with_capacity(m);
-    for k in 0..m - 1 {
-        let (dx, dy) = (conv.x[k + 1] - conv.x[k], conv.y[k + 1] - conv.y[k]);
-        ds.push((dx * dx + dy * dy).sqrt());
-        chord_yaw.push(if fix.is_none() { yaw[k] } else { conv.chord_heading(k) });
+    for (k, &heading) in yaw.iter().enumerate().take(m - 1) {
+        ds.push(conv.step_length(k));
+        chord_yaw.push(if fix.is_none() { heading } else { conv.chord_heading(k) });
     }
     ds.push(ds[m - 2]);
     chord_yaw.push(chord_yaw[m - 2]);
     let mut curvature = Vec::with_capacity(m - 1);
-    for k in 0..m - 1 {
-        let mut delta = chord_yaw[k + 1] - chord_yaw[k];
+    for (k, pair) in chord_yaw.windows(2).enumerate() {
+        let mut delta = pair[1] - pair[0];
         match curvature_angle {
             CurvatureAngle::Fold => {
                 if delta > FRAC_PI_2 {
@@ -603,7 +634,13 @@ fn trace_candidate(
         }
         curvature.push(if ds[k] > 0.1 { delta / ds[k] } else { 0.0 });
     }
-    Ok(Geometry { x: conv.x, y: conv.y, yaw, ds, curvature })
+    Ok(Geometry {
+        x: conv.x,
+        y: conv.y,
+        yaw,
+        ds,
+        curvature,
+    })
 }
 
 /// Plans one lane (planner-spec 4 and 6) and adds the lane-change cost to its best.
@@ -628,7 +665,12 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
     let offsets = lateral_offsets(sw.lateral_offsets, req.lane.width, h.d_road_w);
     let horizons = inclusive_range(h.mint, h.maxt, h.t_sample_step, 1e-9);
     let spread = h.v_sample_step * h.n_s_sample;
-    let speeds = inclusive_range(req.target_speed - spread, req.target_speed + spread, h.v_sample_step, 1e-9);
+    let speeds = inclusive_range(
+        req.target_speed - spread,
+        req.target_speed + spread,
+        h.v_sample_step,
+        1e-9,
+    );
     let lon_base = lons.len();
     for &horizon in &horizons {
         for &v in &speeds {
@@ -663,7 +705,14 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
         if !ob.lane_ids.contains(&req.lane.id) {
             continue;
         }
-        let state = CartesianState { pose: ob.pose, twist: Twist { vx: ob.following_speed, ..Default::default() }, ..Default::default() };
+        let state = CartesianState {
+            pose: ob.pose,
+            twist: Twist {
+                vx: ob.following_speed,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
         let f = to_frenet(spline, &state, sw.projection);
         if f.s < s0 {
             continue;
@@ -678,8 +727,11 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
     if let Some((s_leader, v_leader_raw)) = leader {
         let v_leader = v_leader_raw.max(MIN_LEADER_SPEED);
         let s_target = s_leader - FOLLOW_TARGET_GAP_S * v_leader;
-        let mut stops: Vec<f64> =
-            FOLLOW_GAPS_S.iter().map(|tau| s_leader - tau * v_leader).filter(|&s| s > s0).collect();
+        let mut stops: Vec<f64> = FOLLOW_GAPS_S
+            .iter()
+            .map(|tau| s_leader - tau * v_leader)
+            .filter(|&s| s > s0)
+            .collect();
         if stops.is_empty() || s_target < s0 {
             stops.push(s0 + 1e-6);
         }
@@ -723,7 +775,10 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
     }
 
     // Kinematic feasibility (Frenet only) and cheap costs.
-    let mut counts = CandidateCounts { generated: cands.len() as u32, ..Default::default() };
+    let mut counts = CandidateCounts {
+        generated: cands.len() as u32,
+        ..Default::default()
+    };
     let mut order: Vec<usize> = Vec::with_capacity(cands.len());
     for (i, c) in cands.iter_mut().enumerate() {
         let lon = &lons[c.lon];
@@ -743,9 +798,11 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
     let mut best: Option<(f64, usize, Geometry, f64)> = None;
     // With `collect_all`, every feasible candidate is evaluated and kept (for pictures, 4.12).
     let mut feasible: Vec<(f64, usize, Geometry, f64)> = Vec::new();
-    let mut ego_boxes: Vec<OrientedBox> = Vec::with_capacity(times.t.len());
+    let mut scratch = TraceScratch {
+        ego_boxes: Vec::with_capacity(times.t.len()),
+        hint: None,
+    };
     let mut ref_cache: Vec<RefSamples> = vec![RefSamples::default(); lons.len()];
-    let mut collision_hint: Option<usize> = None;
     for (rank, &i) in order.iter().enumerate() {
         let c = &cands[i];
         if let Some((best_total, ..)) = &best {
@@ -761,9 +818,20 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
             n_inside: times.inside(c.horizon_s),
             times: &times.t,
         });
-        let traced = trace_candidate(spline, lat, lon, &mut ref_cache[c.lon], fix, sw.curvature_angle, sw.stationary_heading, &mut ego_boxes, &mut collision_hint, |k, e| {
-            req.obstacles.iter().any(|ob| ob.boxes.get(k).is_some_and(|o| !e.circles_apart(o) && e.overlaps(o)))
-        });
+        let traced = trace_candidate(
+            spline,
+            lat,
+            lon,
+            &mut ref_cache[c.lon],
+            fix,
+            sw,
+            &mut scratch,
+            |k, e| {
+                req.obstacles
+                    .iter()
+                    .any(|ob| ob.boxes.get(k).is_some_and(|o| !e.circles_apart(o) && e.overlaps(o)))
+            },
+        );
         let g = match traced {
             Ok(g) => g,
             Err(TraceStop::OffSpline) => {
@@ -777,23 +845,34 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
             }
         };
         counts.evaluated += 1;
-        if g.curvature.iter().any(|&v| exceeds(v, h.max_curvature, sw.limit_compare)) {
+        if g.curvature
+            .iter()
+            .any(|&v| exceeds(v, h.max_curvature, sw.limit_compare))
+        {
             counts.too_curved += 1;
             continue;
         }
-        if sw.yaw_rate_check && g.yaw.windows(2).any(|w| (wrap_angle(w[1] - w[0]) / h.dt).abs() > h.max_yaw_rate) {
+        if sw.yaw_rate_check
+            && g.yaw
+                .windows(2)
+                .any(|w| (wrap_angle(w[1] - w[0]) / h.dt).abs() > h.max_yaw_rate)
+        {
             counts.yaw_rate += 1;
             continue;
         }
         // Obstacle cost, summed obstacle by obstacle as published; abandoned as soon as the
         // partial sum already makes this candidate worse than the best (the terms are >= 0).
-        let bound = if collect_all { f64::INFINITY } else { best.as_ref().map_or(f64::INFINITY, |b| b.0) };
+        let bound = if collect_all {
+            f64::INFINITY
+        } else {
+            best.as_ref().map_or(f64::INFINITY, |b| b.0)
+        };
         // A cheap lower bound first: the box centres lie inside the boxes, so the box distance
         // is at most the centre distance and 1/distance at least its inverse.
         if bound.is_finite() {
             let mut lower = 0.0;
             for ob in req.obstacles {
-                for (e, o) in ego_boxes.iter().zip(&ob.boxes) {
+                for (e, o) in scratch.ego_boxes.iter().zip(&ob.boxes) {
                     let centre_dist = (e.centre - o.centre).norm();
                     if centre_dist.is_finite() {
                         lower += 1.0 / centre_dist;
@@ -808,7 +887,7 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
         let mut c_o = 0.0;
         let mut abandoned = false;
         'sum: for ob in req.obstacles {
-            for (e, o) in ego_boxes.iter().zip(&ob.boxes) {
+            for (e, o) in scratch.ego_boxes.iter().zip(&ob.boxes) {
                 // These pairs passed the collision test just above, so they are apart.
                 let dist = e.distance_apart(o);
                 if dist.is_finite() {
@@ -844,7 +923,17 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
     };
     let build = |total: f64, i: usize, g: Geometry, c_o: f64, c_lane: f64| -> Path {
         let c = &cands[i];
-        build_path(req.lane.id, c, &lats[c.lat], &lons[c.lon], g, times, total + h.klane * c_lane, c_o, c_lane)
+        build_path(
+            req.lane.id,
+            c,
+            &lats[c.lat],
+            &lons[c.lon],
+            g,
+            times,
+            total + h.klane * c_lane,
+            c_o,
+            c_lane,
+        )
     };
     let best_index = best.as_ref().map(|b| b.1);
     let best = best.map(|(total, i, g, c_o)| build(total, i, g, c_o, c_lane));
@@ -863,11 +952,22 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
             None => groups.push((key, path)),
         }
     }
-    LanePlan { best, counts, leader_s: leader.map(|l| l.0), per_offset: groups.into_iter().map(|g| g.1).collect() }
+    LanePlan {
+        best,
+        counts,
+        leader_s: leader.map(|l| l.0),
+        per_offset: groups.into_iter().map(|g| g.1).collect(),
+    }
 }
 
 fn clone_geometry(g: &Geometry) -> Geometry {
-    Geometry { x: g.x.clone(), y: g.y.clone(), yaw: g.yaw.clone(), ds: g.ds.clone(), curvature: g.curvature.clone() }
+    Geometry {
+        x: g.x.clone(),
+        y: g.y.clone(),
+        yaw: g.yaw.clone(),
+        ds: g.ds.clone(),
+        curvature: g.curvature.clone(),
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -892,7 +992,11 @@ fn build_path(
         c_s_ddot: lon.raw[0],
         c_s_dddot: lon.raw[1],
         horizon_s: c.horizon_s,
-        end_speed_error: if c.mode == Mode::VelocityKeeping { lon.raw[3] } else { 0.0 },
+        end_speed_error: if c.mode == Mode::VelocityKeeping {
+            lon.raw[3]
+        } else {
+            0.0
+        },
         end_s_error: if c.mode == Mode::Following { lon.raw[3] } else { 0.0 },
         c_eff: lon.raw[2],
         c_lon: lon.cost,
@@ -943,7 +1047,17 @@ pub fn next_planned_state(path: &Path, spline: &Spline2d, dt: f64) -> CartesianS
     let (sd, dd, sdd, ddd) = (path.s_d[i], path.d_d[i], path.s_dd[i], path.d_dd[i]);
     let yaw_f = wrap_angle(dd.atan2(sd));
     let yaw_f_d = (sd * ddd - dd * sdd) / (sd * sd + dd * dd);
-    let f = FrenetState { s: path.s[i], d: path.d[i], yaw_f, s_d: sd, d_d: dd, yaw_f_d, s_dd: sdd, d_dd: ddd, yaw_f_dd: 0.0 };
+    let f = FrenetState {
+        s: path.s[i],
+        d: path.d[i],
+        yaw_f,
+        s_d: sd,
+        d_d: dd,
+        yaw_f_d,
+        s_dd: sdd,
+        d_dd: ddd,
+        yaw_f_dd: 0.0,
+    };
     let mut state = to_cartesian(spline, &f);
     let n = path.s.len();
     if (path.s[n - 1] - path.s[0]).abs() < SHORT_PATH_M && path.yaw.len() >= 3 {
@@ -984,6 +1098,9 @@ mod tests {
         for (a, b) in rc.iter().zip(expect) {
             assert!((a - b).abs() < 1e-12);
         }
-        assert_eq!(lateral_offsets(LateralOffsets::SymmetricWithZero, 4.0, 0.5), vec![-1.0, -0.5, 0.0, 0.5, 1.0]);
+        assert_eq!(
+            lateral_offsets(LateralOffsets::SymmetricWithZero, 4.0, 0.5),
+            vec![-1.0, -0.5, 0.0, 0.5, 1.0]
+        );
     }
 }

@@ -28,7 +28,9 @@ impl Poly5 {
         let c3 = (10.0 * h - 4.0 * hv * t + ha * t2 / 2.0) / t3;
         let c4 = (-15.0 * h + 7.0 * hv * t - ha * t2) / (t3 * t);
         let c5 = (6.0 * h - 3.0 * hv * t + ha * t2 / 2.0) / (t3 * t2);
-        Poly5 { c: [x0, v0, a0 / 2.0, c3, c4, c5] }
+        Poly5 {
+            c: [x0, v0, a0 / 2.0, c3, c4, c5],
+        }
     }
 
     /// Quartic from (x0, v0, a0) at t = 0 to end velocity `v1` and end acceleration `a1` at
@@ -39,7 +41,9 @@ impl Poly5 {
         let ha = a1 - a0;
         let c3 = hv / (t * t) - ha / (3.0 * t);
         let c4 = ha / (4.0 * t * t) - hv / (2.0 * t * t * t);
-        Poly5 { c: [x0, v0, a0 / 2.0, c3, c4, 0.0] }
+        Poly5 {
+            c: [x0, v0, a0 / 2.0, c3, c4, 0.0],
+        }
     }
 
     /// Value and derivatives at time `t` [s].

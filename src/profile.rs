@@ -243,42 +243,75 @@ mod file {
 }
 
 fn pick<T: Copy>(file: &str, key: &str, value: &str, options: &[(&str, T)]) -> Result<T, ProfileError> {
-    options.iter().find(|(name, _)| *name == value).map(|(_, v)| *v).ok_or_else(|| ProfileError::Key {
-        file: file.to_string(),
-        key: format!("switches.{key}"),
-        problem: format!(
-            "unknown value \"{value}\"; accepted: {}",
-            options.iter().map(|(n, _)| format!("\"{n}\"")).collect::<Vec<_>>().join(", ")
-        ),
-    })
+    options
+        .iter()
+        .find(|(name, _)| *name == value)
+        .map(|(_, v)| *v)
+        .ok_or_else(|| ProfileError::Key {
+            file: file.to_string(),
+            key: format!("switches.{key}"),
+            problem: format!(
+                "unknown value \"{value}\"; accepted: {}",
+                options
+                    .iter()
+                    .map(|(n, _)| format!("\"{n}\""))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        })
 }
 
 fn name_of<T: Copy + PartialEq>(value: T, options: &[(&'static str, T)]) -> &'static str {
-    options.iter().find(|(_, v)| *v == value).map(|(n, _)| *n).unwrap_or("?")
+    options
+        .iter()
+        .find(|(_, v)| *v == value)
+        .map(|(n, _)| *n)
+        .unwrap_or("?")
 }
 
 const PROJECTION: &[(&str, Projection)] = &[("grid", Projection::Grid), ("exact", Projection::Exact)];
-const TIME_GRID: &[(&str, TimeGrid)] = &[("accumulated", TimeGrid::Accumulated), ("integer_index", TimeGrid::IntegerIndex)];
+const TIME_GRID: &[(&str, TimeGrid)] = &[
+    ("accumulated", TimeGrid::Accumulated),
+    ("integer_index", TimeGrid::IntegerIndex),
+];
 const POSE_UPDATE: &[(&str, PoseUpdate)] = &[("component_wise", PoseUpdate::ComponentWise), ("se2", PoseUpdate::Se2)];
-const LEADER_SELECTION: &[(&str, LeaderSelection)] =
-    &[("last_in_list", LeaderSelection::LastInList), ("nearest", LeaderSelection::Nearest)];
-const LEADER_SPEED: &[(&str, LeaderSpeed)] =
-    &[("initial_twist", LeaderSpeed::InitialTwist), ("table_at_time", LeaderSpeed::TableAtTime)];
-const LIMIT_COMPARE: &[(&str, LimitCompare)] =
-    &[("integer_truncated", LimitCompare::IntegerTruncated), ("real", LimitCompare::Real)];
-const LATERAL_OFFSETS: &[(&str, LateralOffsets)] =
-    &[("from_right_edge", LateralOffsets::FromRightEdge), ("symmetric_with_zero", LateralOffsets::SymmetricWithZero)];
-const INITIAL_HEADING: &[(&str, InitialHeading)] =
-    &[("first_segment_chord", InitialHeading::FirstSegmentChord), ("spline_tangent", InitialHeading::SplineTangent)];
-const OBSTACLE_PREDICTION: &[(&str, ObstaclePrediction)] =
-    &[("per_lane", ObstaclePrediction::PerLane), ("once_per_frame", ObstaclePrediction::OncePerFrame)];
+const LEADER_SELECTION: &[(&str, LeaderSelection)] = &[
+    ("last_in_list", LeaderSelection::LastInList),
+    ("nearest", LeaderSelection::Nearest),
+];
+const LEADER_SPEED: &[(&str, LeaderSpeed)] = &[
+    ("initial_twist", LeaderSpeed::InitialTwist),
+    ("table_at_time", LeaderSpeed::TableAtTime),
+];
+const LIMIT_COMPARE: &[(&str, LimitCompare)] = &[
+    ("integer_truncated", LimitCompare::IntegerTruncated),
+    ("real", LimitCompare::Real),
+];
+const LATERAL_OFFSETS: &[(&str, LateralOffsets)] = &[
+    ("from_right_edge", LateralOffsets::FromRightEdge),
+    ("symmetric_with_zero", LateralOffsets::SymmetricWithZero),
+];
+const INITIAL_HEADING: &[(&str, InitialHeading)] = &[
+    ("first_segment_chord", InitialHeading::FirstSegmentChord),
+    ("spline_tangent", InitialHeading::SplineTangent),
+];
+const OBSTACLE_PREDICTION: &[(&str, ObstaclePrediction)] = &[
+    ("per_lane", ObstaclePrediction::PerLane),
+    ("once_per_frame", ObstaclePrediction::OncePerFrame),
+];
 const ROAD_END: &[(&str, RoadEnd)] = &[("nan_ignored", RoadEnd::NanIgnored), ("drop", RoadEnd::Drop)];
-const WAYPOINT_FILTER: &[(&str, WaypointFilter)] =
-    &[("collinear_reference", WaypointFilter::CollinearReference), ("dedupe_only", WaypointFilter::DedupeOnly)];
-const LANE_MEMBERSHIP: &[(&str, LaneMembership)] =
-    &[("boundary_foot_box", LaneMembership::BoundaryFootBox), ("frenet", LaneMembership::Frenet)];
-const STATIONARY_HEADING: &[(&str, StationaryHeading)] =
-    &[("chord", StationaryHeading::Chord), ("hold_previous", StationaryHeading::HoldPrevious)];
+const WAYPOINT_FILTER: &[(&str, WaypointFilter)] = &[
+    ("collinear_reference", WaypointFilter::CollinearReference),
+    ("dedupe_only", WaypointFilter::DedupeOnly),
+];
+const LANE_MEMBERSHIP: &[(&str, LaneMembership)] = &[
+    ("boundary_foot_box", LaneMembership::BoundaryFootBox),
+    ("frenet", LaneMembership::Frenet),
+];
+const STATIONARY_HEADING: &[(&str, StationaryHeading)] = &[
+    ("chord", StationaryHeading::Chord),
+    ("hold_previous", StationaryHeading::HoldPrevious),
+];
 const CURVATURE_ANGLE: &[(&str, CurvatureAngle)] = &[("fold", CurvatureAngle::Fold), ("wrap", CurvatureAngle::Wrap)];
 
 impl Profile {
@@ -303,8 +336,10 @@ impl Profile {
 
     /// Parses and validates a profile file. `file` names the source in messages.
     pub fn from_toml(text: &str, file: &str) -> Result<Profile, ProfileError> {
-        let raw: file::ProfileFile =
-            toml::from_str(text).map_err(|e| ProfileError::Parse { file: file.to_string(), message: e.to_string() })?;
+        let raw: file::ProfileFile = toml::from_str(text).map_err(|e| ProfileError::Parse {
+            file: file.to_string(),
+            message: e.to_string(),
+        })?;
         let s = &raw.switches;
         let switches = Switches {
             projection: pick(file, "projection", &s.projection, PROJECTION)?,
@@ -372,7 +407,11 @@ impl Profile {
                 problem: format!("must be <= hyper.maxt ({}), got {}", hyper.maxt, hyper.mint),
             });
         }
-        Ok(Profile { name: raw.name, switches, hyper })
+        Ok(Profile {
+            name: raw.name,
+            switches,
+            hyper,
+        })
     }
 
     /// The profile as TOML text in the file format (for manifests and summaries).
@@ -454,7 +493,10 @@ mod tests {
     fn bad_values_name_the_key_and_the_accepted_values() {
         let bad = REFERENCE_TOML.replace("projection = \"grid\"", "projection = \"fast\"");
         let e = Profile::from_toml(&bad, "p.toml").unwrap_err().to_string();
-        assert!(e.contains("p.toml") && e.contains("switches.projection") && e.contains("\"exact\""), "{e}");
+        assert!(
+            e.contains("p.toml") && e.contains("switches.projection") && e.contains("\"exact\""),
+            "{e}"
+        );
         let bad = REFERENCE_TOML.replace("dt = 0.1", "dt = -0.1");
         let e = Profile::from_toml(&bad, "p.toml").unwrap_err().to_string();
         assert!(e.contains("hyper.dt") && e.contains("[0.01, 0.5]"), "{e}");

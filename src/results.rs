@@ -11,10 +11,41 @@ use std::fmt::Write;
 
 /// The columns of `trace.csv`, in order.
 pub const TRACE_COLUMNS: &[&str] = &[
-    "frame", "t", "x", "y", "yaw", "vx", "vy", "yaw_rate", "ax", "lane_id", "mode", "cost", "init_x", "init_y",
-    "init_yaw", "init_vx", "eps_x", "eps_y", "eps_yaw", "speed_meas", "yaw_rate_meas", "speed_true", "yaw_rate_true",
-    "est_dx", "est_dy", "est_dyaw", "true_dx", "true_dy", "true_dyaw", "min_gap", "nearest_obstacle", "off_road_m",
-    "s_ref", "d_ref", "obstacles_nan",
+    "frame",
+    "t",
+    "x",
+    "y",
+    "yaw",
+    "vx",
+    "vy",
+    "yaw_rate",
+    "ax",
+    "lane_id",
+    "mode",
+    "cost",
+    "init_x",
+    "init_y",
+    "init_yaw",
+    "init_vx",
+    "eps_x",
+    "eps_y",
+    "eps_yaw",
+    "speed_meas",
+    "yaw_rate_meas",
+    "speed_true",
+    "yaw_rate_true",
+    "est_dx",
+    "est_dy",
+    "est_dyaw",
+    "true_dx",
+    "true_dy",
+    "true_dyaw",
+    "min_gap",
+    "nearest_obstacle",
+    "off_road_m",
+    "s_ref",
+    "d_ref",
+    "obstacles_nan",
 ];
 
 /// A float as the shortest text that reads back to the same bits; empty for ±∞ and NaN.
@@ -31,7 +62,11 @@ pub fn trace_csv(ep: &Episode) -> String {
     let mut out = TRACE_COLUMNS.join(",");
     out.push('\n');
     for r in &ep.records {
-        let nearest = if r.nearest_obstacle == usize::MAX { String::new() } else { r.nearest_obstacle.to_string() };
+        let nearest = if r.nearest_obstacle == usize::MAX {
+            String::new()
+        } else {
+            r.nearest_obstacle.to_string()
+        };
         let fields = [
             r.frame.to_string(),
             num(r.t),
@@ -91,7 +126,13 @@ fn finite_or_null(v: f64) -> Value {
 }
 
 /// The settings of a run as JSON (scene, profile, sensors, estimator, mode, seed).
-pub fn settings_json(scene: &Scene, profile: &Profile, sensors: &SensorModel, config: &EpisodeConfig, seed: EpisodeSeed) -> Value {
+pub fn settings_json(
+    scene: &Scene,
+    profile: &Profile,
+    sensors: &SensorModel,
+    config: &EpisodeConfig,
+    seed: EpisodeSeed,
+) -> Value {
     json!({
         "scene": scene.name,
         "profile": profile.to_json(),

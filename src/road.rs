@@ -60,7 +60,13 @@ impl Spline1d {
             d.push((c[i + 1] - c[i]) / (3.0 * h[i]));
             b.push((a[i + 1] - a[i]) / h[i] - h[i] * (c[i + 1] + 2.0 * c[i]) / 3.0);
         }
-        Spline1d { x: x.to_vec(), a: a.to_vec(), b, c, d }
+        Spline1d {
+            x: x.to_vec(),
+            a: a.to_vec(),
+            b,
+            c,
+            d,
+        }
     }
 
     /// Segment index for parameter `t`, or `None` outside [x_0, x_{n-1}] (or NaN).
@@ -71,7 +77,11 @@ impl Spline1d {
         if t.is_nan() || t < self.x[0] || t > last {
             return None;
         }
-        let i = if (t - last).abs() < 1e-6 { n - 2 } else { self.x.partition_point(|&k| k <= t) - 1 };
+        let i = if (t - last).abs() < 1e-6 {
+            n - 2
+        } else {
+            self.x.partition_point(|&k| k <= t) - 1
+        };
         Some((i, t - self.x[i]))
     }
 
@@ -88,7 +98,11 @@ impl Spline1d {
             None => (f64::NAN, f64::NAN, f64::NAN),
             Some((i, u)) => {
                 let (a, b, c, d) = (self.a[i], self.b[i], self.c[i], self.d[i]);
-                (a + b * u + c * u * u + d * u * u * u, b + 2.0 * c * u + 3.0 * d * u * u, 2.0 * c + 6.0 * d * u)
+                (
+                    a + b * u + c * u * u + d * u * u * u,
+                    b + 2.0 * c * u + 3.0 * d * u * u,
+                    2.0 * c + 6.0 * d * u,
+                )
             }
         }
     }
@@ -146,7 +160,11 @@ impl Spline2d {
     pub fn new(points: &[Point], filter: WaypointFilter) -> Result<Self, RoadError> {
         for (index, p) in points.iter().enumerate() {
             if !(p[0].is_finite() && p[1].is_finite()) {
-                return Err(RoadError::NonFiniteWaypoint { index, x: p[0], y: p[1] });
+                return Err(RoadError::NonFiniteWaypoint {
+                    index,
+                    x: p[0],
+                    y: p[1],
+                });
             }
         }
         let filtered = filter_waypoints(points, filter);
@@ -170,7 +188,11 @@ impl Spline2d {
         if s.len() < 2 {
             return Err(RoadError::TooFewWaypoints(s.len()));
         }
-        Ok(Spline2d { sx: Spline1d::new(&s, &xs), sy: Spline1d::new(&s, &ys), s })
+        Ok(Spline2d {
+            sx: Spline1d::new(&s, &xs),
+            sy: Spline1d::new(&s, &ys),
+            s,
+        })
     }
 
     /// First knot's arc length (always 0) [m].
@@ -382,8 +404,16 @@ pub fn from_frenet_at(r: &RefPoint, f: &FrenetState) -> CartesianState {
     let eyt = ey.0 * tx + ey.1 * ty;
     let eyn = ey.0 * nx + ey.1 * ny;
     CartesianState {
-        pose: Pose2 { x: r.x + f.d * nx, y: r.y + f.d * ny, yaw },
-        twist: Twist { vx: ext * f.s_d + exn * f.d_d, vy: eyt * f.s_d + eyn * f.d_d, yaw_rate: f.yaw_f_d + r.kappa * f.s_d },
+        pose: Pose2 {
+            x: r.x + f.d * nx,
+            y: r.y + f.d * ny,
+            yaw,
+        },
+        twist: Twist {
+            vx: ext * f.s_d + exn * f.d_d,
+            vy: eyt * f.s_d + eyn * f.d_d,
+            yaw_rate: f.yaw_f_d + r.kappa * f.s_d,
+        },
         accel: Accel {
             ax: ext * f.s_dd + exn * f.d_dd,
             ay: eyt * f.s_dd + eyn * f.d_dd,
@@ -476,8 +506,11 @@ impl Road {
         for id in 0..=lanes_left + lanes_right {
             let i = id as f64 - left;
             let offset_m = -i * lane_width;
-            let waypoints_world =
-                if i == 0.0 { reference.to_vec() } else { shift_waypoints(reference, offset_m, projection, filter)? };
+            let waypoints_world = if i == 0.0 {
+                reference.to_vec()
+            } else {
+                shift_waypoints(reference, offset_m, projection, filter)?
+            };
             let right_boundary = shift_waypoints(reference, (-i - 0.5) * lane_width, projection, filter)?;
             lanes.push(Lane {
                 id,
@@ -519,7 +552,11 @@ impl Road {
 
     /// Ids of all lanes that contain the point.
     pub fn lanes_containing(&self, x: f64, y: f64, membership: LaneMembership) -> Vec<usize> {
-        self.lanes.iter().filter(|l| self.lane_contains(l, x, y, membership)).map(|l| l.id).collect()
+        self.lanes
+            .iter()
+            .filter(|l| self.lane_contains(l, x, y, membership))
+            .map(|l| l.id)
+            .collect()
     }
 
     /// How far the point lies beyond the outermost road edges [m] (0 inside), measured along
@@ -602,12 +639,22 @@ mod tests {
 
     #[test]
     fn shifted_lanes_match_the_spec() {
-        let road = Road::new(&TWO_LANES, 4.0, 0, 1, Projection::Grid, WaypointFilter::CollinearReference)
-            .expect("valid");
+        let road = Road::new(
+            &TWO_LANES,
+            4.0,
+            0,
+            1,
+            Projection::Grid,
+            WaypointFilter::CollinearReference,
+        )
+        .expect("valid");
         let right = &road.lanes[1].waypoints_world;
         let expect = [[1.039, -3.863], [50.259, 6.008], [100.259, 6.008], [151.038, 16.137]];
         for (p, e) in right.iter().zip(expect) {
-            assert!((p[0] - e[0]).abs() < 1e-3 && (p[1] - e[1]).abs() < 1e-3, "{p:?} vs {e:?}");
+            assert!(
+                (p[0] - e[0]).abs() < 1e-3 && (p[1] - e[1]).abs() < 1e-3,
+                "{p:?} vs {e:?}"
+            );
         }
         // Obstacle C at s 40 on the reference, d -4 is in lane 1 only; A at d 0 in lane 0 only.
         for membership in [LaneMembership::BoundaryFootBox, LaneMembership::Frenet] {

@@ -9,7 +9,10 @@ use crate::geometry::{BoxShape, BoxSize, OrientedBox, Pose2};
 use crate::road::{to_cartesian, to_frenet, CartesianState, FrenetState, Point, Projection, Road, Twist};
 
 /// Ego vehicle size (Lincoln MKZ, planner-spec 1.4), full extents [m].
-pub const EGO_SIZE: BoxSize = BoxSize { length: 4.93, width: 1.86 };
+pub const EGO_SIZE: BoxSize = BoxSize {
+    length: 4.93,
+    width: 1.86,
+};
 
 /// Errors in a scene file. Every variant names the file and the field.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -17,7 +20,11 @@ pub enum SceneError {
     #[error("scene file {file}: {message}")]
     Parse { file: String, message: String },
     #[error("scene file {file}: field `{field}`: {problem}")]
-    Field { file: String, field: String, problem: String },
+    Field {
+        file: String,
+        field: String,
+        problem: String,
+    },
 }
 
 mod file {
@@ -156,8 +163,10 @@ const MAX_LANES_PER_SIDE: i64 = 8;
 impl Scene {
     /// Parses and validates a scene from JSON text. `file` names the source in messages.
     pub fn from_json(text: &str, file: &str) -> Result<Scene, SceneError> {
-        let raw: file::SceneFile = serde_json::from_str(text)
-            .map_err(|e| SceneError::Parse { file: file.to_string(), message: e.to_string() })?;
+        let raw: file::SceneFile = serde_json::from_str(text).map_err(|e| SceneError::Parse {
+            file: file.to_string(),
+            message: e.to_string(),
+        })?;
         let err = |field: &str, problem: String| SceneError::Field {
             file: file.to_string(),
             field: field.to_string(),
@@ -175,10 +184,16 @@ impl Scene {
         }
         let target_speed = finite("target_speed", raw.target_speed)?;
         if !(target_speed > 0.0 && target_speed <= 60.0) {
-            return Err(err("target_speed", format!("must be in (0, 60] m/s, got {target_speed}")));
+            return Err(err(
+                "target_speed",
+                format!("must be in (0, 60] m/s, got {target_speed}"),
+            ));
         }
         if raw.wp.len() < 2 {
-            return Err(err("wp", format!("needs at least 2 waypoints [x, y], got {}", raw.wp.len())));
+            return Err(err(
+                "wp",
+                format!("needs at least 2 waypoints [x, y], got {}", raw.wp.len()),
+            ));
         }
         for (i, p) in raw.wp.iter().enumerate() {
             finite(&format!("wp[{i}][0]"), p[0])?;
@@ -192,12 +207,21 @@ impl Scene {
         if !(lane_width > EGO_SIZE.width && lane_width <= 20.0) {
             return Err(err(
                 "lane_width",
-                format!("must be wider than the car ({} m) and at most 20 m, got {lane_width}", EGO_SIZE.width),
+                format!(
+                    "must be wider than the car ({} m) and at most 20 m, got {lane_width}",
+                    EGO_SIZE.width
+                ),
             ));
         }
-        for (field, v) in [("num_lanes_left", raw.num_lanes_left), ("num_lanes_right", raw.num_lanes_right)] {
+        for (field, v) in [
+            ("num_lanes_left", raw.num_lanes_left),
+            ("num_lanes_right", raw.num_lanes_right),
+        ] {
             if !(0..=MAX_LANES_PER_SIDE).contains(&v) {
-                return Err(err(field, format!("must be an integer in [0, {MAX_LANES_PER_SIDE}], got {v}")));
+                return Err(err(
+                    field,
+                    format!("must be an integer in [0, {MAX_LANES_PER_SIDE}], got {v}"),
+                ));
             }
         }
         let n_lanes = (raw.num_lanes_left + raw.num_lanes_right + 1) as usize;
@@ -206,7 +230,10 @@ impl Scene {
             let f = |name: &str| format!("obs[{i}].{name}");
             if let Some(coord) = &o.pose_coord {
                 if coord != "Frenet" {
-                    return Err(err(&f("pose_coord"), format!("only \"Frenet\" is supported, got \"{coord}\"")));
+                    return Err(err(
+                        &f("pose_coord"),
+                        format!("only \"Frenet\" is supported, got \"{coord}\""),
+                    ));
                 }
             }
             for (k, v) in o.pose.iter().enumerate() {
@@ -225,7 +252,10 @@ impl Scene {
                 let t = finite(&format!("obs[{i}].speed_profile[{k}][0]"), p[0])?;
                 let v = finite(&format!("obs[{i}].speed_profile[{k}][1]"), p[1])?;
                 if t < 0.0 {
-                    return Err(err(&format!("obs[{i}].speed_profile[{k}][0]"), format!("time must be >= 0 s, got {t}")));
+                    return Err(err(
+                        &format!("obs[{i}].speed_profile[{k}][0]"),
+                        format!("time must be >= 0 s, got {t}"),
+                    ));
                 }
                 if !(0.0..=60.0).contains(&v) {
                     return Err(err(
@@ -238,7 +268,10 @@ impl Scene {
                 s_m: o.pose[0],
                 d_m: o.pose[1],
                 yaw_f_rad: o.pose[2],
-                size: BoxSize { length: o.length, width: o.width },
+                size: BoxSize {
+                    length: o.length,
+                    width: o.width,
+                },
                 speed: SpeedTable::new(&o.speed_profile),
             });
         }
@@ -249,19 +282,28 @@ impl Scene {
             finite(&format!("vel[{k}]"), *v)?;
         }
         if !(0.0..=60.0).contains(&raw.vel[0]) {
-            return Err(err("vel[0]", format!("start speed must be in [0, 60] m/s, got {}", raw.vel[0])));
+            return Err(err(
+                "vel[0]",
+                format!("start speed must be in [0, 60] m/s, got {}", raw.vel[0]),
+            ));
         }
         let stop_target = match raw.stop_target {
             None => None,
             Some(t) => {
                 if !(0..n_lanes as i64).contains(&t.lane) {
-                    return Err(err("stop_target.lane", format!("must be a lane id in [0, {}], got {}", n_lanes - 1, t.lane)));
+                    return Err(err(
+                        "stop_target.lane",
+                        format!("must be a lane id in [0, {}], got {}", n_lanes - 1, t.lane),
+                    ));
                 }
                 let s = finite("stop_target.s", t.s)?;
                 if s < 0.0 {
                     return Err(err("stop_target.s", format!("must be >= 0 m, got {s}")));
                 }
-                Some(StopTarget { lane_id: t.lane as usize, s_m: s })
+                Some(StopTarget {
+                    lane_id: t.lane as usize,
+                    s_m: s,
+                })
             }
         };
         Ok(Scene {
@@ -273,7 +315,11 @@ impl Scene {
             lanes_right: raw.num_lanes_right as usize,
             obstacles,
             ego_start: Pose2::new(raw.pose[0], raw.pose[1], raw.pose[2]),
-            ego_twist: Twist { vx: raw.vel[0], vy: raw.vel[1], yaw_rate: raw.vel[2] },
+            ego_twist: Twist {
+                vx: raw.vel[0],
+                vy: raw.vel[1],
+                yaw_rate: raw.vel[2],
+            },
             stop_target,
         })
     }
@@ -291,6 +337,19 @@ pub enum RoadEnd {
     NanIgnored,
     /// Predicted poses past the end are dropped; an obstacle whose pose runs past it is removed.
     Drop,
+}
+
+/// How obstacles are predicted (planner-spec 5.4).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PredictionSettings {
+    /// Prediction step [s].
+    pub dt_s: f64,
+    /// Number of steps ahead (50 for 5 s at 0.1 s).
+    pub steps: usize,
+    pub projection: Projection,
+    pub road_end: RoadEnd,
+    /// Replace the current pose by its Frenet round trip, as the published code does.
+    pub snap_pose: bool,
 }
 
 /// The runtime state of one obstacle, in the scene frame G.
@@ -318,7 +377,13 @@ impl Obstacle {
     /// Places a scene obstacle on the reference line (planner-spec 5.2).
     pub fn from_spec(spec: &ObstacleSpec, road: &Road, clearance: f64, lane_ids: Vec<usize>) -> Obstacle {
         let v0 = spec.speed.first_speed();
-        let f = FrenetState { s: spec.s_m, d: spec.d_m, yaw_f: spec.yaw_f_rad, s_d: v0, ..Default::default() };
+        let f = FrenetState {
+            s: spec.s_m,
+            d: spec.d_m,
+            yaw_f: spec.yaw_f_rad,
+            s_d: v0,
+            ..Default::default()
+        };
         let c = to_cartesian(&road.reference_spline, &f);
         Obstacle {
             size: spec.size,
@@ -333,19 +398,16 @@ impl Obstacle {
         }
     }
 
-    /// Predicts 50 steps of `dt_s` ahead from absolute time `t_now_s` along the obstacle's own
-    /// lane (planner-spec 5.4). With `snap_pose` the current pose is replaced by its Frenet
-    /// round trip, as the published code does.
-    pub fn predict(
-        &mut self,
-        road: &Road,
-        t_now_s: f64,
-        dt_s: f64,
-        steps: usize,
-        projection: Projection,
-        road_end: RoadEnd,
-        snap_pose: bool,
-    ) {
+    /// Predicts `settings.steps` steps ahead from absolute time `t_now_s` along the obstacle's
+    /// own lane (planner-spec 5.4).
+    pub fn predict(&mut self, road: &Road, t_now_s: f64, settings: &PredictionSettings) {
+        let PredictionSettings {
+            dt_s,
+            steps,
+            projection,
+            road_end,
+            snap_pose,
+        } = *settings;
         if !self.active {
             return;
         }
@@ -361,11 +423,16 @@ impl Obstacle {
             let nan = Pose2::new(f64::NAN, f64::NAN, f64::NAN);
             for _ in 0..=steps {
                 self.predicted.push(nan);
-                self.predicted_boxes.push(OrientedBox::from_rear_pose(&nan, self.size, self.clearance));
+                self.predicted_boxes
+                    .push(OrientedBox::from_rear_pose(&nan, self.size, self.clearance));
             }
             return;
         }
-        let start = CartesianState { pose: self.pose, twist: self.initial_twist, ..Default::default() };
+        let start = CartesianState {
+            pose: self.pose,
+            twist: self.initial_twist,
+            ..Default::default()
+        };
         let mut f = to_frenet(spline, &start, projection);
         let (s_end, yaw_f) = (spline.s_end(), f.yaw_f);
         let (sin_f, cos_f) = yaw_f.sin_cos();
@@ -379,7 +446,16 @@ impl Obstacle {
             if road_end == RoadEnd::Drop && f.s > s_end {
                 break;
             }
-            let p = to_cartesian(spline, &FrenetState { s: f.s, d: f.d, yaw_f, ..Default::default() }).pose;
+            let p = to_cartesian(
+                spline,
+                &FrenetState {
+                    s: f.s,
+                    d: f.d,
+                    yaw_f,
+                    ..Default::default()
+                },
+            )
+            .pose;
             self.predicted.push(p);
             self.predicted_boxes.push(shape.place(&p));
         }
@@ -430,7 +506,10 @@ mod tests {
         assert!(Scene::from_json(ok, "x.json").is_ok());
         let narrow = ok.replace("\"lane_width\": 4", "\"lane_width\": 1.5");
         let e = Scene::from_json(&narrow, "x.json").unwrap_err().to_string();
-        assert!(e.contains("x.json") && e.contains("lane_width") && e.contains("1.86"), "{e}");
+        assert!(
+            e.contains("x.json") && e.contains("lane_width") && e.contains("1.86"),
+            "{e}"
+        );
         let one = ok.replace("[[0,0],[50,10]]", "[[0,0]]");
         let e = Scene::from_json(&one, "x.json").unwrap_err().to_string();
         assert!(e.contains("`wp`") && e.contains("at least 2"), "{e}");

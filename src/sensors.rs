@@ -69,8 +69,16 @@ impl SensorModel {
     /// The paper's baseline: μ_v −0.1, σ_v 0.1 m/s; μ_ω 0.01, σ_ω 0.03 rad/s.
     pub fn paper_baseline() -> Self {
         SensorModel {
-            speed: SensorError { offset: -0.1, sigma: 0.1, ..Default::default() },
-            yaw_rate: SensorError { offset: 0.01, sigma: 0.03, ..Default::default() },
+            speed: SensorError {
+                offset: -0.1,
+                sigma: 0.1,
+                ..Default::default()
+            },
+            yaw_rate: SensorError {
+                offset: 0.01,
+                sigma: 0.03,
+                ..Default::default()
+            },
         }
     }
 }
@@ -79,22 +87,65 @@ impl SensorModel {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SensorParamError {
     #[error("sensor parameter `{name}` must be {range}, got {value}")]
-    OutOfRange { name: &'static str, range: &'static str, value: f64 },
+    OutOfRange {
+        name: &'static str,
+        range: &'static str,
+        value: f64,
+    },
 }
-
 
 impl SensorModel {
     /// Checks that every parameter is finite and σ, q ≥ 0, scale error > −1.
     pub fn validate(&self) -> Result<(), SensorParamError> {
         let checks: [(&'static str, f64, bool, &'static str); 8] = [
-            ("speed_offset", self.speed.offset, self.speed.offset.abs() <= 100.0, "finite, |value| <= 100 m/s"),
-            ("speed_sigma", self.speed.sigma, (0.0..=100.0).contains(&self.speed.sigma), "in [0, 100] m/s"),
-            ("speed_drift_q", self.speed.drift_q, (0.0..=100.0).contains(&self.speed.drift_q), "in [0, 100]"),
-            ("speed_scale_error", self.speed.scale_error, self.speed.scale_error > -1.0 && self.speed.scale_error <= 10.0, "in (-1, 10]"),
-            ("yaw_rate_offset", self.yaw_rate.offset, self.yaw_rate.offset.abs() <= 10.0, "finite, |value| <= 10 rad/s"),
-            ("yaw_rate_sigma", self.yaw_rate.sigma, (0.0..=10.0).contains(&self.yaw_rate.sigma), "in [0, 10] rad/s"),
-            ("yaw_rate_drift_q", self.yaw_rate.drift_q, (0.0..=10.0).contains(&self.yaw_rate.drift_q), "in [0, 10]"),
-            ("yaw_rate_scale_error", self.yaw_rate.scale_error, self.yaw_rate.scale_error > -1.0 && self.yaw_rate.scale_error <= 10.0, "in (-1, 10]"),
+            (
+                "speed_offset",
+                self.speed.offset,
+                self.speed.offset.abs() <= 100.0,
+                "finite, |value| <= 100 m/s",
+            ),
+            (
+                "speed_sigma",
+                self.speed.sigma,
+                (0.0..=100.0).contains(&self.speed.sigma),
+                "in [0, 100] m/s",
+            ),
+            (
+                "speed_drift_q",
+                self.speed.drift_q,
+                (0.0..=100.0).contains(&self.speed.drift_q),
+                "in [0, 100]",
+            ),
+            (
+                "speed_scale_error",
+                self.speed.scale_error,
+                self.speed.scale_error > -1.0 && self.speed.scale_error <= 10.0,
+                "in (-1, 10]",
+            ),
+            (
+                "yaw_rate_offset",
+                self.yaw_rate.offset,
+                self.yaw_rate.offset.abs() <= 10.0,
+                "finite, |value| <= 10 rad/s",
+            ),
+            (
+                "yaw_rate_sigma",
+                self.yaw_rate.sigma,
+                (0.0..=10.0).contains(&self.yaw_rate.sigma),
+                "in [0, 10] rad/s",
+            ),
+            (
+                "yaw_rate_drift_q",
+                self.yaw_rate.drift_q,
+                (0.0..=10.0).contains(&self.yaw_rate.drift_q),
+                "in [0, 10]",
+            ),
+            (
+                "yaw_rate_scale_error",
+                self.yaw_rate.scale_error,
+                self.yaw_rate.scale_error > -1.0 && self.yaw_rate.scale_error <= 10.0,
+                "in (-1, 10]",
+            ),
         ];
         for (name, value, ok, range) in checks {
             if !(value.is_finite() && ok) {
@@ -186,9 +237,13 @@ impl Estimator {
     }
 
     pub fn from_name(name: &str) -> Option<Self> {
-        [Estimator::PlannedPlusNoise, Estimator::DeadReckoningArc, Estimator::DeadReckoningEuler]
-            .into_iter()
-            .find(|e| e.name() == name)
+        [
+            Estimator::PlannedPlusNoise,
+            Estimator::DeadReckoningArc,
+            Estimator::DeadReckoningEuler,
+        ]
+        .into_iter()
+        .find(|e| e.name() == name)
     }
 }
 
@@ -258,7 +313,12 @@ pub fn estimate_pose_change(
                     Pose2::new(v * dt_s, v * dt_s * th / 2.0, th)
                 }
             };
-            StepEstimate { reading, true_speed, true_yaw_rate, estimate }
+            StepEstimate {
+                reading,
+                true_speed,
+                true_yaw_rate,
+                estimate,
+            }
         }
     }
 }
@@ -283,8 +343,14 @@ mod tests {
     #[test]
     fn v2_error_matches_the_closed_form() {
         let model = SensorModel {
-            speed: SensorError { offset: -0.1, ..Default::default() },
-            yaw_rate: SensorError { offset: 0.01, ..Default::default() },
+            speed: SensorError {
+                offset: -0.1,
+                ..Default::default()
+            },
+            yaw_rate: SensorError {
+                offset: 0.01,
+                ..Default::default()
+            },
         };
         let mut s = Sensors::new(model, 1, 0);
         let change = Pose2::new(1.0, 0.01, 0.002);

@@ -24,14 +24,42 @@ fn stderr(o: &Output) -> String {
 }
 
 const TRACE_HEADER_PREFIX: [&str; 20] = [
-    "frame", "t", "x", "y", "yaw", "vx", "yaw_rate", "lane_id", "mode", "cost", "init_x", "init_y", "init_yaw", "eps_x",
-    "eps_y", "eps_yaw", "speed_meas", "yaw_rate_meas", "min_gap", "off_road_m",
+    "frame",
+    "t",
+    "x",
+    "y",
+    "yaw",
+    "vx",
+    "yaw_rate",
+    "lane_id",
+    "mode",
+    "cost",
+    "init_x",
+    "init_y",
+    "init_yaw",
+    "eps_x",
+    "eps_y",
+    "eps_yaw",
+    "speed_meas",
+    "yaw_rate_meas",
+    "min_gap",
+    "off_road_m",
 ];
 
 #[test]
 fn run_writes_the_trace_and_the_summary() {
     let out = temp_dir("run");
-    let o = run_cli(&["run", "--scene", "sweeps/scenes/two_lanes.json", "--profile", "reference", "--mode", "local", "--out", out.to_str().expect("utf8")]);
+    let o = run_cli(&[
+        "run",
+        "--scene",
+        "sweeps/scenes/two_lanes.json",
+        "--profile",
+        "reference",
+        "--mode",
+        "local",
+        "--out",
+        out.to_str().expect("utf8"),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("outcome goal after 145 frames"), "{text}");
@@ -44,7 +72,8 @@ fn run_writes_the_trace_and_the_summary() {
     assert_eq!(rows.len(), 145);
     assert_eq!(rows[0]["mode"], "VK");
     assert_eq!(rows[9]["mode"], "FLW");
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).expect("summary")).expect("json");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).expect("summary")).expect("json");
     assert_eq!(summary["outcome"], "goal");
     assert_eq!(summary["frames"], 145);
     assert!((summary["end_time"].as_f64().expect("number") - 14.5).abs() < 1e-9);
@@ -54,7 +83,16 @@ fn run_writes_the_trace_and_the_summary() {
 }
 
 fn trace_bytes(dir: &Path, seed: &str) -> Vec<u8> {
-    let o = run_cli(&["run", "--scene", "sweeps/scenes/two_lanes.json", "--paper-baseline", "--seed", seed, "--out", dir.to_str().expect("utf8")]);
+    let o = run_cli(&[
+        "run",
+        "--scene",
+        "sweeps/scenes/two_lanes.json",
+        "--paper-baseline",
+        "--seed",
+        seed,
+        "--out",
+        dir.to_str().expect("utf8"),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     std::fs::read(dir.join("trace.csv")).expect("trace")
 }
@@ -88,18 +126,78 @@ const GOOD: &str = r#"{"target_speed": 20.0, "wp": [[0,0],[50,10],[100,10],[150,
 #[test]
 fn bad_input_exits_2_naming_the_file_and_the_field() {
     let cases: Vec<(&str, String, Vec<&str>, Vec<&str>)> = vec![
-        ("malformed", GOOD.replace("\"lane_width\": 4.0,", "\"lane_width\": 4.0"), vec![], vec!["scene.json", "line"]),
-        ("missing", GOOD.replace("\"target_speed\": 20.0,", ""), vec![], vec!["scene.json", "missing field `target_speed`"]),
-        ("unknown", GOOD.replace("\"pose\": [0,0,0]", "\"pose\": [0,0,0], \"colour\": 3"), vec![], vec!["scene.json", "unknown field `colour`"]),
-        ("one-waypoint", GOOD.replace("[[0,0],[50,10],[100,10],[150,20]]", "[[0,0]]"), vec![], vec!["scene.json", "`wp`", "at least 2"]),
-        ("narrow", GOOD.replace("\"lane_width\": 4.0", "\"lane_width\": 1.5"), vec![], vec!["scene.json", "`lane_width`", "wider than the car"]),
-        ("huge-number", GOOD.replace("\"length\": 5.0", "\"length\": 1e999"), vec![], vec!["scene.json"]),
-        ("negative-width", GOOD.replace("\"width\": 2.2", "\"width\": -2.2"), vec![], vec!["scene.json", "`obs[0].width`", "(0, 100]"]),
-        ("bad-coord", GOOD.replace("\"Frenet\"", "\"Cartesian\""), vec![], vec!["`obs[0].pose_coord`", "Frenet"]),
-        ("negative-sigma", GOOD.to_string(), vec!["--speed-sigma", "-0.1"], vec!["--speed-sigma", "[0, 50]"]),
-        ("nan-offset", GOOD.to_string(), vec!["--yaw-rate-offset", "NaN"], vec!["--yaw-rate-offset", "finite"]),
-        ("inf-sigma", GOOD.to_string(), vec!["--yaw-rate-sigma", "inf"], vec!["--yaw-rate-sigma", "finite"]),
-        ("bad-profile", GOOD.to_string(), vec!["--profile", "fastest"], vec!["--profile", "fastest", "reference, clean"]),
+        (
+            "malformed",
+            GOOD.replace("\"lane_width\": 4.0,", "\"lane_width\": 4.0"),
+            vec![],
+            vec!["scene.json", "line"],
+        ),
+        (
+            "missing",
+            GOOD.replace("\"target_speed\": 20.0,", ""),
+            vec![],
+            vec!["scene.json", "missing field `target_speed`"],
+        ),
+        (
+            "unknown",
+            GOOD.replace("\"pose\": [0,0,0]", "\"pose\": [0,0,0], \"colour\": 3"),
+            vec![],
+            vec!["scene.json", "unknown field `colour`"],
+        ),
+        (
+            "one-waypoint",
+            GOOD.replace("[[0,0],[50,10],[100,10],[150,20]]", "[[0,0]]"),
+            vec![],
+            vec!["scene.json", "`wp`", "at least 2"],
+        ),
+        (
+            "narrow",
+            GOOD.replace("\"lane_width\": 4.0", "\"lane_width\": 1.5"),
+            vec![],
+            vec!["scene.json", "`lane_width`", "wider than the car"],
+        ),
+        (
+            "huge-number",
+            GOOD.replace("\"length\": 5.0", "\"length\": 1e999"),
+            vec![],
+            vec!["scene.json"],
+        ),
+        (
+            "negative-width",
+            GOOD.replace("\"width\": 2.2", "\"width\": -2.2"),
+            vec![],
+            vec!["scene.json", "`obs[0].width`", "(0, 100]"],
+        ),
+        (
+            "bad-coord",
+            GOOD.replace("\"Frenet\"", "\"Cartesian\""),
+            vec![],
+            vec!["`obs[0].pose_coord`", "Frenet"],
+        ),
+        (
+            "negative-sigma",
+            GOOD.to_string(),
+            vec!["--speed-sigma", "-0.1"],
+            vec!["--speed-sigma", "[0, 50]"],
+        ),
+        (
+            "nan-offset",
+            GOOD.to_string(),
+            vec!["--yaw-rate-offset", "NaN"],
+            vec!["--yaw-rate-offset", "finite"],
+        ),
+        (
+            "inf-sigma",
+            GOOD.to_string(),
+            vec!["--yaw-rate-sigma", "inf"],
+            vec!["--yaw-rate-sigma", "finite"],
+        ),
+        (
+            "bad-profile",
+            GOOD.to_string(),
+            vec!["--profile", "fastest"],
+            vec!["--profile", "fastest", "reference, clean"],
+        ),
     ];
     for (name, text, extra, needles) in cases {
         let (code, err) = bad_run(name, &text, &extra);
@@ -114,22 +212,45 @@ fn bad_input_exits_2_naming_the_file_and_the_field() {
 #[test]
 fn a_bad_profile_file_names_the_key() {
     let dir = temp_dir("profile");
-    let text = std::fs::read_to_string(root().join("sweeps/planners/clean.toml")).expect("clean.toml").replace("ko = 0.5", "ko = -1.0");
+    let text = std::fs::read_to_string(root().join("sweeps/planners/clean.toml"))
+        .expect("clean.toml")
+        .replace("ko = 0.5", "ko = -1.0");
     let path = dir.join("p.toml");
     std::fs::write(&path, text).expect("write");
     let scene = root().join("sweeps/scenes/two_lanes.json");
     let out = dir.join("out");
-    let o = run_cli(&["run", "--scene", scene.to_str().expect("utf8"), "--profile", path.to_str().expect("utf8"), "--out", out.to_str().expect("utf8")]);
+    let o = run_cli(&[
+        "run",
+        "--scene",
+        scene.to_str().expect("utf8"),
+        "--profile",
+        path.to_str().expect("utf8"),
+        "--out",
+        out.to_str().expect("utf8"),
+    ]);
     assert_eq!(o.status.code(), Some(2));
     let err = stderr(&o);
-    assert!(err.contains("p.toml") && err.contains("hyper.ko") && err.contains("[0, 1000000]"), "{err}");
+    assert!(
+        err.contains("p.toml") && err.contains("hyper.ko") && err.contains("[0, 1000000]"),
+        "{err}"
+    );
 }
 
 #[test]
 fn a_missing_scene_file_is_bad_input() {
-    let o = run_cli(&["run", "--scene", "sweeps/scenes/nope.json", "--out", temp_dir("missing").to_str().expect("utf8")]);
+    let o = run_cli(&[
+        "run",
+        "--scene",
+        "sweeps/scenes/nope.json",
+        "--out",
+        temp_dir("missing").to_str().expect("utf8"),
+    ]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("reading scene file sweeps/scenes/nope.json"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("reading scene file sweeps/scenes/nope.json"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]
@@ -138,7 +259,13 @@ fn an_unwritable_output_folder_fails_before_any_work() {
     let file = dir.join("a-file");
     std::fs::write(&file, b"x").expect("write");
     let out = file.join("sub");
-    let o = run_cli(&["run", "--scene", "sweeps/scenes/two_lanes.json", "--out", out.to_str().expect("utf8")]);
+    let o = run_cli(&[
+        "run",
+        "--scene",
+        "sweeps/scenes/two_lanes.json",
+        "--out",
+        out.to_str().expect("utf8"),
+    ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("creating output folder"), "{}", stderr(&o));
 }

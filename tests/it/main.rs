@@ -4,4 +4,5 @@
 mod cli;
 mod golden;
 mod paper;
+mod snapshot;
 mod support;

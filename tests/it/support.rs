@@ -18,7 +18,17 @@ pub fn scene(name: &str) -> Scene {
 }
 
 pub fn run(scene: &Scene, profile: &Profile, sensors: &SensorModel, config: &EpisodeConfig, seed: u64) -> Episode {
-    episode::run(scene, profile, sensors, config, EpisodeSeed { master: seed, replicate: 0 }).expect("valid inputs")
+    episode::run(
+        scene,
+        profile,
+        sensors,
+        config,
+        EpisodeSeed {
+            master: seed,
+            replicate: 0,
+        },
+    )
+    .expect("valid inputs")
 }
 
 /// A CSV file as rows of (column → text).
@@ -33,5 +43,7 @@ pub fn read_csv(path: &std::path::Path) -> Vec<HashMap<String, String>> {
 }
 
 pub fn f(row: &HashMap<String, String>, col: &str) -> f64 {
-    row[col].parse().unwrap_or_else(|_| panic!("column {col}: `{}` is not a number", row[col]))
+    row[col]
+        .parse()
+        .unwrap_or_else(|_| panic!("column {col}: `{}` is not a number", row[col]))
 }

@@ -1,0 +1,58 @@
+//! Bit-for-bit regression: noise-free traces of every shipped scene with both profiles, and one
+//! noisy trace per profile, against snapshots made before the planner was optimised
+//! (`tests/data/snapshots/`). An optimisation that keeps the selected paths must keep these
+//! bytes. One that changes float order must say so, and regenerate them with
+//! `DRIFTSWEEP_UPDATE_SNAPSHOTS=1 cargo test --release snapshot` after checking the golden tests.
+
+use crate::support::{root, run, scene};
+use driftsweep::episode::EpisodeConfig;
+use driftsweep::profile::Profile;
+use driftsweep::results::trace_csv;
+use driftsweep::sensors::SensorModel;
+
+fn check(name: &str, profile: &str, sensors: SensorModel, seed: u64, tag: &str) {
+    let ep = run(
+        &scene(name),
+        &Profile::preset(profile).expect("preset"),
+        &sensors,
+        &EpisodeConfig::default(),
+        seed,
+    );
+    let text = trace_csv(&ep);
+    let path = root()
+        .join("tests/data/snapshots")
+        .join(format!("{name}__{profile}__{tag}.csv"));
+    if std::env::var_os("DRIFTSWEEP_UPDATE_SNAPSHOTS").is_some() {
+        std::fs::write(&path, &text).expect("write snapshot");
+        return;
+    }
+    let expected = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    if text != expected {
+        let first = text.lines().zip(expected.lines()).position(|(a, b)| a != b);
+        panic!(
+            "{}: trace differs ({} vs {} lines); first differing line {:?}:\n  now: {}\n  was: {}",
+            path.display(),
+            text.lines().count(),
+            expected.lines().count(),
+            first,
+            first.and_then(|i| text.lines().nth(i)).unwrap_or(""),
+            first.and_then(|i| expected.lines().nth(i)).unwrap_or(""),
+        );
+    }
+}
+
+#[test]
+fn noise_free_traces_are_unchanged() {
+    for profile in ["reference", "clean"] {
+        for name in ["two_lanes", "slow_down", "multi_lanes", "paper_stop"] {
+            check(name, profile, SensorModel::default(), 0, "zero");
+        }
+    }
+}
+
+#[test]
+fn noisy_traces_are_unchanged() {
+    for profile in ["reference", "clean"] {
+        check("two_lanes", profile, SensorModel::paper_baseline(), 3, "baseline_seed3");
+    }
+}
