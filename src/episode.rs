@@ -123,6 +123,8 @@ pub struct FrameRecord {
     pub end_value: f64,
     /// Horizon T of the selected path [s].
     pub horizon_s: f64,
+    /// End offset of the selected path [m] (the lane-keeping target d*).
+    pub d_end: f64,
     /// Per-lane summary of the lane's best (None for lanes without a feasible path).
     pub lane_bests: Vec<Option<LaneBest>>,
     /// Candidate bookkeeping of every lane (generated, rejected by reason, evaluated, pruned).
@@ -431,6 +433,7 @@ pub fn run(
             cost: best.costs.total,
             end_value: best.end_value,
             horizon_s: best.costs.horizon_s,
+            d_end: best.d_end,
             lane_bests: plans
                 .iter()
                 .map(|p| {

@@ -14,3 +14,5 @@ pub mod results;
 pub mod road;
 pub mod scene;
 pub mod sensors;
+pub mod stats;
+pub mod sweep;

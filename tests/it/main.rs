@@ -6,3 +6,4 @@ mod golden;
 mod paper;
 mod snapshot;
 mod support;
+mod sweep;

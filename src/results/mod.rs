@@ -7,6 +7,9 @@ use crate::profile::Profile;
 use crate::scene::Scene;
 use crate::sensors::SensorModel;
 use serde_json::{json, Value};
+
+pub mod run_dir;
+pub mod table;
 use std::fmt::Write;
 
 /// The columns of `trace.csv`, in order.

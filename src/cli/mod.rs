@@ -1,0 +1,89 @@
+//! Subcommands of the binary and the helpers they share.
+
+pub mod run;
+pub mod sweep;
+
+use anyhow::{anyhow, Context, Result};
+use std::path::Path;
+
+/// A failure and the exit code it maps to.
+pub enum Failure {
+    /// Exit code 2.
+    BadInput(anyhow::Error),
+    /// Exit code 1.
+    Runtime(anyhow::Error),
+}
+
+pub fn bad<E: Into<anyhow::Error>>(e: E) -> Failure {
+    Failure::BadInput(e.into())
+}
+
+pub fn runtime<E: Into<anyhow::Error>>(e: E) -> Failure {
+    Failure::Runtime(e.into())
+}
+
+/// Checks that `value` of flag `flag` is finite and within [lo, hi].
+pub fn check_flag(flag: &str, value: f64, lo: f64, hi: f64, unit: &str) -> Result<f64, Failure> {
+    if value.is_finite() && (lo..=hi).contains(&value) {
+        Ok(value)
+    } else {
+        Err(bad(anyhow!(
+            "--{flag}: must be a finite number in [{lo}, {hi}] {unit}, got {value}"
+        )))
+    }
+}
+
+/// Creates the output folder and proves it is writable before any work is done.
+pub fn prepare_out_dir(dir: &Path) -> Result<(), Failure> {
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("creating output folder {}", dir.display()))
+        .map_err(bad)?;
+    let probe = dir.join(".driftsweep-write-test");
+    std::fs::write(&probe, b"")
+        .with_context(|| format!("output folder {} is not writable", dir.display()))
+        .map_err(bad)?;
+    let _ = std::fs::remove_file(probe);
+    Ok(())
+}
+
+/// Writes a file atomically (temporary name, then rename).
+pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, contents).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+}
+
+/// UTC time as RFC 3339 (seconds), from the system clock.
+pub fn now_rfc3339() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + if month <= 2 { 1 } else { 0 };
+    format!(
+        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+/// The machine's host name (best effort).
+pub fn host_name() -> String {
+    std::fs::read_to_string("/etc/hostname")
+        .ok()
+        .map(|s| s.trim().to_string())
+        .filter(|s| !s.is_empty())
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .unwrap_or_else(|| "unknown".to_string())
+}

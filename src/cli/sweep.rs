@@ -1,0 +1,580 @@
+//! `driftsweep sweep`, `merge` and `replay`: running sweep files into results folders, with
+//! progress, resume, shards and bit-exact replays.
+
+use super::{bad, host_name, now_rfc3339, runtime, write_atomic, Failure};
+use anyhow::{anyhow, Context};
+use driftsweep::metrics::{episode_metrics, lyapunov};
+use driftsweep::results::run_dir::{
+    chunk_count, chunk_units, create_run_dir_guard, done_chunks, episode_row, episode_schema, finalize, read_manifest,
+    write_chunk, Shard, MANIFEST,
+};
+use driftsweep::results::table::row_csv;
+use driftsweep::results::{summary_json, trace_csv};
+use driftsweep::sweep::{run_episode, run_units, thread_pool, Sweep, UnitResult, MAX_UNITS_WITHOUT_FORCE};
+use serde_json::json;
+use std::cell::RefCell;
+use std::collections::BTreeMap;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+#[derive(clap::Args, Debug)]
+pub struct SweepArgs {
+    /// Sweep file (TOML, see sweeps/smoke.toml).
+    #[arg(value_name = "FILE")]
+    file: PathBuf,
+    /// Worker threads (0 = one per core).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Results folder (default results/<name>, or results/<name>/shard-I-of-N for a shard).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Run only the units u with u mod N = I.
+    #[arg(long, value_name = "I/N", conflicts_with = "shard_count")]
+    shard: Option<String>,
+    /// Run shard I of N with I read from SLURM_ARRAY_TASK_ID, JOB_COMPLETION_INDEX or
+    /// AWS_BATCH_JOB_ARRAY_INDEX.
+    #[arg(long, value_name = "N")]
+    shard_count: Option<u64>,
+    /// Continue an interrupted run in the same folder (skips finished chunks).
+    #[arg(long)]
+    resume: bool,
+    /// Allow more than 10^7 units.
+    #[arg(long)]
+    force: bool,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct MergeArgs {
+    /// The shard folders of one sweep.
+    #[arg(value_name = "DIR", required = true)]
+    dirs: Vec<PathBuf>,
+    /// Output folder (default results/<name>).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ReplayArgs {
+    /// A results folder of `driftsweep sweep` (or a shard of it).
+    #[arg(value_name = "DIR")]
+    dir: PathBuf,
+    /// The unit to rerun (unit = cell × replicates + replicate).
+    #[arg(long)]
+    unit: u64,
+    /// Where to write trace.csv, summary.json and row.csv.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+}
+
+/// Environment variables that carry an array-job index, in the order they are tried.
+const INDEX_VARS: [&str; 3] = [
+    "SLURM_ARRAY_TASK_ID",
+    "JOB_COMPLETION_INDEX",
+    "AWS_BATCH_JOB_ARRAY_INDEX",
+];
+
+fn parse_shard(args: &SweepArgs) -> Result<Shard, Failure> {
+    let shard = if let Some(spec) = &args.shard {
+        let (i, n) = spec
+            .split_once('/')
+            .ok_or_else(|| bad(anyhow!("--shard: expected I/N (e.g. 0/3), got `{spec}`")))?;
+        let index: u64 = i
+            .trim()
+            .parse()
+            .map_err(|_| bad(anyhow!("--shard: index `{i}` is not a non-negative integer")))?;
+        let count: u64 = n
+            .trim()
+            .parse()
+            .map_err(|_| bad(anyhow!("--shard: count `{n}` is not a positive integer")))?;
+        Shard { index, count }
+    } else if let Some(count) = args.shard_count {
+        let (var, value) = INDEX_VARS
+            .iter()
+            .find_map(|v| std::env::var(v).ok().map(|x| (*v, x)))
+            .ok_or_else(|| bad(anyhow!("--shard-count: none of {} is set", INDEX_VARS.join(", "))))?;
+        let index = value
+            .trim()
+            .parse()
+            .map_err(|_| bad(anyhow!("{var}=`{value}` is not a non-negative integer")))?;
+        Shard { index, count }
+    } else {
+        Shard::WHOLE
+    };
+    if shard.count == 0 || shard.index >= shard.count {
+        return Err(bad(anyhow!(
+            "shard {}/{}: need 0 <= I < N and N >= 1",
+            shard.index,
+            shard.count
+        )));
+    }
+    Ok(shard)
+}
+
+/// A sweep with the texts it was read from (all of them go into the manifest).
+struct LoadedSweep {
+    sweep: Sweep,
+    file: String,
+    text: String,
+    /// Referenced files (scenes, profile) as (path as written, text).
+    files: Vec<(String, String)>,
+}
+
+/// Loads a sweep file, reading referenced files relative to it and recording their texts.
+fn load_sweep(file: &Path) -> Result<LoadedSweep, Failure> {
+    let text = std::fs::read_to_string(file)
+        .with_context(|| format!("reading sweep file {}", file.display()))
+        .map_err(bad)?;
+    let base = file.parent().map(Path::to_path_buf).unwrap_or_default();
+    let read: RefCell<Vec<(String, String)>> = RefCell::new(Vec::new());
+    let resolver = |p: &str| -> Result<String, String> {
+        let path = base.join(p);
+        let t = std::fs::read_to_string(&path).map_err(|e| format!("reading {}: {e}", path.display()))?;
+        read.borrow_mut().push((p.to_string(), t.clone()));
+        Ok(t)
+    };
+    let sweep = Sweep::from_toml(&text, &file.display().to_string(), &resolver).map_err(bad)?;
+    Ok(LoadedSweep {
+        sweep,
+        file: file.display().to_string(),
+        text,
+        files: read.into_inner(),
+    })
+}
+
+/// Rebuilds the sweep of a results folder from its manifest (no other file is read).
+fn sweep_from_manifest(dir: &Path) -> Result<(Sweep, serde_json::Value), Failure> {
+    let m = read_manifest(dir).map_err(|e| bad(anyhow!(e)))?;
+    let field = |k: &str| {
+        m[k].as_str()
+            .map(str::to_string)
+            .ok_or_else(|| bad(anyhow!("{}: field `{k}` missing", dir.join(MANIFEST).display())))
+    };
+    let text = field("sweep_text")?;
+    let file = field("sweep_file")?;
+    let files: BTreeMap<String, String> = m["referenced_files"]
+        .as_object()
+        .map(|o| {
+            o.iter()
+                .filter_map(|(k, v)| v.as_str().map(|t| (k.clone(), t.to_string())))
+                .collect()
+        })
+        .unwrap_or_default();
+    let resolver = |p: &str| {
+        files
+            .get(p)
+            .cloned()
+            .ok_or_else(|| format!("{p} is not recorded in the manifest"))
+    };
+    let sweep = Sweep::from_toml(&text, &file, &resolver).map_err(bad)?;
+    if m["sweep_hash"].as_str() != Some(sweep.hash.as_str()) {
+        return Err(bad(anyhow!(
+            "{}: the recorded sweep does not reproduce its hash",
+            dir.display()
+        )));
+    }
+    Ok((sweep, m))
+}
+
+/// Progress on a terminal (indicatif) or as plain lines (cluster logs).
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    total: u64,
+    done: u64,
+    failures: u64,
+    started: Instant,
+    last_line: Instant,
+    start_done: u64,
+}
+
+impl Progress {
+    fn new(total: u64, done: u64) -> Self {
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let b = indicatif::ProgressBar::new(total);
+            b.set_style(
+                indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} units  {per_sec}  ETA {eta}  {msg}")
+                    .expect("a valid template"),
+            );
+            b.set_position(done);
+            b
+        });
+        Progress {
+            bar,
+            total,
+            done,
+            failures: 0,
+            started: Instant::now(),
+            last_line: Instant::now(),
+            start_done: done,
+        }
+    }
+
+    fn rate(&self) -> f64 {
+        (self.done - self.start_done) as f64 / self.started.elapsed().as_secs_f64().max(1e-9)
+    }
+
+    fn add(&mut self, results: &[UnitResult]) {
+        self.done += results.len() as u64;
+        self.failures += results.iter().filter(|r| r.metrics.outcome.is_failure()).count() as u64;
+        match &self.bar {
+            Some(b) => {
+                b.set_position(self.done);
+                b.set_message(format!("failures so far: {}", self.failures));
+            }
+            None => {
+                if self.last_line.elapsed() >= Duration::from_secs(5) || self.done == self.total {
+                    self.last_line = Instant::now();
+                    let rate = self.rate();
+                    let eta = if rate > 0.0 {
+                        (self.total - self.done) as f64 / rate
+                    } else {
+                        f64::NAN
+                    };
+                    eprintln!(
+                        "progress: {}/{} units ({:.0}%), {:.1} episodes/s, ETA {:.0} s, failures so far {}",
+                        self.done,
+                        self.total,
+                        100.0 * self.done as f64 / self.total.max(1) as f64,
+                        rate,
+                        eta,
+                        self.failures
+                    );
+                }
+            }
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish();
+        }
+    }
+}
+
+fn manifest(
+    loaded: &LoadedSweep,
+    shard: Shard,
+    threads: usize,
+    started: &str,
+    status: &str,
+    units_done: u64,
+) -> serde_json::Value {
+    let LoadedSweep {
+        sweep,
+        file: sweep_file,
+        text: sweep_text,
+        files,
+    } = loaded;
+    let referenced: serde_json::Map<String, serde_json::Value> =
+        files.iter().map(|(p, t)| (p.clone(), json!(t))).collect();
+    json!({
+        "driftsweep_version": env!("CARGO_PKG_VERSION"),
+        "git_commit": env!("DRIFTSWEEP_GIT_COMMIT"),
+        "sweep_name": sweep.name,
+        "sweep_file": sweep_file,
+        "sweep_hash": sweep.hash,
+        "sweep_text": sweep_text,
+        "referenced_files": referenced,
+        "profile": sweep.profile.to_json(),
+        "scenes": sweep.scenes.iter().map(|s| s.scene.name.clone()).collect::<Vec<_>>(),
+        "axes": sweep.axes.iter().map(|a| json!({"name": a.kind.name(), "unit": a.kind.unit(), "values": a.values})).collect::<Vec<_>>(),
+        "estimator": sweep.estimator.name(),
+        "mode": sweep.mode.name(),
+        "replicates": sweep.replicates,
+        "master_seed": sweep.master_seed,
+        "cells": sweep.cells(),
+        "units_total": sweep.units(),
+        "shard": {"index": shard.index, "count": shard.count},
+        "units_in_shard": shard.units(sweep.units()),
+        "chunk_units": sweep.chunk_units,
+        "threads": threads,
+        "host": host_name(),
+        "started": started,
+        "updated": now_rfc3339(),
+        "status": status,
+        "units_done": units_done,
+        "statistics": {
+            "p_max": sweep.stats.p_max,
+            "confidence": 1.0 - sweep.stats.alpha,
+            "heading_scale_m_per_rad": sweep.stats.lyapunov.heading_scale,
+            "hold_frames": sweep.stats.lyapunov.hold_frames,
+        },
+    })
+}
+
+fn write_json(path: &Path, v: &serde_json::Value) -> Result<(), Failure> {
+    let text = serde_json::to_string_pretty(v).map_err(runtime)? + "\n";
+    write_atomic(path, text.as_bytes()).map_err(Failure::Runtime)
+}
+
+pub fn sweep(args: SweepArgs) -> Result<(), Failure> {
+    let loaded = load_sweep(&args.file)?;
+    let sweep = &loaded.sweep;
+    let shard = parse_shard(&args)?;
+    if sweep.units() > MAX_UNITS_WITHOUT_FORCE && !args.force {
+        return Err(bad(anyhow!(
+            "sweep file {}: {} units ({} cells × {} replicates) exceed {MAX_UNITS_WITHOUT_FORCE}; pass --force to run it anyway",
+            args.file.display(),
+            sweep.units(),
+            sweep.cells(),
+            sweep.replicates
+        )));
+    }
+    let out = args.out.clone().unwrap_or_else(|| {
+        let base = PathBuf::from("results").join(&sweep.name);
+        if shard.count > 1 {
+            base.join(format!("shard-{}-of-{}", shard.index, shard.count))
+        } else {
+            base
+        }
+    });
+    let manifest_path = out.join(MANIFEST);
+    let mut started = now_rfc3339();
+    if manifest_path.exists() {
+        let old = read_manifest(&out).map_err(|e| bad(anyhow!(e)))?;
+        if !args.resume {
+            return Err(bad(anyhow!(
+                "{} already holds a run of `{}`; pass --resume to continue it, or choose another --out",
+                out.display(),
+                old["sweep_name"].as_str().unwrap_or("?")
+            )));
+        }
+        if old["sweep_hash"].as_str() != Some(sweep.hash.as_str()) {
+            return Err(bad(anyhow!(
+                "refusing to resume {}: it was made by a different sweep (hash {} there, {} now: the sweep file, a scene or the profile changed)",
+                out.display(),
+                old["sweep_hash"].as_str().unwrap_or("?"),
+                sweep.hash
+            )));
+        }
+        if old["shard"]["index"].as_u64() != Some(shard.index) || old["shard"]["count"].as_u64() != Some(shard.count) {
+            return Err(bad(anyhow!(
+                "refusing to resume {}: it holds shard {}/{}",
+                out.display(),
+                old["shard"]["index"],
+                old["shard"]["count"]
+            )));
+        }
+        started = old["started"].as_str().unwrap_or(&started).to_string();
+    }
+    create_run_dir_guard(&out).map_err(|e| bad(anyhow!(e)))?;
+    let pool = thread_pool(args.threads).map_err(|e| runtime(anyhow!(e)))?;
+    let threads = pool.current_num_threads();
+    let done = done_chunks(&out).map_err(|e| runtime(anyhow!(e)))?;
+    let chunks = chunk_count(sweep, shard);
+    let units_in_shard = shard.units(sweep.units());
+    let done_units: u64 = done.iter().map(|&k| chunk_units(sweep, shard, k).len() as u64).sum();
+    write_json(
+        &manifest_path,
+        &manifest(&loaded, shard, threads, &started, "running", done_units),
+    )?;
+    if !done.is_empty() {
+        eprintln!(
+            "resuming {}: {} of {} chunks already done",
+            out.display(),
+            done.len(),
+            chunks
+        );
+    }
+    eprintln!(
+        "{}: {} cells × {} replicates = {} units{} on {} threads → {}",
+        sweep.name,
+        sweep.cells(),
+        sweep.replicates,
+        sweep.units(),
+        if shard.count > 1 {
+            format!(" (shard {}/{}: {} units)", shard.index, shard.count, units_in_shard)
+        } else {
+            String::new()
+        },
+        threads,
+        out.display()
+    );
+    let clock = Instant::now();
+    let mut progress = Progress::new(units_in_shard, done_units);
+    let mut units_done = done_units;
+    for k in 0..chunks {
+        if done.contains(&k) {
+            continue;
+        }
+        let units = chunk_units(sweep, shard, k);
+        let results = run_units(sweep, &units, &pool);
+        write_chunk(&out, k, sweep, &results).map_err(|e| runtime(anyhow!(e)))?;
+        units_done += results.len() as u64;
+        progress.add(&results);
+    }
+    progress.finish();
+    let elapsed = clock.elapsed().as_secs_f64();
+    write_json(
+        &manifest_path,
+        &manifest(&loaded, shard, threads, &started, "complete", units_done),
+    )?;
+    if shard.count > 1 {
+        println!(
+            "{}: shard {}/{} done ({} units in {:.1} s). Merge all shards with: driftsweep merge <shard folders> --out results/{}",
+            sweep.name, shard.index, shard.count, units_in_shard, elapsed, sweep.name
+        );
+        return Ok(());
+    }
+    let summary = finalize(&out, std::slice::from_ref(&out), sweep).map_err(|e| runtime(anyhow!(e)))?;
+    let mut m = manifest(&loaded, shard, threads, &started, "complete", units_done);
+    m["finished"] = json!(now_rfc3339());
+    m["wall_s"] = json!(elapsed);
+    m["failures"] = json!(summary.failures);
+    m["errors"] = json!(summary.errors);
+    write_json(&manifest_path, &m)?;
+    println!(
+        "{}: {} units in {} cells, {} failures ({:.1}%), {} errors; {:.1} s on {} threads ({:.1} episodes/s). Wrote {}/episodes.{{csv,parquet}}, cells.{{csv,parquet}}, manifest.json.",
+        sweep.name,
+        summary.units,
+        summary.cells,
+        summary.failures,
+        100.0 * summary.failures as f64 / summary.units.max(1) as f64,
+        summary.errors,
+        elapsed,
+        threads,
+        (units_done - done_units) as f64 / elapsed.max(1e-9),
+        out.display()
+    );
+    Ok(())
+}
+
+pub fn merge(args: MergeArgs) -> Result<(), Failure> {
+    let (sweep, first) = sweep_from_manifest(&args.dirs[0])?;
+    let count = first["shard"]["count"].as_u64().unwrap_or(1);
+    let mut seen = vec![false; count as usize];
+    for d in &args.dirs {
+        let m = read_manifest(d).map_err(|e| bad(anyhow!(e)))?;
+        if m["sweep_hash"] != first["sweep_hash"] {
+            return Err(bad(anyhow!(
+                "{} belongs to another sweep (hash {} vs {} in {})",
+                d.display(),
+                m["sweep_hash"],
+                first["sweep_hash"],
+                args.dirs[0].display()
+            )));
+        }
+        if m["shard"]["count"].as_u64() != Some(count) {
+            return Err(bad(anyhow!(
+                "{} is shard {}/{}, the others are of {count}",
+                d.display(),
+                m["shard"]["index"],
+                m["shard"]["count"]
+            )));
+        }
+        let i = m["shard"]["index"].as_u64().unwrap_or(u64::MAX) as usize;
+        if i >= seen.len() || seen[i] {
+            return Err(bad(anyhow!("{}: shard {i} given twice or out of range", d.display())));
+        }
+        seen[i] = true;
+        if m["status"] != "complete" {
+            return Err(bad(anyhow!(
+                "{} is not complete (status {}); resume it first",
+                d.display(),
+                m["status"]
+            )));
+        }
+    }
+    if let Some(missing) = seen.iter().position(|s| !s) {
+        return Err(bad(anyhow!("shard {missing} of {count} is missing")));
+    }
+    let out = args.out.unwrap_or_else(|| PathBuf::from("results").join(&sweep.name));
+    create_run_dir_guard(&out).map_err(|e| bad(anyhow!(e)))?;
+    let summary = finalize(&out, &args.dirs, &sweep).map_err(|e| runtime(anyhow!(e)))?;
+    let mut m = first.clone();
+    m["shard"] = json!({"index": 0, "count": 1});
+    m["merged_from"] = json!(args.dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>());
+    m["units_done"] = json!(summary.units);
+    m["updated"] = json!(now_rfc3339());
+    m["failures"] = json!(summary.failures);
+    m["errors"] = json!(summary.errors);
+    write_json(&out.join(MANIFEST), &m)?;
+    println!(
+        "{}: merged {} shards: {} units in {} cells, {} failures, {} errors. Wrote {}/episodes.{{csv,parquet}}, cells.{{csv,parquet}}.",
+        sweep.name,
+        count,
+        summary.units,
+        summary.cells,
+        summary.failures,
+        summary.errors,
+        out.display()
+    );
+    Ok(())
+}
+
+pub fn replay(args: ReplayArgs) -> Result<(), Failure> {
+    let (sweep, _) = sweep_from_manifest(&args.dir)?;
+    if args.unit >= sweep.units() {
+        return Err(bad(anyhow!(
+            "--unit: must be in [0, {}), got {}",
+            sweep.units(),
+            args.unit
+        )));
+    }
+    super::prepare_out_dir(&args.out)?;
+    let (cell, replicate) = sweep.unit(args.unit);
+    let params = sweep.cell(cell);
+    let scene = &sweep.scenes[params.scene].scene;
+    let road = sweep.road(params.scene);
+    let started = Instant::now();
+    let ep = run_episode(&sweep, args.unit, false).map_err(|e| runtime(anyhow!("unit {}: {e}", args.unit)))?;
+    let wall_ms = started.elapsed().as_secs_f64() * 1e3;
+    let metrics = episode_metrics(&ep, scene.lane_width, road.left_edge_offset_m, road.lanes.len());
+    let lyap = lyapunov(
+        &ep,
+        road,
+        scene.stop_target,
+        sweep.mode == driftsweep::episode::PlanningMode::Local,
+        sweep.profile.hyper.dt,
+        &sweep.stats.lyapunov,
+    );
+    let result = UnitResult {
+        unit: args.unit,
+        cell,
+        replicate,
+        scene: params.scene,
+        metrics: metrics.clone(),
+        lyapunov: lyap,
+        error: ep.error.clone(),
+        wall_ms,
+        episode: None,
+    };
+    let row = row_csv(&episode_row(&sweep, &result));
+    let schema = episode_schema(&sweep);
+    write_atomic(&args.out.join("trace.csv"), trace_csv(&ep).as_bytes()).map_err(Failure::Runtime)?;
+    write_atomic(
+        &args.out.join("row.csv"),
+        format!("{}\n{row}\n", schema.header()).as_bytes(),
+    )
+    .map_err(Failure::Runtime)?;
+    let settings = json!({
+        "sweep": sweep.name, "unit": args.unit, "cell": cell, "replicate": replicate,
+        "scene": scene.name, "profile": sweep.profile.to_json(),
+        "axes": sweep.axes.iter().zip(&params.values).map(|(a, v)| json!({"name": a.kind.name(), "value": v})).collect::<Vec<_>>(),
+        "master_seed": sweep.master_seed,
+    });
+    write_json(&args.out.join("summary.json"), &summary_json(&ep, &metrics, settings))?;
+    let stored = driftsweep::results::run_dir::episode_line(&args.dir, args.unit)
+        .ok()
+        .flatten();
+    let verdict = match &stored {
+        Some(s) if *s == row => "identical to the stored row",
+        Some(_) => "DIFFERENT from the stored row",
+        None => "no stored row to compare (episodes.csv not found)",
+    };
+    println!(
+        "unit {} (cell {cell}, replicate {replicate}, scene {}): outcome {} after {} frames; {verdict}. Wrote {}/trace.csv, summary.json, row.csv.",
+        args.unit,
+        scene.name,
+        metrics.outcome.name(),
+        metrics.frames,
+        args.out.display()
+    );
+    if stored.is_some_and(|s| s != row) {
+        return Err(runtime(anyhow!(
+            "replay of unit {} does not reproduce the stored row",
+            args.unit
+        )));
+    }
+    Ok(())
+}
