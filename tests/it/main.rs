@@ -2,6 +2,7 @@
 //! executable. Run with `cargo test --release` (episodes are slow unoptimised).
 
 mod cli;
+mod cluster;
 mod golden;
 mod paper;
 mod snapshot;
