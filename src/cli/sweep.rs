@@ -13,7 +13,6 @@ use driftsweep::results::{summary_json, trace_csv};
 use driftsweep::sweep::{run_episode, run_units, thread_pool, Sweep, UnitResult, MAX_UNITS_WITHOUT_FORCE};
 use serde_json::json;
 use std::cell::RefCell;
-use std::collections::BTreeMap;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -144,36 +143,7 @@ fn load_sweep(file: &Path) -> Result<LoadedSweep, Failure> {
 
 /// Rebuilds the sweep of a results folder from its manifest (no other file is read).
 fn sweep_from_manifest(dir: &Path) -> Result<(Sweep, serde_json::Value), Failure> {
-    let m = read_manifest(dir).map_err(|e| bad(anyhow!(e)))?;
-    let field = |k: &str| {
-        m[k].as_str()
-            .map(str::to_string)
-            .ok_or_else(|| bad(anyhow!("{}: field `{k}` missing", dir.join(MANIFEST).display())))
-    };
-    let text = field("sweep_text")?;
-    let file = field("sweep_file")?;
-    let files: BTreeMap<String, String> = m["referenced_files"]
-        .as_object()
-        .map(|o| {
-            o.iter()
-                .filter_map(|(k, v)| v.as_str().map(|t| (k.clone(), t.to_string())))
-                .collect()
-        })
-        .unwrap_or_default();
-    let resolver = |p: &str| {
-        files
-            .get(p)
-            .cloned()
-            .ok_or_else(|| format!("{p} is not recorded in the manifest"))
-    };
-    let sweep = Sweep::from_toml(&text, &file, &resolver).map_err(bad)?;
-    if m["sweep_hash"].as_str() != Some(sweep.hash.as_str()) {
-        return Err(bad(anyhow!(
-            "{}: the recorded sweep does not reproduce its hash",
-            dir.display()
-        )));
-    }
-    Ok((sweep, m))
+    driftsweep::results::run_dir::sweep_from_manifest(dir).map_err(|e| bad(anyhow!(e)))
 }
 
 /// Progress on a terminal (indicatif) or as plain lines (cluster logs).

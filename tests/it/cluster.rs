@@ -11,9 +11,12 @@ use std::process::Command;
 
 #[test]
 fn slurm_array_job_shards_merge_into_the_single_run() {
-    let opted_in = std::env::var("CI").is_ok_and(|v| v == "true") || std::env::var_os("DRIFTSWEEP_SLURM_TEST").is_some();
+    let opted_in =
+        std::env::var("CI").is_ok_and(|v| v == "true") || std::env::var_os("DRIFTSWEEP_SLURM_TEST").is_some();
     if !opted_in {
-        eprintln!("slurm integration test not run: set DRIFTSWEEP_SLURM_TEST=1 (needs root; installs slurm-wlm and munge)");
+        eprintln!(
+            "slurm integration test not run: set DRIFTSWEEP_SLURM_TEST=1 (needs root; installs slurm-wlm and munge)"
+        );
         return;
     }
     let o = Command::new("bash")
@@ -23,6 +26,13 @@ fn slurm_array_job_shards_merge_into_the_single_run() {
         .output()
         .expect("bash runs");
     let out = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "slurm.sh failed:\n{out}\n{}", String::from_utf8_lossy(&o.stderr));
-    assert!(out.contains("merged episodes.csv is identical") && out.contains("merged cells.csv is identical"), "{out}");
+    assert!(
+        o.status.success(),
+        "slurm.sh failed:\n{out}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        out.contains("merged episodes.csv is identical") && out.contains("merged cells.csv is identical"),
+        "{out}"
+    );
 }
