@@ -1,5 +1,6 @@
 //! The `driftsweep` command line: argument parsing, file IO, progress, printing and exit codes.
-//! Everything else lives in the library. Exit codes: 0 success, 1 runtime failure, 2 bad input.
+//! Everything else lives in the library. Exit codes: 0 success, 1 runtime failure (or a FAIL /
+//! regression verdict), 2 bad input, 3 an INCONCLUSIVE verdict.
 
 mod cli;
 
@@ -30,6 +31,14 @@ enum Command {
     Merge(cli::sweep::MergeArgs),
     /// Rerun one unit of a sweep bit-exactly and write its trace.
     Replay(cli::sweep::ReplayArgs),
+    /// Draw the heatmaps and write limits.json and report.md of a results folder.
+    Report(cli::sweep::ReportArgs),
+    /// Validate a sensor spec: PASS (exit 0), FAIL (1) or INCONCLUSIVE (3).
+    Validate(cli::analysis::ValidateArgs),
+    /// List the cells whose failure rate changed significantly between two runs (exit 1 if any).
+    Compare(cli::analysis::CompareArgs),
+    /// Refine one stability limit adaptively (bisection with sequential tests).
+    Limit(cli::analysis::LimitArgs),
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -98,6 +107,10 @@ fn main() -> ExitCode {
         Command::Sweep(args) => cli::sweep::sweep(args),
         Command::Merge(args) => cli::sweep::merge(args),
         Command::Replay(args) => cli::sweep::replay(args),
+        Command::Report(args) => cli::sweep::report(args),
+        Command::Validate(args) => cli::analysis::validate(args),
+        Command::Compare(args) => cli::analysis::compare(args),
+        Command::Limit(args) => cli::analysis::limit(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -109,5 +122,6 @@ fn main() -> ExitCode {
             eprintln!("error: {e:#}");
             ExitCode::from(1)
         }
+        Err(Failure::Verdict(code)) => ExitCode::from(code),
     }
 }

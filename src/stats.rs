@@ -342,3 +342,336 @@ pub fn cell_stats(episodes: &[EpisodeSummary], alpha: f64) -> CellStats {
         held_out,
     }
 }
+
+/// Wald's sequential probability ratio test of H0: p = p0 against H1: p = p1 (p0 < p1) on a
+/// stream of Bernoulli outcomes (failure = true), with error rates α (rejecting H0 when true)
+/// and β (accepting H0 when H1 is true).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sprt {
+    pub p0: f64,
+    pub p1: f64,
+    upper: f64,
+    lower: f64,
+    pub llr: f64,
+    pub n: u64,
+    pub failures: u64,
+}
+
+/// A decision of a sequential test.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SprtDecision {
+    /// The failure rate is at most p0 (H0 accepted).
+    Low,
+    /// The failure rate is at least p1 (H1 accepted).
+    High,
+}
+
+impl Sprt {
+    pub fn new(p0: f64, p1: f64, alpha: f64, beta: f64) -> Self {
+        Sprt {
+            p0,
+            p1,
+            upper: ((1.0 - beta) / alpha).ln(),
+            lower: (beta / (1.0 - alpha)).ln(),
+            llr: 0.0,
+            n: 0,
+            failures: 0,
+        }
+    }
+
+    pub fn update(&mut self, failed: bool) {
+        self.n += 1;
+        if failed {
+            self.failures += 1;
+            self.llr += (self.p1 / self.p0).ln();
+        } else {
+            self.llr += ((1.0 - self.p1) / (1.0 - self.p0)).ln();
+        }
+    }
+
+    pub fn decision(&self) -> Option<SprtDecision> {
+        if self.llr >= self.upper {
+            Some(SprtDecision::High)
+        } else if self.llr <= self.lower {
+            Some(SprtDecision::Low)
+        } else {
+            None
+        }
+    }
+}
+
+/// The outcome of testing one parameter point against "failure rate ≤ p_max".
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PointVerdict {
+    Pass,
+    Fail,
+    Inconclusive,
+}
+
+/// Sampling record of one point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PointResult {
+    pub verdict: PointVerdict,
+    pub n: u64,
+    pub failures: u64,
+    /// One-sided Clopper–Pearson bounds at the point's (corrected) α.
+    pub upper: f64,
+    pub lower: f64,
+    /// Index of the first failing episode in sampling order.
+    pub first_failure: Option<u64>,
+}
+
+/// Tests one point sequentially: batches of episodes (`next_batch(k)` returns the outcomes of
+/// batch k) until (a) the one-sided Clopper–Pearson lower bound at `alpha` exceeds `p_max`, or
+/// Wald's SPRT of p_max/2 against min(2·p_max, 0.5) decides "high" (FAIL); (b) the one-sided
+/// upper bound at `alpha` falls to p_max or below (PASS); or (c) `cap` episodes are spent
+/// (INCONCLUSIVE unless (a) or (b) holds then).
+pub fn sequential_point_test(
+    mut next_batch: impl FnMut(u64) -> Vec<bool>,
+    p_max: f64,
+    alpha: f64,
+    cap: u64,
+) -> PointResult {
+    let mut sprt = Sprt::new(p_max / 2.0, (2.0 * p_max).min(0.5), alpha, alpha);
+    let mut first_failure = None;
+    let mut k = 0;
+    loop {
+        let batch = next_batch(k);
+        k += 1;
+        if batch.is_empty() {
+            break;
+        }
+        for failed in batch {
+            if failed && first_failure.is_none() {
+                first_failure = Some(sprt.n);
+            }
+            sprt.update(failed);
+        }
+        let upper = clopper_pearson_upper(sprt.failures, sprt.n, alpha);
+        let lower = clopper_pearson_lower(sprt.failures, sprt.n, alpha);
+        let verdict = if lower > p_max || sprt.decision() == Some(SprtDecision::High) {
+            Some(PointVerdict::Fail)
+        } else if upper <= p_max {
+            Some(PointVerdict::Pass)
+        } else if sprt.n >= cap {
+            Some(PointVerdict::Inconclusive)
+        } else {
+            None
+        };
+        if let Some(verdict) = verdict {
+            return PointResult {
+                verdict,
+                n: sprt.n,
+                failures: sprt.failures,
+                upper,
+                lower,
+                first_failure,
+            };
+        }
+    }
+    PointResult {
+        verdict: PointVerdict::Inconclusive,
+        n: sprt.n,
+        failures: sprt.failures,
+        upper: clopper_pearson_upper(sprt.failures, sprt.n, alpha),
+        lower: clopper_pearson_lower(sprt.failures, sprt.n, alpha),
+        first_failure,
+    }
+}
+
+/// One-sided Clopper–Pearson lower bound at confidence `1 − alpha`.
+pub fn clopper_pearson_lower(successes: u64, n: u64, alpha: f64) -> f64 {
+    if n == 0 || successes == 0 {
+        return 0.0;
+    }
+    let x = successes as f64;
+    Beta::new(x, n as f64 - x + 1.0)
+        .expect("positive shape parameters")
+        .inverse_cdf(alpha)
+}
+
+/// A step of the adaptive limit search.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BisectionStep {
+    pub value: f64,
+    /// None when the test at `value` could not decide within its budget.
+    pub decision: Option<SprtDecision>,
+    pub episodes: u64,
+}
+
+/// The result of [`bisect_limit`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct LimitSearch {
+    /// The limit lies in [lo, hi] (failure rate ≤ p_max at lo, above at hi, as decided).
+    pub lo: f64,
+    pub hi: f64,
+    pub steps: Vec<BisectionStep>,
+    pub episodes: u64,
+}
+
+/// Bisection for the value at which a monotone failure rate crosses its threshold. `decide(v)`
+/// runs a sequential test at v and returns its decision (Low: below threshold, High: above) and
+/// the episodes it spent; an undecided test ends the search with the bracket so far.
+pub fn bisect_limit(
+    mut lo: f64,
+    mut hi: f64,
+    tolerance: f64,
+    max_steps: usize,
+    mut decide: impl FnMut(f64) -> (Option<SprtDecision>, u64),
+) -> LimitSearch {
+    let mut steps = Vec::new();
+    let mut episodes = 0;
+    while (hi - lo).abs() > tolerance && steps.len() < max_steps {
+        let mid = 0.5 * (lo + hi);
+        let (decision, spent) = decide(mid);
+        episodes += spent;
+        steps.push(BisectionStep {
+            value: mid,
+            decision,
+            episodes: spent,
+        });
+        match decision {
+            Some(SprtDecision::Low) => lo = mid,
+            Some(SprtDecision::High) => hi = mid,
+            None => break,
+        }
+    }
+    LimitSearch {
+        lo,
+        hi,
+        steps,
+        episodes,
+    }
+}
+
+/// Two-sided Fisher exact test for a 2×2 table (a failures of n1 vs b failures of n2): the
+/// probability, under equal rates, of a table at most as likely as the observed one.
+pub fn fisher_exact(a: u64, n1: u64, b: u64, n2: u64) -> f64 {
+    use statrs::function::factorial::ln_binomial;
+    let k = a + b;
+    let n = n1 + n2;
+    if n == 0 || k == 0 || k == n {
+        return 1.0;
+    }
+    let lp = |x: u64| ln_binomial(n1, x) + ln_binomial(n2, k - x) - ln_binomial(n, k);
+    let lo = k.saturating_sub(n2);
+    let hi = k.min(n1);
+    let observed = lp(a);
+    let mut p = 0.0;
+    for x in lo..=hi {
+        let l = lp(x);
+        if l <= observed + 1e-9 {
+            p += l.exp();
+        }
+    }
+    p.min(1.0)
+}
+
+/// Holm's step-down correction: which of the p-values are significant at family-wise `alpha`.
+pub fn holm(p_values: &[f64], alpha: f64) -> Vec<bool> {
+    let mut order: Vec<usize> = (0..p_values.len()).collect();
+    order.sort_by(|&i, &j| p_values[i].total_cmp(&p_values[j]));
+    let m = p_values.len();
+    let mut significant = vec![false; m];
+    for (rank, &i) in order.iter().enumerate() {
+        if p_values[i] <= alpha / (m - rank) as f64 {
+            significant[i] = true;
+        } else {
+            break;
+        }
+    }
+    significant
+}
+
+/// The radical-inverse Halton sequence in `base` (quasi-random points in [0, 1)).
+pub fn halton(index: u64, base: u64) -> f64 {
+    let (mut f, mut r, mut i) = (1.0, 0.0, index);
+    while i > 0 {
+        f /= base as f64;
+        r += f * (i % base) as f64;
+        i /= base;
+    }
+    r
+}
+
+#[cfg(test)]
+mod sequential_tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn bernoulli_batches(p: f64, seed: u64) -> impl FnMut(u64) -> Vec<bool> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        move |_| (0..20).map(|_| rng.random::<f64>() < p).collect()
+    }
+
+    #[test]
+    fn sprt_decides_on_synthetic_streams_with_known_p() {
+        let mut wrong = 0;
+        for seed in 0..200 {
+            for (p, expect) in [(0.01, SprtDecision::Low), (0.2, SprtDecision::High)] {
+                let mut s = Sprt::new(0.025, 0.1, 0.05, 0.05);
+                let mut stream = bernoulli_batches(p, seed);
+                let mut d = None;
+                while d.is_none() {
+                    for f in stream(0) {
+                        s.update(f);
+                    }
+                    d = s.decision();
+                }
+                if d != Some(expect) {
+                    wrong += 1;
+                }
+            }
+        }
+        // Both error rates are 5 % at the hypotheses; far from them they are much smaller.
+        assert!(wrong <= 8, "{wrong} wrong decisions in 400");
+    }
+
+    #[test]
+    fn point_test_passes_safe_points_and_fails_bad_ones() {
+        let cap = zero_failure_sample_size(0.05, 0.01);
+        let safe = sequential_point_test(|_| vec![false; 20], 0.05, 0.01, cap);
+        assert_eq!(safe.verdict, PointVerdict::Pass);
+        assert!(safe.n >= cap && safe.upper <= 0.05);
+        let bad = sequential_point_test(bernoulli_batches(0.5, 1), 0.05, 0.01, cap);
+        assert_eq!(bad.verdict, PointVerdict::Fail);
+        assert!(bad.n <= 40, "stops early: {}", bad.n);
+        let borderline = sequential_point_test(bernoulli_batches(0.05, 2), 0.05, 0.01, 100);
+        assert_eq!(borderline.verdict, PointVerdict::Inconclusive);
+    }
+
+    #[test]
+    fn limit_search_brackets_a_known_threshold() {
+        // A monotone failure curve: p(v) = 0 below 0.063, 0.6 above; threshold p_max = 0.05.
+        let threshold = 0.063;
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let search = bisect_limit(0.0, 0.2, 0.002, 30, |v| {
+            let p = if v < threshold { 0.0 } else { 0.6 };
+            let mut s = Sprt::new(0.025, 0.1, 0.01, 0.01);
+            while s.decision().is_none() && s.n < 1000 {
+                s.update(rng.random::<f64>() < p);
+            }
+            (s.decision(), s.n)
+        });
+        assert!(
+            search.lo <= threshold && threshold <= search.hi,
+            "[{}, {}]",
+            search.lo,
+            search.hi
+        );
+        assert!(search.hi - search.lo <= 0.002);
+        assert!(search.episodes > 0 && !search.steps.is_empty());
+    }
+
+    #[test]
+    fn fisher_and_holm_known_values() {
+        // The tea-tasting table (3 of 4 vs 1 of 4): two-sided p = 0.4857.
+        assert!((fisher_exact(3, 4, 1, 4) - 0.485714).abs() < 1e-5);
+        assert!(fisher_exact(0, 50, 25, 50) < 1e-8);
+        assert_eq!(fisher_exact(5, 10, 5, 10), 1.0);
+        assert_eq!(holm(&[0.01, 0.04, 0.03, 0.5], 0.05), vec![true, false, false, false]);
+        assert_eq!(holm(&[0.001, 0.01, 0.5], 0.05), vec![true, true, false]);
+        assert!((halton(1, 2) - 0.5).abs() < 1e-12 && (halton(3, 3) - 1.0 / 9.0).abs() < 1e-12);
+    }
+}

@@ -1,5 +1,6 @@
 //! Subcommands of the binary and the helpers they share.
 
+pub mod analysis;
 pub mod run;
 pub mod sweep;
 
@@ -12,6 +13,9 @@ pub enum Failure {
     BadInput(anyhow::Error),
     /// Exit code 1.
     Runtime(anyhow::Error),
+    /// A verdict that is not success, already reported (exit code 1 for FAIL / a regression,
+    /// 3 for INCONCLUSIVE).
+    Verdict(u8),
 }
 
 pub fn bad<E: Into<anyhow::Error>>(e: E) -> Failure {

@@ -111,12 +111,12 @@ fn parse_shard(args: &SweepArgs) -> Result<Shard, Failure> {
 }
 
 /// A sweep with the texts it was read from (all of them go into the manifest).
-struct LoadedSweep {
-    sweep: Sweep,
-    file: String,
-    text: String,
+pub struct LoadedSweep {
+    pub sweep: Sweep,
+    pub file: String,
+    pub text: String,
     /// Referenced files (scenes, profile) as (path as written, text).
-    files: Vec<(String, String)>,
+    pub files: Vec<(String, String)>,
 }
 
 /// Loads a sweep file, reading referenced files relative to it and recording their texts.
@@ -125,6 +125,11 @@ fn load_sweep(file: &Path) -> Result<LoadedSweep, Failure> {
         .with_context(|| format!("reading sweep file {}", file.display()))
         .map_err(bad)?;
     let base = file.parent().map(Path::to_path_buf).unwrap_or_default();
+    load_sweep_text(&text, &file.display().to_string(), &base)
+}
+
+/// Parses sweep text whose referenced files are relative to `base`, recording their texts.
+pub fn load_sweep_text(text: &str, file_name: &str, base: &Path) -> Result<LoadedSweep, Failure> {
     let read: RefCell<Vec<(String, String)>> = RefCell::new(Vec::new());
     let resolver = |p: &str| -> Result<String, String> {
         let path = base.join(p);
@@ -132,11 +137,11 @@ fn load_sweep(file: &Path) -> Result<LoadedSweep, Failure> {
         read.borrow_mut().push((p.to_string(), t.clone()));
         Ok(t)
     };
-    let sweep = Sweep::from_toml(&text, &file.display().to_string(), &resolver).map_err(bad)?;
+    let sweep = Sweep::from_toml(text, file_name, &resolver).map_err(bad)?;
     Ok(LoadedSweep {
         sweep,
-        file: file.display().to_string(),
-        text,
+        file: file_name.to_string(),
+        text: text.to_string(),
         files: read.into_inner(),
     })
 }
@@ -221,7 +226,7 @@ impl Progress {
     }
 }
 
-fn manifest(
+pub fn manifest(
     loaded: &LoadedSweep,
     shard: Shard,
     threads: usize,
@@ -272,7 +277,7 @@ fn manifest(
     })
 }
 
-fn write_json(path: &Path, v: &serde_json::Value) -> Result<(), Failure> {
+pub fn write_json(path: &Path, v: &serde_json::Value) -> Result<(), Failure> {
     let text = serde_json::to_string_pretty(v).map_err(runtime)? + "\n";
     write_atomic(path, text.as_bytes()).map_err(Failure::Runtime)
 }
@@ -393,8 +398,9 @@ pub fn sweep(args: SweepArgs) -> Result<(), Failure> {
     m["failures"] = json!(summary.failures);
     m["errors"] = json!(summary.errors);
     write_json(&manifest_path, &m)?;
+    let images = write_report(&out)?;
     println!(
-        "{}: {} units in {} cells, {} failures ({:.1}%), {} errors; {:.1} s on {} threads ({:.1} episodes/s). Wrote {}/episodes.{{csv,parquet}}, cells.{{csv,parquet}}, manifest.json.",
+        "{}: {} units in {} cells, {} failures ({:.1}%), {} errors; {:.1} s on {} threads ({:.1} episodes/s). Wrote {}/episodes.{{csv,parquet}}, cells.{{csv,parquet}}, manifest.json, report.md, limits.json and {} heatmaps.",
         sweep.name,
         summary.units,
         summary.cells,
@@ -404,7 +410,8 @@ pub fn sweep(args: SweepArgs) -> Result<(), Failure> {
         elapsed,
         threads,
         (units_done - done_units) as f64 / elapsed.max(1e-9),
-        out.display()
+        out.display(),
+        images.len()
     );
     Ok(())
 }
@@ -458,7 +465,9 @@ pub fn merge(args: MergeArgs) -> Result<(), Failure> {
     m["updated"] = json!(now_rfc3339());
     m["failures"] = json!(summary.failures);
     m["errors"] = json!(summary.errors);
+    m["finished"] = json!(now_rfc3339());
     write_json(&out.join(MANIFEST), &m)?;
+    write_report(&out)?;
     println!(
         "{}: merged {} shards: {} units in {} cells, {} failures, {} errors. Wrote {}/episodes.{{csv,parquet}}, cells.{{csv,parquet}}.",
         sweep.name,
@@ -546,5 +555,37 @@ pub fn replay(args: ReplayArgs) -> Result<(), Failure> {
             args.unit
         )));
     }
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ReportArgs {
+    /// A finalised results folder.
+    #[arg(value_name = "DIR")]
+    dir: PathBuf,
+}
+
+/// Draws the heatmaps, writes limits.json and report.md of a finalised results folder.
+pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
+    let (sweep, cells) = driftsweep::results::run_dir::read_cells(dir).map_err(|e| bad(anyhow!(e)))?;
+    let manifest = read_manifest(dir).map_err(|e| bad(anyhow!(e)))?;
+    let images = driftsweep::report::heatmaps(dir, &sweep, &cells).map_err(|e| runtime(anyhow!(e)))?;
+    let limits = driftsweep::report::grid_limits(&sweep, &cells);
+    write_json(
+        &dir.join("limits.json"),
+        &driftsweep::report::limits_json(&sweep, &limits),
+    )?;
+    let md = driftsweep::report::report_markdown(&sweep, &manifest, &cells, &limits, &images);
+    write_atomic(&dir.join("report.md"), md.as_bytes()).map_err(Failure::Runtime)?;
+    Ok(images)
+}
+
+pub fn report(args: ReportArgs) -> Result<(), Failure> {
+    let images = write_report(&args.dir)?;
+    println!(
+        "wrote {} heatmaps (PNG and SVG) to {}, limits.json and report.md",
+        images.len(),
+        args.dir.join("heatmaps").display()
+    );
     Ok(())
 }

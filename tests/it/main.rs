@@ -1,6 +1,7 @@
 //! The one integration-test binary: behaviour across modules and of the real `driftsweep`
 //! executable. Run with `cargo test --release` (episodes are slow unoptimised).
 
+mod analysis;
 mod cli;
 mod cluster;
 mod golden;

@@ -47,3 +47,13 @@ pub fn f(row: &HashMap<String, String>, col: &str) -> f64 {
         .parse()
         .unwrap_or_else(|_| panic!("column {col}: `{}` is not a number", row[col]))
 }
+
+/// The smoke sweep with 2 threads, run once per test binary and shared by the tests.
+pub fn smoke_run() -> &'static PathBuf {
+    static RUN: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    RUN.get_or_init(|| {
+        let out = crate::sweep::scratch("reference");
+        crate::sweep::sweep_into(&out, &["--threads", "2"]);
+        out
+    })
+}

@@ -4,10 +4,9 @@
 use crate::support::root;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
-use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
-fn bin() -> Command {
+pub fn bin() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_driftsweep"));
     c.current_dir(root());
     for v in [
@@ -20,14 +19,14 @@ fn bin() -> Command {
     c
 }
 
-fn scratch(name: &str) -> PathBuf {
+pub fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("driftsweep-sweep-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("scratch dir");
     dir
 }
 
-fn ok(o: Output, what: &str) -> Output {
+pub fn ok(o: Output, what: &str) -> Output {
     assert!(
         o.status.success(),
         "{what} failed: {}\n{}",
@@ -37,22 +36,14 @@ fn ok(o: Output, what: &str) -> Output {
     o
 }
 
-fn sweep_into(out: &Path, extra: &[&str]) -> Output {
+pub fn sweep_into(out: &Path, extra: &[&str]) -> Output {
     let mut c = bin();
     c.args(["sweep", "sweeps/smoke.toml", "--out", out.to_str().expect("utf8")])
         .args(extra);
     ok(c.output().expect("runs"), &format!("sweep {extra:?}"))
 }
 
-/// The smoke sweep with 2 threads, run once and shared by the tests of this file.
-fn reference_run() -> &'static PathBuf {
-    static RUN: OnceLock<PathBuf> = OnceLock::new();
-    RUN.get_or_init(|| {
-        let out = scratch("reference");
-        sweep_into(&out, &["--threads", "2"]);
-        out
-    })
-}
+pub use crate::support::smoke_run as reference_run;
 
 fn read(p: &Path) -> Vec<u8> {
     std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))

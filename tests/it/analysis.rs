@@ -1,0 +1,217 @@
+//! Reports, sensor-spec validation, nightly comparison and the adaptive limit search, through
+//! the real binary.
+
+use crate::support::{root, smoke_run};
+use crate::sweep::{bin, ok, scratch};
+use std::path::Path;
+
+fn json(p: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).expect("json")
+}
+
+#[test]
+fn the_smoke_sweep_leaves_heatmaps_limits_and_a_report() {
+    let run = smoke_run();
+    let png = run.join("heatmaps/failure_rate__yaw_rate_offset__vs__speed_offset.png");
+    let bytes = std::fs::read(&png).expect("the failure-rate heatmap");
+    assert_eq!(&bytes[..8], &[0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a]);
+    assert!(bytes.len() > 20_000, "a real picture: {} bytes", bytes.len());
+    let svg = std::fs::read_to_string(png.with_extension("svg")).expect("svg");
+    assert!(svg.contains("<svg") && svg.contains("two_lanes") && svg.contains("paper_stop"));
+    for metric in [
+        "failure_rate",
+        "collision_rate",
+        "off_road_rate",
+        "planner_starved_rate",
+        "terminal_radius_p95",
+        "eps_norm_max",
+    ] {
+        assert!(
+            run.join(format!("heatmaps/{metric}__yaw_rate_offset__vs__speed_offset.png"))
+                .exists(),
+            "{metric}"
+        );
+    }
+    let limits = json(&run.join("limits.json"));
+    let list = limits["limits"].as_array().expect("limits");
+    assert_eq!(list.len(), 4, "two swept axes × two scenes");
+    let yaw = list
+        .iter()
+        .find(|l| l["scene"] == "two_lanes" && l["axis"] == "yaw_rate_offset")
+        .expect("yaw limit");
+    // At mu_v = -1.0 (the first speed value) the traffic scene already fails at zero yaw bias.
+    assert_eq!(yaw["below_grid"], true);
+    let report = std::fs::read_to_string(run.join("report.md")).expect("report.md");
+    assert!(
+        report.contains("# Sweep `smoke`")
+            && report.contains("Stability limits")
+            && report.contains("heatmaps/failure_rate")
+    );
+}
+
+#[test]
+fn validate_passes_the_paper_baseline_and_fails_a_large_yaw_bias() {
+    let out = scratch("validate-pass");
+    let o = bin()
+        .args([
+            "validate",
+            "sweeps/specs/paper_baseline.toml",
+            "--p-max",
+            "0.3",
+            "--confidence",
+            "0.8",
+            "--interior-points",
+            "0",
+            "--scene",
+            "two_lanes",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .expect("runs");
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let v = json(&out.join("validate.json"));
+    assert_eq!(v["verdict"], "PASS");
+    assert_eq!(
+        v["points"].as_array().expect("points").len(),
+        17,
+        "16 corners and the centre"
+    );
+    assert!(v["bonferroni_alpha"].as_f64().expect("alpha") < 0.2 / 16.0);
+
+    let out = scratch("validate-fail");
+    let o = bin()
+        .args(["validate", "sweeps/specs/yaw_bias_0p10.toml", "--out"])
+        .arg(&out)
+        .output()
+        .expect("runs");
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    let v = json(&out.join("validate.json"));
+    assert_eq!(v["verdict"], "FAIL");
+    let worst = &v["worst"];
+    assert!(worst["failure_rate"].as_f64().expect("rate") > 0.5);
+    let unit = worst["replay_unit"].as_u64().expect("unit").to_string();
+    let replay = out.join("replay");
+    ok(
+        bin()
+            .args(["replay"])
+            .arg(out.join("worst"))
+            .args(["--unit", &unit, "--out"])
+            .arg(&replay)
+            .output()
+            .expect("runs"),
+        "replay of the worst point",
+    );
+    let summary = json(&replay.join("summary.json"));
+    assert!(summary["failure"].as_bool().expect("bool"), "the replayed unit fails");
+}
+
+#[test]
+fn validate_reports_inconclusive_with_exit_code_3() {
+    let out = scratch("validate-inconclusive");
+    // Too small a budget to show a 1 % failure rate with confidence, and no failure either.
+    let spec = out.join("tiny.toml");
+    let text = std::fs::read_to_string(root().join("sweeps/specs/paper_baseline.toml"))
+        .expect("spec")
+        .replace("\"../scenes/", &format!("\"{}/sweeps/scenes/", root().display()))
+        .replace("p_max = 0.05", "p_max = 0.01")
+        .replace("max_episodes_per_point = 0", "max_episodes_per_point = 10")
+        .replace("speed_sigma = 0.1 ", "")
+        .replace("yaw_rate_sigma = 0.03", "");
+    std::fs::write(&spec, text).expect("write");
+    let o = bin()
+        .args(["validate"])
+        .arg(&spec)
+        .args(["--interior-points", "0", "--scene", "two_lanes", "--out"])
+        .arg(out.join("o"))
+        .output()
+        .expect("runs");
+    assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(json(&out.join("o/validate.json"))["verdict"], "INCONCLUSIVE");
+}
+
+fn small_sweep(dir: &Path, name: &str, seed: u64, yaw: &str) -> std::path::PathBuf {
+    let file = dir.join(format!("{name}.toml"));
+    std::fs::write(
+        &file,
+        format!(
+            "name = \"{name}\"\nscenes = [\"{}/sweeps/scenes/two_lanes.json\"]\nprofile = \"reference\"\nreplicates = 20\nmaster_seed = {seed}\n[axes]\nspeed_offset = [-0.1]\nspeed_sigma = [0.1]\nyaw_rate_sigma = [0.03]\nyaw_rate_offset = {yaw}\n",
+            root().display()
+        ),
+    )
+    .expect("write sweep");
+    let out = dir.join(name);
+    ok(
+        bin()
+            .arg("sweep")
+            .arg(&file)
+            .args(["--threads", "2", "--out"])
+            .arg(&out)
+            .output()
+            .expect("runs"),
+        name,
+    );
+    out
+}
+
+#[test]
+fn compare_flags_a_planted_change_and_stays_quiet_on_reseeded_runs() {
+    let dir = scratch("compare");
+    let old = small_sweep(&dir, "old", 1, "[0.0, 0.02, 0.04]");
+    let reseeded = small_sweep(&dir, "reseeded", 2, "[0.0, 0.02, 0.04]");
+    let worse = small_sweep(&dir, "worse", 1, "[0.04, 0.06, 0.08]");
+    let o = bin().arg("compare").arg(&old).arg(&reseeded).output().expect("runs");
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stdout));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("no cell's failure rate changed significantly"));
+    let o = bin().arg("compare").arg(&old).arg(&worse).output().expect("runs");
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stdout));
+    let c = json(&worse.join("compare.json"));
+    assert!(!c["changed"].as_array().expect("changed").is_empty());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("changed significantly"));
+}
+
+#[test]
+fn the_limit_search_brackets_the_yaw_rate_limit() {
+    let out = scratch("limit");
+    let o = ok(
+        bin()
+            .args([
+                "limit",
+                "--scene",
+                "sweeps/scenes/two_lanes.json",
+                "--axis",
+                "yaw_rate_offset",
+                "--lo",
+                "0",
+                "--hi",
+                "0.1",
+                "--tolerance",
+                "0.02",
+            ])
+            .args([
+                "--fixed",
+                "speed_offset=-0.1",
+                "--fixed",
+                "speed_sigma=0.1",
+                "--fixed",
+                "yaw_rate_sigma=0.03",
+                "--profile",
+                "reference",
+                "--out",
+            ])
+            .arg(&out)
+            .output()
+            .expect("runs"),
+        "limit",
+    );
+    assert!(String::from_utf8_lossy(&o.stdout).contains("limit (failure rate crossing 0.05) lies in"));
+    let l = json(&out.join("limit.json"));
+    let (lo, hi) = (
+        l["bracket"][0].as_f64().expect("lo"),
+        l["bracket"][1].as_f64().expect("hi"),
+    );
+    assert!(hi - lo <= 0.02 && lo >= 0.0 && hi <= 0.1, "[{lo}, {hi}]");
+    // The paper's 0.04 rad/s already fails in this scene; the baseline 0.01 passes.
+    assert!(lo >= 0.01 && hi <= 0.05, "[{lo}, {hi}]");
+    assert!(l["episodes"].as_u64().expect("episodes") > 0);
+}
