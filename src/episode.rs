@@ -133,6 +133,8 @@ pub struct FrameRecord {
     pub lane_paths: Vec<Option<Path>>,
     /// With `collect_candidates`: per-offset candidates of every lane (planner-spec 4.12).
     pub candidates: Vec<Path>,
+    /// With `collect_candidates`: every obstacle's pose and prediction in G at this frame.
+    pub obstacles: Vec<ObstacleSnapshot>,
     /// Planning start state in the planning frame (P_k in local mode, G in global mode).
     pub init: CartesianState,
     /// Pose-change error ε of the step into this frame, in the frame of the step's start.
@@ -154,6 +156,17 @@ pub struct FrameRecord {
     pub obstacles_nan: usize,
     /// Planned next state (in the planning frame).
     pub planned_next: CartesianState,
+}
+
+/// An obstacle at one frame, in the scene frame G (for pictures).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObstacleSnapshot {
+    pub size: crate::geometry::BoxSize,
+    /// Inflation of the planner's boxes [m].
+    pub clearance: f64,
+    pub pose: Pose2,
+    /// Predicted poses at t_k + i·dt.
+    pub predicted: Vec<Pose2>,
 }
 
 /// The summary of one lane's best path at one frame.
@@ -451,6 +464,20 @@ pub fn run(
             lane_counts: plans.iter().map(|p| p.counts).collect(),
             lane_paths: if config.collect_candidates {
                 plans.iter().map(|p| p.best.clone()).collect()
+            } else {
+                Vec::new()
+            },
+            obstacles: if config.collect_candidates {
+                obstacles
+                    .iter()
+                    .filter(|o| o.active)
+                    .map(|o| ObstacleSnapshot {
+                        size: o.size,
+                        clearance: o.clearance,
+                        pose: o.pose,
+                        predicted: o.predicted.clone(),
+                    })
+                    .collect()
             } else {
                 Vec::new()
             },

@@ -10,6 +10,7 @@ pub mod metrics;
 pub mod planner;
 pub mod poly;
 pub mod profile;
+pub mod render;
 pub mod report;
 pub mod results;
 pub mod road;

@@ -98,6 +98,9 @@ struct RunArgs {
     /// Output folder.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
+    /// Also draw the episode (views per frame as PNG and GIF, sensor plots, error box plots).
+    #[arg(long)]
+    render: bool,
 }
 
 fn main() -> ExitCode {

@@ -98,7 +98,7 @@ pub fn run(args: crate::RunArgs) -> Result<(), Failure> {
             crate::EstimatorArg::DeadReckoningEuler => Estimator::DeadReckoningEuler,
         },
         frame_limit: args.frame_limit,
-        collect_candidates: false,
+        collect_candidates: args.render,
     };
     let seed = EpisodeSeed {
         master: args.seed,
@@ -165,5 +165,18 @@ pub fn run(args: crate::RunArgs) -> Result<(), Failure> {
         trace_path.display(),
         summary_path.display(),
     );
+    if args.render {
+        let r = driftsweep::render::render_episode(&args.out, &ep, &road, config.mode, &scene.name)
+            .map_err(|e| super::runtime(anyhow!(e)))?;
+        println!(
+            "Rendered {} frames: {}.",
+            ep.records.len(),
+            r.files
+                .iter()
+                .map(|f| f.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     Ok(())
 }

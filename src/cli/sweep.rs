@@ -64,6 +64,10 @@ pub struct ReplayArgs {
     /// Where to write trace.csv, summary.json and row.csv.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
+    /// Also draw the episode: scene-frame and ego-frame views per frame (PNG and GIF), the sensor
+    /// readings and the error box plots.
+    #[arg(long)]
+    render: bool,
 }
 
 /// Environment variables that carry an array-job index, in the order they are tried.
@@ -496,7 +500,7 @@ pub fn replay(args: ReplayArgs) -> Result<(), Failure> {
     let scene = &sweep.scenes[params.scene].scene;
     let road = sweep.road(params.scene);
     let started = Instant::now();
-    let ep = run_episode(&sweep, args.unit, false).map_err(|e| runtime(anyhow!("unit {}: {e}", args.unit)))?;
+    let ep = run_episode(&sweep, args.unit, args.render).map_err(|e| runtime(anyhow!("unit {}: {e}", args.unit)))?;
     let wall_ms = started.elapsed().as_secs_f64() * 1e3;
     let metrics = episode_metrics(&ep, scene.lane_width, road.left_edge_offset_m, road.lanes.len());
     let lyap = lyapunov(
@@ -549,6 +553,20 @@ pub fn replay(args: ReplayArgs) -> Result<(), Failure> {
         metrics.frames,
         args.out.display()
     );
+    if args.render {
+        let name = format!("{} unit {}", scene.name, args.unit);
+        let r = driftsweep::render::render_episode(&args.out, &ep, road, sweep.mode, &name)
+            .map_err(|e| runtime(anyhow!(e)))?;
+        println!(
+            "rendered {} frames: {}",
+            ep.records.len(),
+            r.files
+                .iter()
+                .map(|f| f.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     if stored.is_some_and(|s| s != row) {
         return Err(runtime(anyhow!(
             "replay of unit {} does not reproduce the stored row",

@@ -215,3 +215,36 @@ fn the_limit_search_brackets_the_yaw_rate_limit() {
     assert!(lo >= 0.01 && hi <= 0.05, "[{lo}, {hi}]");
     assert!(l["episodes"].as_u64().expect("episodes") > 0);
 }
+
+#[test]
+fn replay_render_draws_the_episode_and_still_reproduces_the_row() {
+    let run = smoke_run();
+    let out = scratch("render");
+    // Unit 96 = cell 8 (two_lanes, mu_v = -0.5, mu_w = 0), replicate 0.
+    let o = ok(
+        bin()
+            .args(["replay"])
+            .arg(run)
+            .args(["--unit", "96", "--render", "--out"])
+            .arg(&out)
+            .output()
+            .expect("runs"),
+        "replay --render",
+    );
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("identical to the stored row"),
+        "collecting candidates for pictures changes nothing: {text}"
+    );
+    let frames = std::fs::read_dir(out.join("frames/world")).expect("frames").count();
+    assert!(frames > 10, "{frames} world frames");
+    assert_eq!(
+        std::fs::read_dir(out.join("frames/ego")).expect("frames").count(),
+        frames
+    );
+    for f in ["world.gif", "ego.gif", "sensors.png", "errors_box.png"] {
+        let bytes = std::fs::read(out.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        assert!(bytes.len() > 5_000, "{f}: {} bytes", bytes.len());
+    }
+    assert_eq!(&std::fs::read(out.join("world.gif")).expect("gif")[..6], b"GIF89a");
+}

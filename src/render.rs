@@ -1,0 +1,486 @@
+//! Pictures of one episode like the paper's figures (planner-spec 8.2): per-frame views in the
+//! scene frame and in the ego frame (PNG frames and animated GIFs), the sensor readings against
+//! the truth, and box plots of the measurement errors and of ε.
+
+use crate::episode::{Episode, FrameRecord, PlanningMode};
+use crate::geometry::{BoxSize, OrientedBox, Pose2};
+use crate::planner::Path as PlanPath;
+use crate::report::register_font;
+use crate::road::{Road, Spline2d, WaypointFilter};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+
+const FONT: &str = "sans-serif";
+/// matplotlib's default colour cycle, as the published plots use for the per-lane bests.
+const LANE_COLOURS: [RGBColor; 4] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+];
+const PREDICTION_INDICES: [usize; 5] = [1, 11, 21, 31, 41];
+
+fn err<E: std::fmt::Debug>(e: E) -> String {
+    format!("drawing: {e:?}")
+}
+
+/// Boundary lines of the road sampled every metre, in G.
+fn boundary_lines(road: &Road) -> Vec<Vec<(f64, f64)>> {
+    let mut lines = Vec::new();
+    let mut add = |points: &[[f64; 2]]| {
+        if let Ok(sp) = Spline2d::new(points, WaypointFilter::DedupeOnly) {
+            let mut s = sp.s_start();
+            let mut line = Vec::new();
+            while s <= sp.s_end() {
+                let (x, y) = sp.position(s);
+                line.push((x, y));
+                s += 1.0;
+            }
+            lines.push(line);
+        }
+    };
+    if let Some(first) = road.lanes.first() {
+        add(&first.left_boundary_world);
+    }
+    for lane in &road.lanes {
+        add(&lane.right_boundary_world);
+    }
+    lines
+}
+
+fn polygon(b: &OrientedBox) -> Vec<(f64, f64)> {
+    let mut p: Vec<(f64, f64)> = b.corners.iter().map(|c| (c.x, c.y)).collect();
+    p.push(p[0]);
+    p
+}
+
+/// A path of the planning frame expressed in the view frame: `to_view` maps planning-frame
+/// points.
+fn path_points(path: &PlanPath, to_view: &dyn Fn(f64, f64) -> (f64, f64)) -> Vec<(f64, f64)> {
+    path.x.iter().zip(&path.y).map(|(&x, &y)| to_view(x, y)).collect()
+}
+
+struct View<'a> {
+    rec: &'a FrameRecord,
+    lines: &'a [Vec<(f64, f64)>],
+    /// Maps a point in G to the view frame.
+    from_world: &'a dyn Fn(f64, f64) -> (f64, f64),
+    /// Maps a point in the planning frame to the view frame.
+    from_plan: &'a dyn Fn(f64, f64) -> (f64, f64),
+    x_range: (f64, f64),
+    y_range: (f64, f64),
+    title: String,
+    /// Draw the planner's believed ego pose (the start state) and the candidates.
+    ego_view: bool,
+}
+
+/// Splits a polyline into the runs of points inside the window (plotters clamps points outside
+/// the plotting area to its border, which would draw spurious strokes along the edges).
+fn clip(points: Vec<(f64, f64)>, x: (f64, f64), y: (f64, f64)) -> Vec<Vec<(f64, f64)>> {
+    let inside = |p: &(f64, f64)| p.0 >= x.0 && p.0 <= x.1 && p.1 >= y.0 && p.1 <= y.1;
+    let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+    for p in points {
+        if inside(&p) {
+            runs.last_mut().expect("never empty").push(p);
+        } else if !runs.last().expect("never empty").is_empty() {
+            runs.push(Vec::new());
+        }
+    }
+    runs.retain(|r| !r.is_empty());
+    runs
+}
+
+fn draw_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, v: &View<'_>) -> Result<(), String> {
+    area.fill(&WHITE).map_err(err)?;
+    let mut chart = ChartBuilder::on(area)
+        .caption(&v.title, (FONT, 16))
+        .margin(8)
+        .x_label_area_size(30)
+        .y_label_area_size(40)
+        .build_cartesian_2d(v.x_range.0..v.x_range.1, v.y_range.0..v.y_range.1)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .light_line_style(WHITE)
+        .label_style((FONT, 11))
+        .draw()
+        .map_err(err)?;
+    let (xr, yr) = (v.x_range, v.y_range);
+    let plot = chart.plotting_area();
+    let line = |points: Vec<(f64, f64)>, style: ShapeStyle| -> Result<(), String> {
+        for run in clip(points, xr, yr) {
+            plot.draw(&PathElement::new(run, style)).map_err(err)?;
+        }
+        Ok(())
+    };
+    for l in v.lines {
+        line(
+            l.iter().map(|&(x, y)| (v.from_world)(x, y)).collect(),
+            BLACK.stroke_width(1),
+        )?;
+    }
+    let rec = v.rec;
+    for ob in &rec.obstacles {
+        let to_view_box = |p: &Pose2, c: f64| {
+            let b = OrientedBox::from_rear_pose(p, ob.size, c);
+            polygon(&b)
+                .into_iter()
+                .map(|(x, y)| (v.from_world)(x, y))
+                .collect::<Vec<_>>()
+        };
+        line(to_view_box(&ob.pose, ob.clearance), BLUE.stroke_width(2))?;
+        for &i in &PREDICTION_INDICES {
+            if let Some(p) = ob.predicted.get(i).filter(|p| p.is_finite()) {
+                line(to_view_box(p, ob.clearance), BLUE.mix(0.35).stroke_width(1))?;
+            }
+        }
+    }
+    if v.ego_view {
+        for c in &rec.candidates {
+            line(
+                path_points(c, v.from_plan),
+                RGBColor(120, 150, 230).mix(0.6).stroke_width(1),
+            )?;
+        }
+    }
+    for (lane, best) in rec.lane_paths.iter().enumerate() {
+        if let Some(p) = best {
+            let colour = LANE_COLOURS[lane % LANE_COLOURS.len()];
+            line(path_points(p, v.from_plan), colour.stroke_width(2))?;
+        }
+    }
+    if let Some(Some(chosen)) = rec.lane_paths.get(rec.lane_id) {
+        let pts = path_points(chosen, v.from_plan);
+        line(pts.clone(), RED.stroke_width(1))?;
+        for p in clip(pts, xr, yr).into_iter().flatten() {
+            plot.draw(&Circle::new(p, 2, RED.filled())).map_err(err)?;
+        }
+    }
+    // The true ego box, and in the ego view the planner's belief (the start state, at ε).
+    let ego = BoxSize {
+        length: crate::scene::EGO_SIZE.length,
+        width: crate::scene::EGO_SIZE.width,
+    };
+    let truth_box = OrientedBox::from_rear_pose(&rec.truth.pose, ego, 0.0);
+    line(
+        polygon(&truth_box)
+            .into_iter()
+            .map(|(x, y)| (v.from_world)(x, y))
+            .collect(),
+        GREEN.stroke_width(2),
+    )?;
+    let rear = (v.from_world)(rec.truth.pose.x, rec.truth.pose.y);
+    plot.draw(&Circle::new(rear, 3, GREEN.filled())).map_err(err)?;
+    if v.ego_view {
+        let belief = OrientedBox::from_rear_pose(&rec.init.pose, ego, 0.0);
+        line(
+            polygon(&belief).into_iter().map(|(x, y)| (v.from_plan)(x, y)).collect(),
+            RGBColor(0, 100, 0).stroke_width(1),
+        )?;
+    }
+    Ok(())
+}
+
+/// What one rendering produced.
+#[derive(Debug, Clone, Default)]
+pub struct Rendered {
+    pub files: Vec<PathBuf>,
+}
+
+/// Draws the episode into `dir`: `frames/world/NNNN.png`, `frames/ego/NNNN.png`, `world.gif`,
+/// `ego.gif`, `sensors.png` and `errors_box.png`. The episode must have been run with
+/// `collect_candidates` (lane paths, candidates and obstacles recorded).
+pub fn render_episode(
+    dir: &Path,
+    ep: &Episode,
+    road: &Road,
+    mode: PlanningMode,
+    name: &str,
+) -> Result<Rendered, String> {
+    register_font()?;
+    let mut out = Rendered::default();
+    let world_dir = dir.join("frames/world");
+    let ego_dir = dir.join("frames/ego");
+    for d in [&world_dir, &ego_dir] {
+        std::fs::create_dir_all(d).map_err(|e| format!("creating {}: {e}", d.display()))?;
+    }
+    let lines = boundary_lines(road);
+    let world_gif = dir.join("world.gif");
+    let ego_gif = dir.join("ego.gif");
+    let gif_world = BitMapBackend::gif(&world_gif, (640, 640), 100)
+        .map_err(err)?
+        .into_drawing_area();
+    let gif_ego = BitMapBackend::gif(&ego_gif, (800, 440), 100)
+        .map_err(err)?
+        .into_drawing_area();
+    for rec in &ep.records {
+        let truth = rec.truth.pose;
+        let local = mode == PlanningMode::Local;
+        let world_id = |x: f64, y: f64| (x, y);
+        let plan_to_world = move |x: f64, y: f64| {
+            if local {
+                let p = Pose2::new(x, y, 0.0).to_global(&truth);
+                (p.x, p.y)
+            } else {
+                (x, y)
+            }
+        };
+        let title = format!(
+            "{name}: t = {:.1} s, v = {:.2} m/s, {} lane {}",
+            rec.t,
+            rec.truth.twist.vx,
+            rec.mode.label(),
+            rec.lane_id
+        );
+        let world = View {
+            rec,
+            lines: &lines,
+            from_world: &world_id,
+            from_plan: &plan_to_world,
+            x_range: (truth.x - 10.0, truth.x + 50.0),
+            y_range: (truth.y - 30.0, truth.y + 30.0),
+            title: title.clone(),
+            ego_view: false,
+        };
+        let png = world_dir.join(format!("{:04}.png", rec.frame));
+        {
+            let area = BitMapBackend::new(&png, (640, 640)).into_drawing_area();
+            draw_view(&area, &world).map_err(|e| format!("{}: {e}", png.display()))?;
+            area.present().map_err(err)?;
+        }
+        draw_view(&gif_world, &world)?;
+        gif_world.present().map_err(err)?;
+        let world_to_ego = move |x: f64, y: f64| {
+            if local {
+                Pose2::point_to_local(x, y, &truth)
+            } else {
+                (x, y)
+            }
+        };
+        let plan_id = move |x: f64, y: f64| {
+            if local {
+                (x, y)
+            } else {
+                Pose2::point_to_local(x, y, &truth)
+            }
+        };
+        let (x0, y0) = if local {
+            (rec.init.pose.x, rec.init.pose.y)
+        } else {
+            (0.0, 0.0)
+        };
+        let ego = View {
+            rec,
+            lines: &lines,
+            from_world: &world_to_ego,
+            from_plan: &plan_id,
+            x_range: (x0 - 10.0, x0 + 50.0),
+            y_range: (y0 - 10.0, y0 + 20.0),
+            title: format!("{title} (ego frame; dark green: the planner's start state, at ε)"),
+            ego_view: true,
+        };
+        let png_e = ego_dir.join(format!("{:04}.png", rec.frame));
+        {
+            let area = BitMapBackend::new(&png_e, (800, 440)).into_drawing_area();
+            draw_view(&area, &ego).map_err(|e| format!("{}: {e}", png_e.display()))?;
+            area.present().map_err(err)?;
+        }
+        draw_view(&gif_ego, &ego)?;
+        gif_ego.present().map_err(err)?;
+    }
+    out.files.extend([world_gif, ego_gif]);
+    out.files.push(sensor_plot(dir, ep, name)?);
+    out.files.push(error_boxes(dir, ep, name)?);
+    Ok(out)
+}
+
+/// One time series of a plot: label, points (t [s], value), colour, drawn as crosses (else a line).
+type Series<'a> = (&'a str, Vec<(f64, f64)>, RGBColor, bool);
+
+fn series_chart<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    title: &str,
+    y_label: &str,
+    t_max: f64,
+    series: &[Series<'_>],
+) -> Result<(), String> {
+    let values = series.iter().flat_map(|s| s.1.iter().map(|p| p.1));
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    let (lo, hi) = if lo.is_finite() && hi > lo {
+        (lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo))
+    } else {
+        (lo - 1.0, lo + 1.0)
+    };
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, (FONT, 15))
+        .margin(8)
+        .x_label_area_size(30)
+        .y_label_area_size(55)
+        .build_cartesian_2d(0.0..t_max.max(0.1), lo..hi)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("t [s]")
+        .y_desc(y_label)
+        .label_style((FONT, 11))
+        .axis_desc_style((FONT, 12))
+        .draw()
+        .map_err(err)?;
+    for (label, pts, colour, crosses) in series {
+        let c = *colour;
+        if *crosses {
+            chart
+                .draw_series(pts.iter().map(|&p| Cross::new(p, 3, c.stroke_width(1))))
+                .map_err(err)?
+                .label(*label)
+                .legend(move |(x, y)| Cross::new((x, y), 3, c));
+        } else {
+            chart
+                .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
+                .map_err(err)?
+                .label(*label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], c));
+        }
+    }
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 11))
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)?;
+    Ok(())
+}
+
+/// The paper's sensor-reading figure: measured vs true speed and yaw rate, and their errors.
+fn sensor_plot(dir: &Path, ep: &Episode, name: &str) -> Result<PathBuf, String> {
+    let path = dir.join("sensors.png");
+    let area = BitMapBackend::new(&path, (1100, 760)).into_drawing_area();
+    area.fill(&WHITE).map_err(err)?;
+    let area = area
+        .titled(&format!("{name}: sensor readings (frames >= 1)"), (FONT, 18))
+        .map_err(err)?;
+    let panels = area.split_evenly((2, 2));
+    let recs: Vec<&FrameRecord> = ep.records.iter().skip(1).collect();
+    let t_max = ep.records.last().map_or(1.0, |r| r.t);
+    let pts = |f: &dyn Fn(&FrameRecord) -> f64| recs.iter().map(|r| (r.t, f(r))).collect::<Vec<_>>();
+    series_chart(
+        &panels[0],
+        "speed",
+        "[m/s]",
+        t_max,
+        &[
+            ("measured", pts(&|r| r.step.reading.speed_meas), BLUE, true),
+            ("true", pts(&|r| r.step.true_speed), RED, false),
+        ],
+    )?;
+    series_chart(
+        &panels[1],
+        "yaw rate",
+        "[deg/s]",
+        t_max,
+        &[
+            (
+                "measured",
+                pts(&|r| r.step.reading.yaw_rate_meas.to_degrees()),
+                BLUE,
+                true,
+            ),
+            ("true", pts(&|r| r.step.true_yaw_rate.to_degrees()), RED, false),
+        ],
+    )?;
+    series_chart(
+        &panels[2],
+        "speed measurement error",
+        "[m/s]",
+        t_max,
+        &[("error", pts(&|r| r.step.reading.speed_error), BLUE, true)],
+    )?;
+    series_chart(
+        &panels[3],
+        "yaw-rate measurement error",
+        "[deg/s]",
+        t_max,
+        &[(
+            "error",
+            pts(&|r| r.step.reading.yaw_rate_error.to_degrees()),
+            BLUE,
+            true,
+        )],
+    )?;
+    area.present().map_err(err)?;
+    // The drawing areas borrow the path until the end of the function.
+    Ok(path.clone())
+}
+
+/// The paper's error box plots: measurement errors and the pose-change errors ε (Δx, Δy, Δθ).
+fn error_boxes(dir: &Path, ep: &Episode, name: &str) -> Result<PathBuf, String> {
+    let path = dir.join("errors_box.png");
+    let area = BitMapBackend::new(&path, (1250, 460)).into_drawing_area();
+    area.fill(&WHITE).map_err(err)?;
+    let area = area
+        .titled(
+            &format!("{name}: measurement errors and pose-change estimation errors ε (frames >= 1)"),
+            (FONT, 17),
+        )
+        .map_err(err)?;
+    let recs: Vec<&FrameRecord> = ep.records.iter().skip(1).collect();
+    let series: [(&str, &str, Vec<f64>); 5] = [
+        (
+            "speed error",
+            "[m/s]",
+            recs.iter().map(|r| r.step.reading.speed_error).collect(),
+        ),
+        (
+            "yaw-rate error",
+            "[deg/s]",
+            recs.iter()
+                .map(|r| r.step.reading.yaw_rate_error.to_degrees())
+                .collect(),
+        ),
+        ("ε Δx", "[m]", recs.iter().map(|r| r.eps.x).collect()),
+        ("ε Δy", "[m]", recs.iter().map(|r| r.eps.y).collect()),
+        ("ε Δθ", "[deg]", recs.iter().map(|r| r.eps.yaw.to_degrees()).collect()),
+    ];
+    let panels = area.split_evenly((1, 5));
+    for (panel, (title, unit, values)) in panels.iter().zip(series.iter()) {
+        let values: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
+        if values.is_empty() {
+            continue;
+        }
+        let (lo, hi) = values
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        let pad = if hi > lo { 0.1 * (hi - lo) } else { 1e-3 };
+        let mut chart = ChartBuilder::on(panel)
+            .caption(*title, (FONT, 14))
+            .margin(10)
+            .x_label_area_size(20)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..2.0, (lo - pad) as f32..(hi + pad) as f32)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .disable_x_axis()
+            .y_desc(*unit)
+            .label_style((FONT, 11))
+            .draw()
+            .map_err(err)?;
+        let q = Quartiles::new(&values);
+        chart
+            .draw_series(std::iter::once(Boxplot::new_vertical(1.0, &q).width(40).style(BLUE)))
+            .map_err(err)?;
+        // Jittered points (x ~ 1 ± 0.2, deterministic).
+        chart
+            .draw_series(values.iter().enumerate().map(|(i, &v)| {
+                let jitter = crate::stats::halton(i as u64 + 1, 2) * 0.4 - 0.2;
+                Circle::new((1.0 + jitter, v as f32), 2, RED.mix(0.4).filled())
+            }))
+            .map_err(err)?;
+    }
+    area.present().map_err(err)?;
+    // The drawing areas borrow the path until the end of the function.
+    Ok(path.clone())
+}
