@@ -271,14 +271,7 @@ pub fn run(
     let sw = &profile.switches;
     let h = &profile.hyper;
     let dt = h.dt;
-    let road = Road::new(
-        &scene.waypoints,
-        scene.lane_width,
-        scene.lanes_left,
-        scene.lanes_right,
-        sw.projection,
-        sw.waypoint_filter,
-    )?;
+    let road = scene.road(sw.projection, sw.waypoint_filter)?;
     let times = TimeSamples::new(sw.time_grid, dt);
     let prediction = PredictionSettings {
         dt_s: dt,

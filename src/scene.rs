@@ -325,6 +325,25 @@ impl Scene {
     }
 }
 
+impl Scene {
+    /// The scene's road: its lanes built from the reference line with the given projection and
+    /// waypoint filter (planner-spec 2.6–2.7).
+    pub fn road(
+        &self,
+        projection: Projection,
+        filter: crate::road::WaypointFilter,
+    ) -> Result<Road, crate::road::RoadError> {
+        Road::new(
+            &self.waypoints,
+            self.lane_width,
+            self.lanes_left,
+            self.lanes_right,
+            projection,
+            filter,
+        )
+    }
+}
+
 fn file_stem(file: &str) -> String {
     let base = file.rsplit(['/', '\\']).next().unwrap_or(file);
     base.strip_suffix(".json").unwrap_or(base).to_string()

@@ -474,18 +474,12 @@ impl Sweep {
             .into_iter()
             .map(|(path, scene)| {
                 let sw = &profile.switches;
-                let road = Road::new(
-                    &scene.waypoints,
-                    scene.lane_width,
-                    scene.lanes_left,
-                    scene.lanes_right,
-                    sw.projection,
-                    sw.waypoint_filter,
-                )
-                .map_err(|e| SweepError::Referenced {
-                    file: file.to_string(),
-                    source_error: format!("scene {path}: {e}"),
-                })?;
+                let road = scene
+                    .road(sw.projection, sw.waypoint_filter)
+                    .map_err(|e| SweepError::Referenced {
+                        file: file.to_string(),
+                        source_error: format!("scene {path}: {e}"),
+                    })?;
                 Ok(SweepScene { path, scene, road })
             })
             .collect::<Result<Vec<_>, SweepError>>()?;

@@ -91,3 +91,22 @@ pub fn host_name() -> String {
         .or_else(|| std::env::var("HOSTNAME").ok())
         .unwrap_or_else(|| "unknown".to_string())
 }
+
+/// Draws an episode (`--render`) and says what was written.
+pub fn render(
+    out: &Path,
+    ep: &driftsweep::episode::Episode,
+    road: &driftsweep::road::Road,
+    mode: driftsweep::episode::PlanningMode,
+    name: &str,
+) -> Result<(), Failure> {
+    let r = driftsweep::render::render_episode(out, ep, road, mode, name).map_err(|e| runtime(anyhow!(e)))?;
+    let files: Vec<String> = r.files.iter().map(|f| f.display().to_string()).collect();
+    println!(
+        "Rendered {} frames into {}/frames/{{world,ego}}: {}.",
+        ep.records.len(),
+        out.display(),
+        files.join(", ")
+    );
+    Ok(())
+}

@@ -6,7 +6,6 @@ use driftsweep::episode::{self, EpisodeConfig, EpisodeSeed, PlanningMode};
 use driftsweep::metrics::episode_metrics;
 use driftsweep::profile::Profile;
 use driftsweep::results::{settings_json, summary_json, trace_csv};
-use driftsweep::road::Road;
 use driftsweep::scene::Scene;
 use driftsweep::sensors::{Estimator, SensorError, SensorModel};
 use std::path::Path;
@@ -109,15 +108,9 @@ pub fn run(args: crate::RunArgs) -> Result<(), Failure> {
     let ep = episode::run(&scene, &profile, &sensors, &config, seed)
         .with_context(|| format!("scene file {}", args.scene.display()))
         .map_err(bad)?;
-    let road = Road::new(
-        &scene.waypoints,
-        scene.lane_width,
-        scene.lanes_left,
-        scene.lanes_right,
-        profile.switches.projection,
-        profile.switches.waypoint_filter,
-    )
-    .map_err(|e| bad(anyhow!(e)))?;
+    let road = scene
+        .road(profile.switches.projection, profile.switches.waypoint_filter)
+        .map_err(|e| bad(anyhow!(e)))?;
     let metrics = episode_metrics(&ep, scene.lane_width, road.left_edge_offset_m, road.lanes.len());
     let summary = summary_json(&ep, &metrics, settings_json(&scene, &profile, &sensors, &config, seed));
     let trace_path = args.out.join("trace.csv");
@@ -166,17 +159,7 @@ pub fn run(args: crate::RunArgs) -> Result<(), Failure> {
         summary_path.display(),
     );
     if args.render {
-        let r = driftsweep::render::render_episode(&args.out, &ep, &road, config.mode, &scene.name)
-            .map_err(|e| super::runtime(anyhow!(e)))?;
-        println!(
-            "Rendered {} frames: {}.",
-            ep.records.len(),
-            r.files
-                .iter()
-                .map(|f| f.display().to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
+        super::render(&args.out, &ep, &road, config.mode, &scene.name)?;
     }
     Ok(())
 }

@@ -555,17 +555,7 @@ pub fn replay(args: ReplayArgs) -> Result<(), Failure> {
     );
     if args.render {
         let name = format!("{} unit {}", scene.name, args.unit);
-        let r = driftsweep::render::render_episode(&args.out, &ep, road, sweep.mode, &name)
-            .map_err(|e| runtime(anyhow!(e)))?;
-        println!(
-            "rendered {} frames: {}",
-            ep.records.len(),
-            r.files
-                .iter()
-                .map(|f| f.display().to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
+        super::render(&args.out, &ep, road, sweep.mode, &name)?;
     }
     if stored.is_some_and(|s| s != row) {
         return Err(runtime(anyhow!(
