@@ -423,16 +423,16 @@ pub struct PointResult {
 
 /// Tests one point sequentially: batches of episodes (`next_batch(k)` returns the outcomes of
 /// batch k) until (a) the one-sided Clopper–Pearson lower bound at `alpha` exceeds `p_max`, or
-/// Wald's SPRT of p_max/2 against min(2·p_max, 0.5) decides "high" (FAIL); (b) the one-sided
-/// upper bound at `alpha` falls to p_max or below (PASS); or (c) `cap` episodes are spent
-/// (INCONCLUSIVE unless (a) or (b) holds then).
+/// Wald's SPRT of p = p_max against p = min(2·p_max, (1 + p_max)/2) accepts the latter (FAIL:
+/// at p = p_max this happens with probability at most `alpha`); (b) the one-sided upper bound
+/// at `alpha` falls to p_max or below (PASS); or (c) `cap` episodes are spent (INCONCLUSIVE).
 pub fn sequential_point_test(
     mut next_batch: impl FnMut(u64) -> Vec<bool>,
     p_max: f64,
     alpha: f64,
     cap: u64,
 ) -> PointResult {
-    let mut sprt = Sprt::new(p_max / 2.0, (2.0 * p_max).min(0.5), alpha, alpha);
+    let mut sprt = Sprt::new(p_max, (2.0 * p_max).min(0.5 * (1.0 + p_max)), alpha, alpha);
     let mut first_failure = None;
     let mut k = 0;
     loop {
@@ -637,8 +637,14 @@ mod sequential_tests {
         let bad = sequential_point_test(bernoulli_batches(0.5, 1), 0.05, 0.01, cap);
         assert_eq!(bad.verdict, PointVerdict::Fail);
         assert!(bad.n <= 40, "stops early: {}", bad.n);
-        let borderline = sequential_point_test(bernoulli_batches(0.05, 2), 0.05, 0.01, 100);
-        assert_eq!(borderline.verdict, PointVerdict::Inconclusive);
+        // Exactly at p_max the requirement holds: FAIL must be rare (SPRT level 1 %), and 100
+        // episodes cannot prove PASS either.
+        let verdicts: Vec<PointVerdict> = (0..40)
+            .map(|seed| sequential_point_test(bernoulli_batches(0.05, seed), 0.05, 0.01, 100).verdict)
+            .collect();
+        let fails = verdicts.iter().filter(|v| **v == PointVerdict::Fail).count();
+        assert!(fails <= 2, "{fails} of 40 borderline points failed");
+        assert!(verdicts.iter().all(|v| *v != PointVerdict::Pass));
     }
 
     #[test]

@@ -311,7 +311,18 @@ pub fn sweep(args: SweepArgs) -> Result<(), Failure> {
     let mut started = now_rfc3339();
     if manifest_path.exists() {
         let old = read_manifest(&out).map_err(|e| bad(anyhow!(e)))?;
-        if !args.resume {
+        // Rerunning a finished run of the same sweep only redraws its tables and report; an
+        // unfinished one is continued only when asked (--resume).
+        let same_and_complete = old["sweep_hash"].as_str() == Some(sweep.hash.as_str())
+            && old["status"] == "complete"
+            && old["shard"]["index"].as_u64() == Some(shard.index)
+            && old["shard"]["count"].as_u64() == Some(shard.count);
+        if same_and_complete && !args.resume {
+            eprintln!(
+                "{} already holds this sweep, complete: rebuilding its tables and report",
+                out.display()
+            );
+        } else if !args.resume {
             return Err(bad(anyhow!(
                 "{} already holds a run of `{}`; pass --resume to continue it, or choose another --out",
                 out.display(),

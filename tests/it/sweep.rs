@@ -339,3 +339,24 @@ fn an_unwritable_output_folder_fails_before_any_work() {
         "failed before running episodes"
     );
 }
+
+#[test]
+fn rerunning_a_finished_sweep_rebuilds_the_same_tables() {
+    let run = reference_run();
+    let copy = scratch("rerun");
+    for f in ["manifest.json", "episodes.csv", "cells.csv"] {
+        std::fs::copy(run.join(f), copy.join(f)).expect("copy");
+    }
+    std::fs::create_dir_all(copy.join("chunks")).expect("chunks");
+    for e in std::fs::read_dir(run.join("chunks")).expect("chunks") {
+        let e = e.expect("entry");
+        std::fs::copy(e.path(), copy.join("chunks").join(e.file_name())).expect("copy chunk");
+    }
+    let o = sweep_into(&copy, &["--threads", "2"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("already holds this sweep, complete"));
+    assert!(
+        !String::from_utf8_lossy(&o.stderr).contains("progress:"),
+        "no episode was rerun"
+    );
+    assert_same_tables(run, &copy);
+}
