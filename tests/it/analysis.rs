@@ -220,7 +220,7 @@ fn the_limit_search_brackets_the_yaw_rate_limit() {
 fn replay_render_draws_the_episode_and_still_reproduces_the_row() {
     let run = smoke_run();
     let out = scratch("render");
-    // Unit 96 = cell 8 (two_lanes, mu_v = -0.5, mu_w = 0), replicate 0.
+    // Unit 96 = cell 8 (two_lanes, mu_v = -1.0, mu_w = 0), replicate 0.
     let o = ok(
         bin()
             .args(["replay"])
