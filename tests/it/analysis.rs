@@ -39,8 +39,11 @@ fn the_smoke_sweep_leaves_heatmaps_limits_and_a_report() {
         .iter()
         .find(|l| l["scene"] == "two_lanes" && l["axis"] == "yaw_rate_offset")
         .expect("yaw limit");
-    // At mu_v = -1.0 (the first speed value) the traffic scene already fails at zero yaw bias.
-    assert_eq!(yaw["below_grid"], true);
+    // At the paper's baseline speed offset (the first value) the traffic scene holds at zero yaw
+    // bias and fails at 0.04 rad/s: the limit lies between.
+    assert_eq!(yaw["below_grid"], false);
+    let limit = yaw["limit_abs"].as_f64().expect("a limit on the grid");
+    assert!(limit > 0.0 && limit < 0.04, "{limit}");
     let report = std::fs::read_to_string(run.join("report.md")).expect("report.md");
     assert!(
         report.contains("# Sweep `smoke`")
