@@ -414,17 +414,23 @@ pub fn sweep(args: SweepArgs) -> Result<(), Failure> {
     m["errors"] = json!(summary.errors);
     write_json(&manifest_path, &m)?;
     let images = write_report(&out)?;
+    let ran = units_done - done_units;
+    let timing = if ran == 0 {
+        "no episode needed running".to_string()
+    } else {
+        format!(
+            "{ran} episodes in {elapsed:.1} s on {threads} threads ({:.1} episodes/s)",
+            ran as f64 / elapsed.max(1e-9)
+        )
+    };
     println!(
-        "{}: {} units in {} cells, {} failures ({:.1}%), {} errors; {:.1} s on {} threads ({:.1} episodes/s). Wrote {}/episodes.{{csv,parquet}}, cells.{{csv,parquet}}, manifest.json, report.md, limits.json and {} heatmaps.",
+        "{}: {} units in {} cells, {} failures ({:.1}%), {} errors; {timing}. Wrote {}/episodes.{{csv,parquet}}, cells.{{csv,parquet}}, manifest.json, report.md, limits.json and {} heatmaps.",
         sweep.name,
         summary.units,
         summary.cells,
         summary.failures,
         100.0 * summary.failures as f64 / summary.units.max(1) as f64,
         summary.errors,
-        elapsed,
-        threads,
-        (units_done - done_units) as f64 / elapsed.max(1e-9),
         out.display(),
         images.len()
     );
