@@ -269,17 +269,6 @@ fn segment_distance_squared(p: &Vector2<f64>, a: &Vector2<f64>, ab: &Vector2<f64
     (p - q).norm_squared()
 }
 
-#[inline]
-fn point_segment_distance_squared(p: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
-    let ab = b - a;
-    segment_distance_squared(p, a, &ab, ab.norm_squared())
-}
-
-/// Distance from point `p` to the segment `a`–`b` [m] (projection clamped to the end points).
-pub fn point_segment_distance(p: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
-    point_segment_distance_squared(p, a, b).sqrt()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

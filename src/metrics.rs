@@ -238,13 +238,12 @@ fn start_in_world(r: &crate::episode::FrameRecord, local: bool) -> Pose2 {
 ///
 /// `road` gives the lane centre lines, `stop_target` the scene's fixed terminal state, `local`
 /// whether the episode planned in the ego frame (then the start state is composed with the
-/// truth), `dt` the frame step [s].
+/// truth).
 pub fn lyapunov(
     ep: &Episode,
     road: &crate::road::Road,
     stop_target: Option<crate::scene::StopTarget>,
     local: bool,
-    dt: f64,
     settings: &LyapunovSettings,
 ) -> Lyapunov {
     use crate::geometry::wrap_angle;
@@ -364,7 +363,6 @@ pub fn lyapunov(
         .filter(|&&(k, _)| k >= hold_from)
         .map(|&(_, n)| n)
         .fold(0.0, f64::max);
-    let _ = dt;
     Lyapunov {
         kind: if window.is_empty() { LyapunovKind::None } else { kind },
         window_frames: window.len(),

@@ -391,6 +391,7 @@ impl Profile1d {
 }
 
 /// Cartesian geometry of one candidate (planner-spec 4.6–4.7).
+#[derive(Clone)]
 struct Geometry {
     x: Vec<f64>,
     y: Vec<f64>,
@@ -909,7 +910,7 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
         };
         if collect_all {
             if better {
-                best = Some((total, i, clone_geometry(&g), c_o));
+                best = Some((total, i, g.clone(), c_o));
             }
             feasible.push((total, i, g, c_o));
         } else if better {
@@ -957,16 +958,6 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
         counts,
         leader_s: leader.map(|l| l.0),
         per_offset: groups.into_iter().map(|g| g.1).collect(),
-    }
-}
-
-fn clone_geometry(g: &Geometry) -> Geometry {
-    Geometry {
-        x: g.x.clone(),
-        y: g.y.clone(),
-        yaw: g.yaw.clone(),
-        ds: g.ds.clone(),
-        curvature: g.curvature.clone(),
     }
 }
 

@@ -355,17 +355,13 @@ fn draw_heatmap<DB: DrawingBackend>(
     .map_err(err)?;
     if metric.is_rate {
         cb.draw_series(std::iter::once(PathElement::new(
-            vec![(0.0, p_line(sweep)), (1.0, p_line(sweep))],
+            vec![(0.0, sweep.stats.p_max), (1.0, sweep.stats.p_max)],
             RED.stroke_width(3),
         )))
         .map_err(err)?;
     }
     root.present().map_err(err)?;
     Ok(())
-}
-
-fn p_line(sweep: &Sweep) -> f64 {
-    sweep.stats.p_max
 }
 
 /// Draws every heatmap of a results folder into `dir/heatmaps/` (PNG and SVG). Other axes are

@@ -4,7 +4,7 @@
 //! (planner-spec sections 2 and 3; the conversions are those of Werling et al. 2010 without the
 //! 1 − κd factor, as in the published implementation).
 
-use crate::geometry::{wrap_angle, Pose2};
+use crate::geometry::Pose2;
 use std::f64::consts::FRAC_PI_2;
 
 /// A planar point [m].
@@ -606,15 +606,10 @@ pub fn points_to_local(points: &[Point], frame: &Pose2) -> Vec<Point> {
         .collect()
 }
 
-/// Wrapped heading difference helper used by monitors: heading error to the lane [rad].
-pub fn heading_error(spline: &Spline2d, pose: &Pose2) -> f64 {
-    let s = spline.find_s_exact(pose.x, pose.y);
-    wrap_angle(pose.yaw - spline.ref_point(s).yaw)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::wrap_angle;
     use proptest::prelude::*;
 
     const TWO_LANES: [Point; 4] = [[0.0, 0.0], [50.0, 10.0], [100.0, 10.0], [150.0, 20.0]];

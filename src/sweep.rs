@@ -5,7 +5,7 @@
 //! Determinism: episode seeds derive from (master seed, replicate) only, results are collected
 //! in unit order whatever the thread count, and every reduction runs serially in unit order.
 
-use crate::episode::{self, Episode, EpisodeConfig, EpisodeSeed, Outcome, PlanningMode};
+use crate::episode::{self, Episode, EpisodeConfig, EpisodeSeed, PlanningMode};
 use crate::metrics::{episode_metrics, lyapunov, EpisodeMetrics, Lyapunov, LyapunovSettings};
 use crate::profile::Profile;
 use crate::road::Road;
@@ -616,7 +616,6 @@ pub fn run_unit(sweep: &Sweep, unit: u64) -> UnitResult {
     let scene_index = sweep.cell(cell).scene;
     let road = sweep.road(scene_index);
     let scene = &sweep.scenes[scene_index].scene;
-    let dt = sweep.profile.hyper.dt;
     let outcome = run_episode(sweep, unit, false);
     let measured = outcome.and_then(|ep| {
         catch_unwind(AssertUnwindSafe(|| {
@@ -626,7 +625,6 @@ pub fn run_unit(sweep: &Sweep, unit: u64) -> UnitResult {
                 road,
                 scene.stop_target,
                 sweep.mode == PlanningMode::Local,
-                dt,
                 &sweep.stats.lyapunov,
             );
             (ep, m, l)
@@ -679,11 +677,6 @@ pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, String> {
 /// The units of shard `index` of `count`: u mod count = index.
 pub fn shard_units(total: u64, index: u64, count: u64) -> impl Iterator<Item = u64> {
     (index..total).step_by(count.max(1) as usize)
-}
-
-/// Whether an outcome counts as a failure (re-exported for reports).
-pub fn is_failure(o: Outcome) -> bool {
-    o.is_failure()
 }
 
 #[cfg(test)]

@@ -4,7 +4,7 @@ pub mod analysis;
 pub mod run;
 pub mod sweep;
 
-use anyhow::{anyhow, Context, Result};
+use anyhow::{anyhow, Result};
 use std::path::Path;
 
 /// A failure and the exit code it maps to.
@@ -39,22 +39,12 @@ pub fn check_flag(flag: &str, value: f64, lo: f64, hi: f64, unit: &str) -> Resul
 
 /// Creates the output folder and proves it is writable before any work is done.
 pub fn prepare_out_dir(dir: &Path) -> Result<(), Failure> {
-    std::fs::create_dir_all(dir)
-        .with_context(|| format!("creating output folder {}", dir.display()))
-        .map_err(bad)?;
-    let probe = dir.join(".driftsweep-write-test");
-    std::fs::write(&probe, b"")
-        .with_context(|| format!("output folder {} is not writable", dir.display()))
-        .map_err(bad)?;
-    let _ = std::fs::remove_file(probe);
-    Ok(())
+    driftsweep::results::run_dir::create_writable_dir(dir).map_err(|e| bad(anyhow!(e)))
 }
 
 /// Writes a file atomically (temporary name, then rename).
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, contents).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+    driftsweep::results::run_dir::write_atomic(path, contents).map_err(|e| anyhow!(e))
 }
 
 /// UTC time as RFC 3339 (seconds), from the system clock.

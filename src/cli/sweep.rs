@@ -525,7 +525,6 @@ pub fn replay(args: ReplayArgs) -> Result<(), Failure> {
         road,
         scene.stop_target,
         sweep.mode == driftsweep::episode::PlanningMode::Local,
-        sweep.profile.hyper.dt,
         &sweep.stats.lyapunov,
     );
     let result = UnitResult {

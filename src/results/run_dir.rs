@@ -220,9 +220,18 @@ pub fn done_chunks(dir: &Path) -> Result<BTreeSet<u64>, String> {
 
 /// Creates the folders of a run.
 pub fn create_run_dir_guard(dir: &Path) -> Result<(), String> {
-    for d in [dir.to_path_buf(), dir.join(CHUNK_DIR), dir.join(TRACE_DIR)] {
+    create_writable_dir(dir)?;
+    for d in [dir.join(CHUNK_DIR), dir.join(TRACE_DIR)] {
         io(fs::create_dir_all(&d), || format!("creating {}", d.display()))?;
     }
+    Ok(())
+}
+
+/// Creates an output folder and proves it is writable, before any work is done.
+pub fn create_writable_dir(dir: &Path) -> Result<(), String> {
+    io(fs::create_dir_all(dir), || {
+        format!("creating output folder {}", dir.display())
+    })?;
     let probe = dir.join(".driftsweep-write-test");
     io(fs::write(&probe, b""), || {
         format!("output folder {} is not writable", dir.display())
