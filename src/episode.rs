@@ -7,8 +7,8 @@
 
 use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Pose2};
 use crate::planner::{
-    next_planned_state, plan_lane, select_across_lanes, CandidateCounts, Costs, LanePlan, LaneView, Mode, Path,
-    PerceivedObstacle, PlanRequest, TimeSamples,
+    next_planned_state, plan_lane_with, select_across_lanes, CandidateCounts, Costs, LanePlan, LaneView, Mode, Path,
+    PerceivedObstacle, PlanRequest, PlanScratch, TimeSamples,
 };
 use crate::profile::{InitialHeading, LeaderSpeed, ObstaclePrediction, PoseUpdate, Profile};
 use crate::road::{first_chord_heading, points_to_local, CartesianState, Road, RoadError, Spline2d};
@@ -273,6 +273,7 @@ pub fn run(
     let dt = h.dt;
     let road = scene.road(sw.projection, sw.waypoint_filter)?;
     let times = TimeSamples::new(sw.time_grid, dt);
+    let mut plan_scratch = PlanScratch::default();
     let prediction = PredictionSettings {
         dt_s: dt,
         steps: (h.maxt / dt).ceil() as usize,
@@ -413,7 +414,13 @@ pub fn run(
                 target_speed: scene.target_speed,
                 stop_target: scene.stop_target,
             };
-            plans.push(plan_lane(&req, profile, &times, config.collect_candidates));
+            plans.push(plan_lane_with(
+                &mut plan_scratch,
+                &req,
+                profile,
+                &times,
+                config.collect_candidates,
+            ));
             local_splines.push(spline);
         }
         if goal {

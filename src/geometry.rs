@@ -92,16 +92,22 @@ pub struct BoxSize {
 }
 
 /// An oriented rectangle given by its 4 corners in order (front-left, front-right, rear-right,
-/// rear-left), with its axis-aligned bounds and bounding circle for quick rejection.
+/// rear-left), with its axis-aligned bounds and bounding circle for quick rejection. Always a
+/// rectangle: only [`BoxShape::place`] makes one.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OrientedBox {
     pub corners: [Vector2<f64>; 4],
     /// Axis-aligned bounds: min x, max x, min y, max y [m].
     pub aabb: [f64; 4],
-    /// Centre of the bounding circle [m].
+    /// Centre of the rectangle and of its bounding circle [m].
     pub centre: Vector2<f64>,
     /// Radius of the bounding circle [m] (half the diagonal).
     pub radius: f64,
+    /// Unit vector along the length (cos, sin of the heading).
+    axis: Vector2<f64>,
+    /// Half length and half width [m].
+    half_len: f64,
+    half_wid: f64,
 }
 
 /// The body-frame shape of a box (full size plus clearance), ready to be placed at many poses.
@@ -151,6 +157,9 @@ impl BoxShape {
             aabb,
             centre,
             radius: self.radius,
+            axis: Vector2::new(c, s),
+            half_len: (front - rear) / 2.0,
+            half_wid: half_w,
         }
     }
 }
@@ -210,18 +219,153 @@ impl OrientedBox {
         if self.overlaps(other) {
             return 0.0;
         }
-        corners_to_edges(&self.corners, &other.corners).min(corners_to_edges(&other.corners, &self.corners))
+        self.distance_apart(other)
     }
 }
 
 impl OrientedBox {
-    /// [`OrientedBox::distance`] for boxes already known not to overlap (skips the SAT).
+    /// [`OrientedBox::distance`] for boxes already known not to overlap (skips the SAT), bit
+    /// for bit: the smallest squared corner-to-edge distance in both directions, rooted once.
+    /// Only the pairs that can attain it are computed in that arithmetic (see [`CornerReach`]).
     pub fn distance_apart(&self, other: &OrientedBox) -> f64 {
         if !self.is_finite() || !other.is_finite() {
             return f64::NAN;
         }
-        corners_to_edges(&self.corners, &other.corners).min(corners_to_edges(&other.corners, &self.corners))
+        let mut reach = [CornerReach::default(); 8];
+        let mut nearest = f64::INFINITY;
+        for i in 0..4 {
+            reach[i] = CornerReach::new(&self.corners[i], other);
+            reach[i + 4] = CornerReach::new(&other.corners[i], self);
+        }
+        for r in &reach {
+            nearest = nearest.min(r.d2);
+        }
+        let limit = nearest.sqrt() + EDGE_SKIP_M;
+        let limit2 = limit * limit;
+        let mut best = f64::MAX;
+        for (i, r) in reach.iter().enumerate() {
+            if r.d2 > limit2 {
+                continue;
+            }
+            let (p, polygon) = if i < 4 {
+                (&self.corners[i], &other.corners)
+            } else {
+                (&other.corners[i - 4], &self.corners)
+            };
+            for e in 0..4 {
+                if r.edges & (1 << e) != 0 {
+                    let d2 = segment_distance_squared(p, &polygon[e], &polygon[(e + 1) % 4]);
+                    if d2 < best {
+                        best = d2;
+                    }
+                }
+            }
+        }
+        if best == f64::MAX {
+            best
+        } else {
+            best.sqrt()
+        }
     }
+}
+
+impl OrientedBox {
+    /// An upper bound of the distance to `other` [m] (up to rounding), from circles inscribed in
+    /// both rectangles: a rectangle of half sides a ≥ b contains the circles of radius b centred
+    /// on its long axis at ±(a − b) from its centre, so the box distance is at most the smallest
+    /// distance between such circles. Exact for boxes in line or side by side. NaN for NaN boxes.
+    #[inline]
+    pub fn distance_upper_bound(&self, other: &OrientedBox) -> f64 {
+        let (a_ends, a_r) = self.inscribed_ends();
+        let (b_ends, b_r) = other.inscribed_ends();
+        let mut d2 = f64::INFINITY;
+        for p in &a_ends {
+            for q in &b_ends {
+                let (dx, dy) = (p.0 - q.0, p.1 - q.1);
+                d2 = d2.min(dx * dx + dy * dy);
+            }
+        }
+        d2.sqrt() - a_r - b_r
+    }
+
+    /// The centres of the two end circles inscribed along the long axis, and their radius.
+    #[inline]
+    fn inscribed_ends(&self) -> ([(f64, f64); 2], f64) {
+        let (c, s) = (self.axis.x, self.axis.y);
+        let (reach, r, ux, uy) = if self.half_len >= self.half_wid {
+            (self.half_len - self.half_wid, self.half_wid, c, s)
+        } else {
+            (self.half_wid - self.half_len, self.half_len, -s, c)
+        };
+        let (x, y) = (self.centre.x, self.centre.y);
+        ([(x + reach * ux, y + reach * uy), (x - reach * ux, y - reach * uy)], r)
+    }
+}
+
+/// How far inside an edge's line, or beyond the nearest corner, a corner must lie for that edge
+/// or corner to be skipped [m].
+const EDGE_SKIP_M: f64 = 0.01;
+
+/// A corner of one box against the other rectangle, computed in that rectangle's frame (u along
+/// its length, v across). The corner lies outside the rectangle (the boxes are apart). The box
+/// distance is the smallest corner-to-rectangle distance, and:
+/// - `d2`, the squared corner-to-rectangle distance from the frame coordinates, is exact up to
+///   rounding (~1e-12 m), so a corner more than 1 cm beyond the nearest one cannot attain the
+///   minimum of the published corner-to-edge distances;
+/// - a corner's distance is attained on an edge whose line it lies on or outside of. For an edge
+///   whose line it lies inside of by δ, the squared distance to that edge is at least the
+///   squared distance to the rectangle plus min(δ, 2W)² (the edges meet at right angles). Only
+///   edges with δ > 1 cm are skipped, whose squared distances exceed the kept ones by 1e-4 m²,
+///   far above rounding.
+///
+/// So the minimum over the kept pairs equals the all-pairs minimum bit for bit. A rectangle
+/// thinner than 2 cm keeps every corner and edge.
+#[derive(Debug, Clone, Copy, Default)]
+struct CornerReach {
+    d2: f64,
+    /// Bit e: edge e (from corner e to corner e + 1: front, right, rear, left) is kept.
+    edges: u8,
+}
+
+impl CornerReach {
+    #[inline]
+    fn new(p: &Vector2<f64>, rect: &OrientedBox) -> Self {
+        let (l, w) = (rect.half_len, rect.half_wid);
+        if !(l >= EDGE_SKIP_M && w >= EDGE_SKIP_M) {
+            return CornerReach { d2: 0.0, edges: 0b1111 };
+        }
+        let (dx, dy) = (p.x - rect.centre.x, p.y - rect.centre.y);
+        let (c, s) = (rect.axis.x, rect.axis.y);
+        let u = dx * c + dy * s;
+        let v = dy * c - dx * s;
+        let eu = (u.abs() - l).max(0.0);
+        let ev = (v.abs() - w).max(0.0);
+        let edges = u8::from(u > l - EDGE_SKIP_M)
+            | u8::from(v < EDGE_SKIP_M - w) << 1
+            | u8::from(u < EDGE_SKIP_M - l) << 2
+            | u8::from(v > w - EDGE_SKIP_M) << 3;
+        CornerReach {
+            d2: eu * eu + ev * ev,
+            edges,
+        }
+    }
+}
+
+/// Squared distance from `p` to the segment from `a` to `b`, in the published arithmetic (two-
+/// term sums and products, so the same bits as the vector form).
+#[inline]
+fn segment_distance_squared(p: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
+    let (abx, aby) = (b.x - a.x, b.y - a.y);
+    let len2 = abx * abx + aby * aby;
+    let (apx, apy) = (p.x - a.x, p.y - a.y);
+    let t = if len2 > 0.0 {
+        ((apx * abx + apy * aby) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let (qx, qy) = (a.x + abx * t, a.y + aby * t);
+    let (dx, dy) = (p.x - qx, p.y - qy);
+    dx * dx + dy * dy
 }
 
 fn project(corners: &[Vector2<f64>; 4], axis: &Vector2<f64>) -> (f64, f64) {
@@ -235,44 +379,43 @@ fn project(corners: &[Vector2<f64>; 4], axis: &Vector2<f64>) -> (f64, f64) {
     (lo, hi)
 }
 
-/// Smallest corner-to-edge distance [m]. The minimum is taken over squared distances and
-/// rooted once: `sqrt` is monotone, so this equals the minimum of the distances bit for bit.
-fn corners_to_edges(points: &[Vector2<f64>; 4], polygon: &[Vector2<f64>; 4]) -> f64 {
-    let mut best = f64::MAX;
-    for i in 0..4 {
-        // The edge from corner i to corner i+1, shared by the four points.
-        let (a, ab) = (&polygon[i], polygon[(i + 1) % 4] - polygon[i]);
-        let len2 = ab.norm_squared();
-        for p in points {
-            let d2 = segment_distance_squared(p, a, &ab, len2);
-            if d2 < best {
-                best = d2;
-            }
-        }
-    }
-    if best == f64::MAX {
-        best
-    } else {
-        best.sqrt()
-    }
-}
-
-/// Squared distance from `p` to the segment from `a` along `ab` (|ab|² = `len2`).
-#[inline]
-fn segment_distance_squared(p: &Vector2<f64>, a: &Vector2<f64>, ab: &Vector2<f64>, len2: f64) -> f64 {
-    let t = if len2 > 0.0 {
-        ((p - a).dot(ab) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let q = a + ab * t;
-    (p - q).norm_squared()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    /// Smallest corner-to-edge distance [m]. The minimum is taken over squared distances and
+    /// rooted once: `sqrt` is monotone, so this equals the minimum of the distances bit for bit.
+    fn corners_to_edges(points: &[Vector2<f64>; 4], polygon: &[Vector2<f64>; 4]) -> f64 {
+        let mut best = f64::MAX;
+        for i in 0..4 {
+            // The edge from corner i to corner i+1, shared by the four points.
+            let (a, ab) = (&polygon[i], polygon[(i + 1) % 4] - polygon[i]);
+            let len2 = ab.norm_squared();
+            for p in points {
+                let t = if len2 > 0.0 {
+                    ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                let d2 = (p - (a + ab * t)).norm_squared();
+                if d2 < best {
+                    best = d2;
+                }
+            }
+        }
+        if best == f64::MAX {
+            best
+        } else {
+            best.sqrt()
+        }
+    }
+
+    /// The published distance: every corner against every edge, both ways (the implementation
+    /// before edges were skipped, in vector form).
+    fn all_pairs_distance(a: &OrientedBox, b: &OrientedBox) -> f64 {
+        corners_to_edges(&a.corners, &b.corners).min(corners_to_edges(&b.corners, &a.corners))
+    }
 
     const CAR: BoxSize = BoxSize {
         length: 4.93,
@@ -333,6 +476,41 @@ mod tests {
             prop_assert_eq!(dab == 0.0, a.overlaps(&b));
             // The circle test never rejects overlapping boxes.
             if a.overlaps(&b) { prop_assert!(!a.circles_apart(&b)); }
+        }
+
+        #[test]
+        fn skipping_inside_edges_keeps_the_distance_bit_for_bit(
+            p in pose(), q in pose(), l in 1.0..10.0f64, w in 0.5..3.0f64, c in 0.0..0.5f64,
+            near in (-7.0..7.0f64, -4.0..4.0f64), far in 0.0..300.0f64,
+        ) {
+            // Boxes next to each other (down to touching) and far apart, in both orders.
+            let a = BoxShape::new(CAR, 0.0).place(&Pose2::new(p.x + far, p.y, p.yaw));
+            let b = BoxShape::new(BoxSize { length: l, width: w }, c).place(&q);
+            let b_near = BoxShape::new(BoxSize { length: l, width: w }, c)
+                .place(&Pose2::new(a.centre.x + near.0, a.centre.y + near.1, q.yaw));
+            for b in [b, b_near] {
+                if !a.overlaps(&b) {
+                    prop_assert_eq!(a.distance_apart(&b).to_bits(), all_pairs_distance(&a, &b).to_bits());
+                    prop_assert_eq!(b.distance_apart(&a).to_bits(), all_pairs_distance(&b, &a).to_bits());
+                }
+            }
+        }
+
+        #[test]
+        fn the_inscribed_circle_bound_is_an_upper_bound(
+            p in pose(), q in pose(), l in 0.5..10.0f64, w in 0.5..3.0f64, near in (-7.0..7.0f64, -4.0..4.0f64),
+        ) {
+            let a = BoxShape::new(CAR, 0.1).place(&p);
+            for b in [
+                BoxShape::new(BoxSize { length: l, width: w }, 0.0).place(&q),
+                BoxShape::new(BoxSize { length: l, width: w }, 0.0)
+                    .place(&Pose2::new(a.centre.x + near.0, a.centre.y + near.1, q.yaw)),
+            ] {
+                if !a.overlaps(&b) {
+                    let (d, ub) = (a.distance_apart(&b), a.distance_upper_bound(&b));
+                    prop_assert!(ub + 1e-9 >= d, "bound {ub} below distance {d}");
+                }
+            }
         }
 
         #[test]

@@ -13,7 +13,7 @@
 //! same candidate an exhaustive search picks, with the same tie rule.
 
 use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Pose2};
-use crate::poly::Poly5;
+use crate::poly::{time_powers, Poly5, Prepared, TimePowers};
 use crate::profile::{
     CurvatureAngle, LateralOffsets, LeaderSelection, LimitCompare, Profile, StationaryHeading, Switches, TimeGrid,
 };
@@ -181,19 +181,82 @@ pub struct LanePlan {
     pub per_offset: Vec<Path>,
 }
 
-/// A one-dimensional sampled profile (lateral d(t) or longitudinal s(t)).
-#[derive(Debug, Clone)]
-struct Profile1d {
-    value: Vec<f64>,
-    first: Vec<f64>,
-    second: Vec<f64>,
-    third: Vec<f64>,
+/// A one-dimensional sampled profile (lateral d(t) or longitudinal s(t)), borrowed from its
+/// [`Profiles`] store.
+#[derive(Debug, Clone, Copy)]
+struct Profile1d<'a> {
+    value: &'a [f64],
+    first: &'a [f64],
+    second: &'a [f64],
+    third: &'a [f64],
     /// Weighted lateral or longitudinal cost (c_lat or c_lon).
     cost: f64,
     raw: [f64; 5],
     /// Kinematic limits respected (longitudinal only; always true for lateral).
     ok_speed: bool,
     ok_accel: bool,
+}
+
+/// The scalar part of a stored profile.
+#[derive(Debug, Clone, Copy)]
+struct ProfileCosts {
+    cost: f64,
+    raw: [f64; 5],
+    ok_speed: bool,
+    ok_accel: bool,
+}
+
+/// The sampled profiles of one lane, stored back to back (value, first, second and third
+/// derivative, n samples each), so that building hundreds of them allocates a few times, not
+/// four times each.
+#[derive(Debug, Default)]
+struct Profiles {
+    n: usize,
+    data: Vec<f64>,
+    costs: Vec<ProfileCosts>,
+}
+
+impl Profiles {
+    /// Empties the store for profiles of `n` samples (keeping its memory).
+    fn reset(&mut self, n: usize) {
+        self.n = n;
+        self.data.clear();
+        self.costs.clear();
+    }
+
+    fn len(&self) -> usize {
+        self.costs.len()
+    }
+
+    fn get(&self, i: usize) -> Profile1d<'_> {
+        let n = self.n;
+        let block = &self.data[4 * n * i..4 * n * (i + 1)];
+        let (value, rest) = block.split_at(n);
+        let (first, rest) = rest.split_at(n);
+        let (second, third) = rest.split_at(n);
+        let c = self.costs[i];
+        Profile1d {
+            value,
+            first,
+            second,
+            third,
+            cost: c.cost,
+            raw: c.raw,
+            ok_speed: c.ok_speed,
+            ok_accel: c.ok_accel,
+        }
+    }
+
+    /// Appends a zeroed profile and returns its four sample rows.
+    fn push_zeroed(&mut self) -> [&mut [f64]; 4] {
+        let n = self.n;
+        let base = self.data.len();
+        self.data.resize(base + 4 * n, 0.0);
+        let (value, rest) = self.data[base..].split_at_mut(n);
+        let (first, rest) = rest.split_at_mut(n);
+        let (second, third) = rest.split_at_mut(n);
+        [value, first, second, third]
+    }
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -213,6 +276,8 @@ struct Candidate {
 #[derive(Debug, Clone)]
 pub struct TimeSamples {
     pub t: Vec<f64>,
+    /// Powers of every sample time, shared by every polynomial evaluated on the grid.
+    powers: Vec<TimePowers>,
     grid: TimeGrid,
     dt: f64,
 }
@@ -233,7 +298,8 @@ impl TimeSamples {
                 t.extend((0..=n).map(|k| k as f64 * dt));
             }
         }
-        TimeSamples { t, grid, dt }
+        let powers = t.iter().map(|&ti| time_powers(ti)).collect();
+        TimeSamples { t, powers, grid, dt }
     }
 
     /// Number of leading samples inside a polynomial segment of horizon `horizon_s`.
@@ -294,41 +360,117 @@ fn exceeds(value: f64, limit: f64, compare: LimitCompare) -> bool {
     }
 }
 
+/// A kinematic limit prepared for [`exceeds`] without `trunc`: |trunc(v)| = ⌊|v|⌋ is an integer,
+/// so ⌊|v|⌋ > L exactly when |v| ≥ ⌊L⌋ + 1 (and never when L = +∞; NaN compares false both ways).
+#[derive(Debug, Clone, Copy)]
+struct Limit {
+    /// Exceeded when |v| > this (real comparison) or |v| >= this (integer-truncated comparison).
+    bound: f64,
+    inclusive: bool,
+}
+
+impl Limit {
+    fn new(limit: f64, compare: LimitCompare) -> Self {
+        match compare {
+            LimitCompare::Real => Limit {
+                bound: limit,
+                inclusive: false,
+            },
+            LimitCompare::IntegerTruncated => Limit {
+                bound: if limit == f64::INFINITY {
+                    f64::NAN
+                } else {
+                    limit.floor() + 1.0
+                },
+                inclusive: true,
+            },
+        }
+    }
+
+    /// The same answer as [`exceeds`] with the limit and comparison this was made from.
+    #[inline]
+    fn exceeded_by(&self, value: f64) -> bool {
+        if self.inclusive {
+            value.abs() >= self.bound
+        } else {
+            value.abs() > self.bound
+        }
+    }
+}
+
+/// Σ|v| in order from −0, as `Iterator::sum` adds.
+#[inline]
+fn abs_sum(values: &[f64]) -> f64 {
+    values.iter().fold(-0.0, |acc, v| acc + v.abs())
+}
+
+/// Evaluates `poly` at the leading samples whose time powers are `powers`.
+#[inline]
+fn fill_inside(poly: &Prepared, powers: &[TimePowers], rows: [&mut [f64]; 4]) {
+    let [value, first, second, third] = rows;
+    let n = powers.len();
+    for ((((p, v), f), s), j) in powers
+        .iter()
+        .zip(&mut value[..n])
+        .zip(&mut first[..n])
+        .zip(&mut second[..n])
+        .zip(&mut third[..n])
+    {
+        let e = poly.eval(p);
+        *v = e.value;
+        *f = e.first;
+        *s = e.second;
+        *j = e.third;
+    }
+}
+
 struct Builder<'a> {
     profile: &'a Profile,
     times: &'a TimeSamples,
+    max_speed: Limit,
+    max_accel: Limit,
 }
 
-impl Builder<'_> {
-    /// Lateral profile: polynomial inside, then hold `d_end` (planner-spec 4.4, 4.5).
-    fn lateral(&self, poly: &Poly5, horizon_s: f64, d_end: f64) -> Profile1d {
+impl<'a> Builder<'a> {
+    fn new(profile: &'a Profile, times: &'a TimeSamples) -> Self {
+        let (h, compare) = (&profile.hyper, profile.switches.limit_compare);
+        Builder {
+            profile,
+            times,
+            max_speed: Limit::new(h.max_speed, compare),
+            max_accel: Limit::new(h.max_accel, compare),
+        }
+    }
+
+    /// Lateral profile: polynomial inside, then hold `d_end` (planner-spec 4.4, 4.5). Returns
+    /// its index in `out`. Every sum runs in sample order from −0, as `Iterator::sum` does.
+    fn lateral(&self, poly: &Poly5, horizon_s: f64, d_end: f64, out: &mut Profiles) -> usize {
         let h = &self.profile.hyper;
         let n = self.times.t.len();
         let n_in = self.times.inside(horizon_s);
-        let mut p = Profile1d::with_len(n);
-        for k in 0..n {
-            if k < n_in {
-                let e = poly.eval(self.times.t[k]);
-                p.value[k] = e.value;
-                p.first[k] = e.first;
-                p.second[k] = e.second;
-                p.third[k] = e.third;
-            } else {
-                p.value[k] = d_end;
-            }
-        }
-        let c_d: f64 = p.value.iter().map(|v| v.abs()).sum();
-        let c_dd: f64 = p.first[..n_in].iter().map(|v| v.abs()).sum();
-        let c_ddd: f64 = p.second[..n_in].iter().map(|v| v.abs()).sum();
-        let c_dddd: f64 = p.third[..n_in].iter().map(|v| v.abs()).sum();
-        let c_ed = p.value[n - 1].abs();
-        p.raw = [c_d, c_ed, c_dd, c_ddd, c_dddd];
-        p.cost = h.kd * c_d + h.k_ed * c_ed + h.kv * c_dd + h.ka * c_ddd + h.kj * c_dddd;
-        p
+        let poly = poly.prepared();
+        let [value, first, second, third] = out.push_zeroed();
+        fill_inside(&poly, &self.times.powers[..n_in], [value, first, second, third]);
+        value[n_in..].fill(d_end);
+        let c_d = abs_sum(value);
+        let (c_dd, c_ddd, c_dddd) = (
+            abs_sum(&first[..n_in]),
+            abs_sum(&second[..n_in]),
+            abs_sum(&third[..n_in]),
+        );
+        let c_ed = value[n - 1].abs();
+        out.costs.push(ProfileCosts {
+            raw: [c_d, c_ed, c_dd, c_ddd, c_dddd],
+            cost: h.kd * c_d + h.k_ed * c_ed + h.kv * c_dd + h.ka * c_ddd + h.kj * c_dddd,
+            ok_speed: true,
+            ok_accel: true,
+        });
+        out.len() - 1
     }
 
     /// Longitudinal profile. `hold` is `Some(s_f)` for stopping (hold s_f after the horizon),
-    /// `None` for velocity keeping (constant-speed extension at `end_speed`).
+    /// `None` for velocity keeping (constant-speed extension at `end_speed`). Returns its index
+    /// in `out`.
     fn longitudinal(
         &self,
         poly: &Poly5,
@@ -336,57 +478,39 @@ impl Builder<'_> {
         hold: Option<f64>,
         end_speed: f64,
         end_term: f64,
-    ) -> Profile1d {
+        out: &mut Profiles,
+    ) -> usize {
         let h = &self.profile.hyper;
-        let sw = &self.profile.switches;
         let n = self.times.t.len();
         let n_in = self.times.inside(horizon_s);
-        let mut p = Profile1d::with_len(n);
-        for k in 0..n {
-            if k < n_in {
-                let e = poly.eval(self.times.t[k]);
-                p.value[k] = e.value;
-                p.first[k] = e.first;
-                p.second[k] = e.second;
-                p.third[k] = e.third;
-            } else {
-                match hold {
-                    Some(s_f) => p.value[k] = s_f,
-                    None => {
-                        p.value[k] = p.value[k - 1] + end_speed * h.dt;
-                        p.first[k] = end_speed;
-                    }
+        let poly = poly.prepared();
+        let [value, first, second, third] = out.push_zeroed();
+        fill_inside(&poly, &self.times.powers[..n_in], [value, first, second, third]);
+        match hold {
+            Some(s_f) => value[n_in..].fill(s_f),
+            None => {
+                for k in n_in.max(1)..n {
+                    value[k] = value[k - 1] + end_speed * h.dt;
                 }
+                first[n_in..].fill(end_speed);
             }
         }
-        p.ok_speed = !p.first.iter().any(|&v| exceeds(v, h.max_speed, sw.limit_compare));
-        p.ok_accel = !p.second.iter().any(|&v| exceeds(v, h.max_accel, sw.limit_compare));
-        let c_sdd: f64 = p.second[..n_in].iter().map(|v| v.abs()).sum();
-        let c_sddd: f64 = p.third[..n_in].iter().map(|v| v.abs()).sum();
-        let c_eff = 100.0 / (p.value[n - 1] - p.value[0]).max(10.0);
+        let ok_speed = !first.iter().fold(false, |x, &v| x | self.max_speed.exceeded_by(v));
+        let ok_accel = !second.iter().fold(false, |x, &v| x | self.max_accel.exceeded_by(v));
+        let (c_sdd, c_sddd) = (abs_sum(&second[..n_in]), abs_sum(&third[..n_in]));
+        let c_eff = 100.0 / (value[n - 1] - value[0]).max(10.0);
         let end_error = match hold {
-            None => (end_term - p.first[n - 1]).abs(),
-            Some(_) => (end_term - p.value[n - 1]).abs(),
+            None => (end_term - first[n - 1]).abs(),
+            Some(_) => (end_term - value[n - 1]).abs(),
         };
         let end_weight = if hold.is_none() { h.k_ev } else { h.k_es };
-        p.raw = [c_sdd, c_sddd, c_eff, end_error, 0.0];
-        p.cost = h.ka * c_sdd + h.kj * c_sddd + h.kt * horizon_s + end_weight * end_error + h.k_ef * c_eff;
-        p
-    }
-}
-
-impl Profile1d {
-    fn with_len(n: usize) -> Self {
-        Profile1d {
-            value: vec![0.0; n],
-            first: vec![0.0; n],
-            second: vec![0.0; n],
-            third: vec![0.0; n],
-            cost: 0.0,
-            raw: [0.0; 5],
-            ok_speed: true,
-            ok_accel: true,
-        }
+        out.costs.push(ProfileCosts {
+            raw: [c_sdd, c_sddd, c_eff, end_error, 0.0],
+            cost: h.ka * c_sdd + h.kj * c_sddd + h.kt * horizon_s + end_weight * end_error + h.k_ef * c_eff,
+            ok_speed,
+            ok_accel,
+        });
+        out.len() - 1
     }
 }
 
@@ -416,14 +540,20 @@ struct HeadingFix<'a> {
     times: &'a [f64],
 }
 
-/// Lane reference points (position, heading, left normal) along one longitudinal profile,
-/// computed on demand and shared by every candidate with that profile: the velocity-keeping
-/// end offsets share their s(t), so the spline is evaluated once per (T, v), not per offset.
-#[derive(Debug, Default, Clone)]
-struct RefSamples {
-    pts: Vec<RefSample>,
-    /// The profile left the spline after `pts.len()` samples.
-    ended: bool,
+/// Lane reference points (position, heading, left normal) along the longitudinal profiles of
+/// one lane, computed on demand sample by sample and shared by every candidate with that
+/// profile: the velocity-keeping end offsets share their s(t), so the spline is evaluated once
+/// per (T, v, sample), not per offset, and only at the samples a candidate actually needs.
+#[derive(Debug, Default)]
+struct RefCache {
+    /// Samples per profile.
+    n: usize,
+    /// Per longitudinal profile: its slot, once a candidate with that profile was traced.
+    slot_of: Vec<Option<usize>>,
+    /// Per slot: the number of leading samples inside the spline.
+    len: Vec<usize>,
+    /// Per slot and sample (slot · n + k): the reference point, once computed.
+    pts: Vec<Option<RefSample>>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -436,194 +566,273 @@ struct RefSample {
     ny: f64,
 }
 
-/// Converts Frenet samples to Cartesian positions on demand (planner-spec 4.6): stops at the
-/// first sample outside the spline.
-struct Converter<'a> {
-    spline: &'a Spline2d,
-    d: &'a [f64],
-    s: &'a [f64],
-    refs: &'a mut RefSamples,
-    x: Vec<f64>,
-    y: Vec<f64>,
-    done: bool,
-}
+impl RefCache {
+    /// Empties the cache for `profiles` profiles of `n` samples (keeping its memory).
+    fn reset(&mut self, profiles: usize, n: usize) {
+        self.n = n;
+        self.slot_of.clear();
+        self.slot_of.resize(profiles, None);
+        self.len.clear();
+        self.pts.clear();
+    }
 
-impl Converter<'_> {
-    /// Whether sample `k` exists (converting samples up to it if needed).
-    #[inline]
-    fn ensure(&mut self, k: usize) -> bool {
-        while self.x.len() <= k && !self.done {
-            let i = self.x.len();
-            if i >= self.refs.pts.len() {
-                let next = if self.refs.ended || i >= self.s.len() {
-                    None
-                } else {
-                    self.spline.position_heading(self.s[i])
-                };
-                match next {
-                    Some((x, y, yaw)) => {
-                        let (ny, nx) = (yaw + FRAC_PI_2).sin_cos();
-                        self.refs.pts.push(RefSample { x, y, yaw, nx, ny });
-                    }
-                    None => {
-                        self.refs.ended = true;
-                        self.done = true;
-                        break;
-                    }
-                }
-            }
-            let r = self.refs.pts[i];
-            self.x.push(r.x + self.d[i] * r.nx);
-            self.y.push(r.y + self.d[i] * r.ny);
+    /// The slot of longitudinal profile `lon` (samples `s`), created on first use. The published
+    /// conversion stops at the first sample outside the spline (planner-spec 4.6): only the
+    /// leading samples inside it exist.
+    fn slot(&mut self, lon: usize, s: &[f64], spline: &Spline2d) -> usize {
+        if let Some(slot) = self.slot_of[lon] {
+            return slot;
         }
-        k < self.x.len()
+        let slot = self.len.len();
+        self.len.push(s.iter().take_while(|&&v| spline.covers(v)).count());
+        self.pts.resize(self.pts.len() + self.n, None);
+        self.slot_of[lon] = Some(slot);
+        slot
     }
 
-    /// Lane heading at converted sample `k` [rad].
-    #[inline]
-    fn ref_yaw(&self, k: usize) -> f64 {
-        self.refs.pts[k].yaw
-    }
-
-    #[inline]
-    fn chord_heading(&self, k: usize) -> f64 {
-        wrap_angle((self.y[k + 1] - self.y[k]).atan2(self.x[k + 1] - self.x[k]))
-    }
-
-    #[inline]
-    fn step_length(&self, k: usize) -> f64 {
-        let (dx, dy) = (self.x[k + 1] - self.x[k], self.y[k + 1] - self.y[k]);
-        (dx * dx + dy * dy).sqrt()
+    /// The reference point at sample `k` (< the slot's length) of the profile in `slot`.
+    fn get(&mut self, slot: usize, k: usize, s: &[f64], spline: &Spline2d) -> RefSample {
+        let at = slot * self.n + k;
+        if let Some(r) = self.pts[at] {
+            return r;
+        }
+        // Held stops repeat their arc length bit for bit: the same input gives the same point.
+        let r = match self.pts[at - usize::from(k > 0)] {
+            Some(prev) if k > 0 && s[k].to_bits() == s[k - 1].to_bits() => prev,
+            _ => {
+                let (x, y, yaw) = spline.position_heading(s[k]).unwrap_or((f64::NAN, f64::NAN, f64::NAN));
+                let (ny, nx) = (yaw + FRAC_PI_2).sin_cos();
+                RefSample { x, y, yaw, nx, ny }
+            }
+        };
+        self.pts[at] = Some(r);
+        r
     }
 }
 
-/// State kept across the candidates of one lane: the ego boxes of the last traced path and the
-/// sample at which the last rejected candidate collided.
+/// Per-lane scratch of the tracer: one candidate's samples, computed on demand (positions,
+/// headings, ego boxes), and the sample at which the last rejected candidate collided.
 #[derive(Debug, Default)]
 struct TraceScratch {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    pos_known: Vec<bool>,
+    yaw: Vec<f64>,
+    yaw_known: Vec<bool>,
+    boxes: Vec<OrientedBox>,
+    /// The ego boxes of the last collision-free candidate, one per sample.
     ego_boxes: Vec<OrientedBox>,
+    /// Suffix sums of lower bounds of the obstacle-cost terms of that candidate.
+    lower_rest: Vec<f64>,
     hint: Option<usize>,
 }
 
+/// One candidate's samples, converted on demand (planner-spec 4.6–4.7). Every value is computed
+/// by the same arithmetic as a sample-by-sample conversion, so the order in which samples are
+/// requested does not change any of them.
+struct Samples<'a> {
+    spline: &'a Spline2d,
+    d: &'a [f64],
+    s: &'a [f64],
+    refs: &'a mut RefCache,
+    slot: usize,
+    /// Samples inside the spline.
+    m: usize,
+    stationary: StationaryHeading,
+    fix: Option<(HeadingFix<'a>, f64, f64)>,
+    x: &'a mut [f64],
+    y: &'a mut [f64],
+    pos_known: &'a mut [bool],
+    yaw: &'a mut [f64],
+    yaw_known: &'a mut [bool],
+}
+
+impl Samples<'_> {
+    #[inline]
+    fn position(&mut self, k: usize) -> (f64, f64) {
+        if !self.pos_known[k] {
+            let r = self.refs.get(self.slot, k, self.s, self.spline);
+            self.x[k] = r.x + self.d[k] * r.nx;
+            self.y[k] = r.y + self.d[k] * r.ny;
+            self.pos_known[k] = true;
+        }
+        (self.x[k], self.y[k])
+    }
+
+    /// Lane heading at sample `k` [rad].
+    #[inline]
+    fn ref_yaw(&mut self, k: usize) -> f64 {
+        self.refs.get(self.slot, k, self.s, self.spline).yaw
+    }
+
+    #[inline]
+    fn chord_heading(&mut self, k: usize) -> f64 {
+        let (x0, y0) = self.position(k);
+        let (x1, y1) = self.position(k + 1);
+        wrap_angle((y1 - y0).atan2(x1 - x0))
+    }
+
+    #[inline]
+    fn step_length(&mut self, k: usize) -> f64 {
+        let (x0, y0) = self.position(k);
+        let (x1, y1) = self.position(k + 1);
+        let (dx, dy) = (x1 - x0, y1 - y0);
+        (dx * dx + dy * dy).sqrt()
+    }
+
+    /// Heading of the ego box at sample `k` (planner-spec 4.7): the chord to the next sample;
+    /// the last sample repeats the previous heading; with [`StationaryHeading::HoldPrevious`] a
+    /// sample that does not move keeps the previous heading (the lane heading at sample 0);
+    /// short following paths use the heading fix.
+    fn heading(&mut self, k: usize) -> f64 {
+        if self.yaw_known[k] {
+            return self.yaw[k];
+        }
+        if let Some((f, yaw_end, rate)) = &self.fix {
+            let value = if k < f.n_inside {
+                wrap_angle(f.yaw_start + rate * f.times[k])
+            } else {
+                *yaw_end
+            };
+            self.yaw[k] = value;
+            self.yaw_known[k] = true;
+            return value;
+        }
+        // Walk back over the samples that copy their predecessor's heading.
+        let mut j = k;
+        let value = loop {
+            if self.yaw_known[j] {
+                break self.yaw[j];
+            }
+            if j + 1 >= self.m {
+                j -= 1;
+            } else if self.stationary == StationaryHeading::HoldPrevious && self.step_length(j) < STATIONARY_STEP_M {
+                if j == 0 {
+                    break wrap_angle(self.ref_yaw(0));
+                }
+                j -= 1;
+            } else {
+                break self.chord_heading(j);
+            }
+        };
+        // Every sample from the one that fixed the value up to k copies it.
+        for i in j..=k {
+            self.yaw[i] = value;
+            self.yaw_known[i] = true;
+        }
+        value
+    }
+}
+
+/// Samples visited by the collision test: `start`, then outwards (start + 1, start − 1,
+/// start + 2, …), every one of 0..m exactly once.
+fn visit_order(start: usize, m: usize) -> impl Iterator<Item = usize> {
+    (0..2 * m).filter_map(move |i| {
+        let offset = i.div_ceil(2);
+        if i % 2 == 1 {
+            Some(start + offset).filter(|&k| k < m)
+        } else {
+            start.checked_sub(offset)
+        }
+    })
+}
+
 /// Traces one candidate: Cartesian conversion, headings, ego boxes and the collision test at
-/// every sample, stopping at the first collision (planner-spec 4.6–4.8). `collides(k, box)`
-/// tests the ego box at sample k. The boxes of a collision-free path are left in `ego_boxes`.
+/// every sample, stopping at the first collision found (planner-spec 4.6–4.8). `collides(k,
+/// box)` tests the ego box at sample k. A colliding sample rejects the candidate whichever it
+/// is, so the samples are tested nearest first to where the last rejected candidate collided
+/// (neighbouring candidates collide at about the same time); a collision-free candidate has
+/// had every sample tested. Its boxes are left in `trace_scratch.ego_boxes`, in sample order.
 // Eight distinct inputs (spline, the two profiles, their shared reference cache, the heading fix,
 // switches, scratch, the collision oracle); bundling them would only hide what the function reads.
 #[allow(clippy::too_many_arguments)]
 fn trace_candidate(
     spline: &Spline2d,
     lat: &Profile1d,
-    lon: &Profile1d,
-    refs: &mut RefSamples,
+    (lon_index, lon): (usize, &Profile1d),
+    refs: &mut RefCache,
     fix: Option<HeadingFix<'_>>,
     switches: &Switches,
     scratch: &mut TraceScratch,
     mut collides: impl FnMut(usize, &OrientedBox) -> bool,
 ) -> Result<Geometry, TraceStop> {
-    let (curvature_angle, stationary) = (switches.curvature_angle, switches.stationary_heading);
-    let TraceScratch { ego_boxes, hint } = scratch;
-    let n = lon.value.len();
-    let mut conv = Converter {
-        spline,
-        d: &lat.value,
-        s: &lon.value,
-        refs,
-        x: Vec::with_capacity(n),
-        y: Vec::with_capacity(n),
-        done: false,
-    };
-    if !conv.ensure(1) {
+    let slot = refs.slot(lon_index, lon.value, spline);
+    let m = refs.len[slot];
+    if m < 2 {
         return Err(TraceStop::OffSpline);
     }
-    ego_boxes.clear();
+    let n = lon.value.len();
+    let TraceScratch {
+        x,
+        y,
+        pos_known,
+        yaw,
+        yaw_known,
+        boxes,
+        ego_boxes,
+        hint,
+        ..
+    } = scratch;
+    for v in [&mut *x, &mut *y, &mut *yaw] {
+        v.clear();
+        v.resize(n, 0.0);
+    }
+    for v in [&mut *pos_known, &mut *yaw_known] {
+        v.clear();
+        v.resize(n, false);
+    }
     let ego_shape = BoxShape::new(EGO_SIZE, 0.0);
-    // Neighbouring candidates tend to collide at the same time: test the sample where the last
-    // rejected candidate collided first. Any colliding sample rejects, so this is exact; every
-    // sample a surviving path needs is still tested below.
-    let mut fix_line: Option<(f64, f64)> = None;
-    if let Some(f) = &fix {
-        while conv.ensure(conv.x.len()) {}
-        let yaw_end = wrap_angle(conv.ref_yaw(conv.x.len() - 1));
-        fix_line = Some((yaw_end, wrap_angle(yaw_end - f.yaw_start) / f.horizon_s));
-    }
-    let fixed_heading = |k: usize, f: &HeadingFix<'_>, (yaw_end, rate): (f64, f64)| {
-        if k < f.n_inside {
-            wrap_angle(f.yaw_start + rate * f.times[k])
-        } else {
-            yaw_end
-        }
+    boxes.clear();
+    boxes.resize(n, ego_shape.place(&Pose2::new(0.0, 0.0, 0.0)));
+    let mut samples = Samples {
+        spline,
+        d: lat.value,
+        s: lon.value,
+        refs,
+        slot,
+        m,
+        stationary: switches.stationary_heading,
+        fix: None,
+        x,
+        y,
+        pos_known,
+        yaw,
+        yaw_known,
     };
-    if let Some(h) = *hint {
-        let heading = match (&fix, fix_line) {
-            (Some(f), Some(line)) if h < conv.x.len() => Some(fixed_heading(h, f, line)),
-            (None, _) if h >= 1 && conv.ensure(h + 1) => {
-                let moving = stationary == StationaryHeading::Chord || conv.step_length(h) >= STATIONARY_STEP_M;
-                moving.then(|| conv.chord_heading(h))
-            }
-            _ => None,
-        };
-        if let Some(heading) = heading {
-            if collides(h, &ego_shape.place(&Pose2::new(conv.x[h], conv.y[h], heading))) {
-                return Err(TraceStop::Collision);
-            }
-        }
+    if let Some(f) = fix {
+        let yaw_end = wrap_angle(samples.ref_yaw(m - 1));
+        let rate = wrap_angle(yaw_end - f.yaw_start) / f.horizon_s;
+        samples.fix = Some((f, yaw_end, rate));
     }
-    let mut yaw: Vec<f64> = Vec::with_capacity(n);
-    let mut check = |k: usize, x: f64, y: f64, heading: f64| -> Result<(), TraceStop> {
-        let e = ego_shape.place(&Pose2::new(x, y, heading));
+    for k in visit_order(hint.map_or(m - 1, |h| h.min(m - 1)), m) {
+        let heading = samples.heading(k);
+        let (px, py) = samples.position(k);
+        let e = ego_shape.place(&Pose2::new(px, py, heading));
         if collides(k, &e) {
             *hint = Some(k);
             return Err(TraceStop::Collision);
         }
-        ego_boxes.push(e);
-        Ok(())
-    };
-    match &fix {
-        None => {
-            // Sample by sample: a colliding candidate costs only the samples up to the collision.
-            let mut k = 0;
-            while conv.ensure(k) {
-                let heading = if !conv.ensure(k + 1) {
-                    yaw[k - 1]
-                } else if stationary == StationaryHeading::HoldPrevious && conv.step_length(k) < STATIONARY_STEP_M {
-                    // No motion: keep the previous heading (the lane heading at the first sample).
-                    if k == 0 {
-                        wrap_angle(conv.ref_yaw(0))
-                    } else {
-                        yaw[k - 1]
-                    }
-                } else {
-                    conv.chord_heading(k)
-                };
-                yaw.push(heading);
-                check(k, conv.x[k], conv.y[k], heading)?;
-                k += 1;
-            }
-        }
-        Some(f) => {
-            let line = fix_line.expect("set above for fixed headings");
-            for k in 0..conv.x.len() {
-                let heading = fixed_heading(k, f, line);
-                yaw.push(heading);
-                check(k, conv.x[k], conv.y[k], heading)?;
-            }
-        }
+        boxes[k] = e;
     }
-    let m = conv.x.len();
+    ego_boxes.clear();
+    ego_boxes.extend_from_slice(&boxes[..m]);
     // Step lengths and curvature from the finite-difference headings (uncorrected by the fix).
     let mut ds = Vec::with_capacity(m);
     let mut chord_yaw = Vec::with_capacity(m);
-    for (k, &heading) in yaw.iter().enumerate().take(m - 1) {
-        ds.push(conv.step_length(k));
-        chord_yaw.push(if fix.is_none() { heading } else { conv.chord_heading(k) });
+    for k in 0..m - 1 {
+        ds.push(samples.step_length(k));
+        chord_yaw.push(if samples.fix.is_none() {
+            samples.heading(k)
+        } else {
+            samples.chord_heading(k)
+        });
     }
     ds.push(ds[m - 2]);
     chord_yaw.push(chord_yaw[m - 2]);
     let mut curvature = Vec::with_capacity(m - 1);
     for (k, pair) in chord_yaw.windows(2).enumerate() {
         let mut delta = pair[1] - pair[0];
-        match curvature_angle {
+        match switches.curvature_angle {
             CurvatureAngle::Fold => {
                 if delta > FRAC_PI_2 {
                     delta -= PI;
@@ -636,9 +845,9 @@ fn trace_candidate(
         curvature.push(if ds[k] > 0.1 { delta / ds[k] } else { 0.0 });
     }
     Ok(Geometry {
-        x: conv.x,
-        y: conv.y,
-        yaw,
+        x: samples.x[..m].to_vec(),
+        y: samples.y[..m].to_vec(),
+        yaw: samples.yaw[..m].to_vec(),
         ds,
         curvature,
     })
@@ -649,6 +858,41 @@ fn trace_candidate(
 /// With `collect_all` every feasible candidate is evaluated (no pruning) and the per-offset
 /// bests of planner-spec 4.12 are returned too; the selected path is the same either way.
 pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, collect_all: bool) -> LanePlan {
+    plan_lane_with(&mut PlanScratch::default(), req, profile, times, collect_all)
+}
+
+/// Working memory of [`plan_lane_with`], kept between calls so that planning a lane allocates
+/// (almost) nothing once it has grown. Its contents never influence a result.
+#[derive(Debug, Default)]
+pub struct PlanScratch {
+    lats: Profiles,
+    lons: Profiles,
+    cands: Vec<Candidate>,
+    order: Vec<usize>,
+    refs: RefCache,
+    trace: TraceScratch,
+}
+
+/// [`plan_lane`] with caller-owned working memory (the same result, without the allocations).
+pub fn plan_lane_with(
+    scratch: &mut PlanScratch,
+    req: &PlanRequest<'_>,
+    profile: &Profile,
+    times: &TimeSamples,
+    collect_all: bool,
+) -> LanePlan {
+    let PlanScratch {
+        lats,
+        lons,
+        cands,
+        order,
+        refs: ref_cache,
+        trace: trace_scratch,
+    } = scratch;
+    lats.reset(times.t.len());
+    lons.reset(times.t.len());
+    cands.clear();
+    order.clear();
     let h = &profile.hyper;
     let sw = &profile.switches;
     let spline = req.lane.spline;
@@ -656,11 +900,7 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
     let (s0, s0d, s0dd) = (f0.s, f0.s_d, f0.s_dd);
     let (d0, d0d, d0dd) = (f0.d, f0.d_d, f0.d_dd);
     let yaw_start = req.start.pose.yaw;
-    let b = Builder { profile, times };
-
-    let mut lats: Vec<Profile1d> = Vec::new();
-    let mut lons: Vec<Profile1d> = Vec::new();
-    let mut cands: Vec<Candidate> = Vec::new();
+    let b = Builder::new(profile, times);
 
     // Velocity keeping (planner-spec 4.4).
     let offsets = lateral_offsets(sw.lateral_offsets, req.lane.width, h.d_road_w);
@@ -676,14 +916,13 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
     for &horizon in &horizons {
         for &v in &speeds {
             let poly = Poly5::quartic(s0, s0d, s0dd, v, 0.0, horizon);
-            lons.push(b.longitudinal(&poly, horizon, None, v, req.target_speed));
+            b.longitudinal(&poly, horizon, None, v, req.target_speed, lons);
         }
     }
     for &d_end in &offsets {
         for (ti, &horizon) in horizons.iter().enumerate() {
             let poly = Poly5::quintic(d0, d0d, d0dd, d_end, 0.0, 0.0, horizon);
-            lats.push(b.lateral(&poly, horizon, d_end));
-            let lat = lats.len() - 1;
+            let lat = b.lateral(&poly, horizon, d_end, lats);
             for (vi, &v) in speeds.iter().enumerate() {
                 let lon = lon_base + ti * speeds.len() + vi;
                 cands.push(Candidate {
@@ -754,16 +993,16 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
                     Some(&(_, index)) => index,
                     None => {
                         let lat_poly = Poly5::quintic(d0, d0d, d0dd, 0.0, 0.0, 0.0, t_lat);
-                        lats.push(b.lateral(&lat_poly, t_lat, 0.0));
-                        flw_lats.push((t_lat, lats.len() - 1));
-                        lats.len() - 1
+                        let index = b.lateral(&lat_poly, t_lat, 0.0, lats);
+                        flw_lats.push((t_lat, index));
+                        index
                     }
                 };
                 let lon_poly = Poly5::quintic(s0, s0d, s0dd, s_f, 0.0, 0.0, t_f);
-                lons.push(b.longitudinal(&lon_poly, t_f, Some(s_f), 0.0, s_target));
+                let lon = b.longitudinal(&lon_poly, t_f, Some(s_f), 0.0, s_target, lons);
                 cands.push(Candidate {
                     lat,
-                    lon: lons.len() - 1,
+                    lon,
                     mode: Mode::Following,
                     d_end: 0.0,
                     end_value: s_f,
@@ -780,9 +1019,8 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
         generated: cands.len() as u32,
         ..Default::default()
     };
-    let mut order: Vec<usize> = Vec::with_capacity(cands.len());
     for (i, c) in cands.iter_mut().enumerate() {
-        let lon = &lons[c.lon];
+        let lon = lons.get(c.lon);
         if !lon.ok_speed {
             counts.too_fast += 1;
             continue;
@@ -791,7 +1029,7 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
             counts.too_much_accel += 1;
             continue;
         }
-        c.cheap = h.klat * lats[c.lat].cost + h.klon * lon.cost;
+        c.cheap = h.klat * lats.get(c.lat).cost + h.klon * lon.cost;
         order.push(i);
     }
     order.sort_by(|&a, &b| cands[a].cheap.total_cmp(&cands[b].cheap).then(a.cmp(&b)));
@@ -799,11 +1037,8 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
     let mut best: Option<(f64, usize, Geometry, f64)> = None;
     // With `collect_all`, every feasible candidate is evaluated and kept (for pictures, 4.12).
     let mut feasible: Vec<(f64, usize, Geometry, f64)> = Vec::new();
-    let mut scratch = TraceScratch {
-        ego_boxes: Vec::with_capacity(times.t.len()),
-        hint: None,
-    };
-    let mut ref_cache: Vec<RefSamples> = vec![RefSamples::default(); lons.len()];
+    trace_scratch.hint = None;
+    ref_cache.reset(lons.len(), times.t.len());
     for (rank, &i) in order.iter().enumerate() {
         let c = &cands[i];
         if let Some((best_total, ..)) = &best {
@@ -812,7 +1047,7 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
                 break;
             }
         }
-        let (lat, lon) = (&lats[c.lat], &lons[c.lon]);
+        let (lat, lon) = (lats.get(c.lat), lons.get(c.lon));
         let fix = (c.mode == Mode::Following && (c.stop_point - s0).abs() < SHORT_PATH_M).then(|| HeadingFix {
             yaw_start,
             horizon_s: c.horizon_s,
@@ -821,12 +1056,12 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
         });
         let traced = trace_candidate(
             spline,
-            lat,
-            lon,
-            &mut ref_cache[c.lon],
+            &lat,
+            (c.lon, &lon),
+            ref_cache,
             fix,
             sw,
-            &mut scratch,
+            trace_scratch,
             |k, e| {
                 req.obstacles
                     .iter()
@@ -868,35 +1103,44 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
         } else {
             best.as_ref().map_or(f64::INFINITY, |b| b.0)
         };
-        // A cheap lower bound first: the box centres lie inside the boxes, so the box distance
-        // is at most the centre distance and 1/distance at least its inverse.
+        // Lower bounds first: 1/distance is at least the inverse of the inscribed-circle upper
+        // bound of the distance. `rest[j]` bounds the terms from the j-th on, so the exact sum
+        // below stops as soon as what it has plus what must follow exceeds the bound. The
+        // margins keep both tests conservative against rounding in the sums.
+        let rest = &mut trace_scratch.lower_rest;
+        rest.clear();
         if bound.is_finite() {
-            let mut lower = 0.0;
             for ob in req.obstacles {
-                for (e, o) in scratch.ego_boxes.iter().zip(&ob.boxes) {
-                    let centre_dist = (e.centre - o.centre).norm();
-                    if centre_dist.is_finite() {
-                        lower += 1.0 / centre_dist;
-                    }
+                for (e, o) in trace_scratch.ego_boxes.iter().zip(&ob.boxes) {
+                    let upper = e.distance_upper_bound(o) + 1e-9;
+                    rest.push(if upper > 0.0 { 1.0 / upper } else { 0.0 });
                 }
             }
-            // The margin keeps the test conservative against rounding in the two sums.
-            if c.cheap + h.ko * lower * (1.0 - 1e-9) > bound {
+            rest.push(0.0);
+            for j in (0..rest.len() - 1).rev() {
+                rest[j] += rest[j + 1];
+            }
+            if c.cheap + h.ko * (rest[0] * (1.0 - 1e-9)) > bound {
                 continue;
             }
         }
         let mut c_o = 0.0;
         let mut abandoned = false;
+        let mut term = 0;
         'sum: for ob in req.obstacles {
-            for (e, o) in scratch.ego_boxes.iter().zip(&ob.boxes) {
+            for (e, o) in trace_scratch.ego_boxes.iter().zip(&ob.boxes) {
+                term += 1;
                 // These pairs passed the collision test just above, so they are apart.
                 let dist = e.distance_apart(o);
                 if dist.is_finite() {
                     c_o += 1.0 / dist;
-                    if c.cheap + h.ko * c_o > bound {
-                        abandoned = true;
-                        break 'sum;
-                    }
+                }
+                // Float sums of non-negative terms never decrease, so the first test is exact;
+                // the second carries a relative margin far above the rounding of ~100 terms.
+                let still_to_come = rest.get(term).copied().unwrap_or(0.0);
+                if c.cheap + h.ko * c_o > bound || c.cheap + h.ko * ((c_o + still_to_come) * (1.0 - 1e-9)) > bound {
+                    abandoned = true;
+                    break 'sum;
                 }
             }
         }
@@ -927,8 +1171,8 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
         build_path(
             req.lane.id,
             c,
-            &lats[c.lat],
-            &lons[c.lon],
+            &lats.get(c.lat),
+            &lons.get(c.lon),
             g,
             times,
             total + h.klane * c_lane,
@@ -944,7 +1188,7 @@ pub fn plan_lane(req: &PlanRequest<'_>, profile: &Profile, times: &TimeSamples, 
     feasible.sort_by_key(|f| f.1);
     let mut groups: Vec<(f64, Path)> = Vec::new();
     for (total, i, g, c_o) in feasible {
-        let key = (lats[cands[i].lat].value[times.t.len() - 1] * 10.0).round() / 10.0;
+        let key = (lats.get(cands[i].lat).value[times.t.len() - 1] * 10.0).round() / 10.0;
         let lane_cost = if Some(i) == best_index { c_lane } else { 0.0 };
         let path = build(total, i, g, c_o, lane_cost);
         match groups.iter_mut().find(|(k, _)| *k == key) {
@@ -1001,14 +1245,14 @@ fn build_path(
         d_end: c.d_end,
         end_value: c.end_value,
         t: times.t.clone(),
-        d: lat.value.clone(),
-        d_d: lat.first.clone(),
-        d_dd: lat.second.clone(),
-        d_ddd: lat.third.clone(),
-        s: lon.value.clone(),
-        s_d: lon.first.clone(),
-        s_dd: lon.second.clone(),
-        s_ddd: lon.third.clone(),
+        d: lat.value.to_vec(),
+        d_d: lat.first.to_vec(),
+        d_dd: lat.second.to_vec(),
+        d_ddd: lat.third.to_vec(),
+        s: lon.value.to_vec(),
+        s_d: lon.first.to_vec(),
+        s_dd: lon.second.to_vec(),
+        s_ddd: lon.third.to_vec(),
         x: g.x,
         y: g.y,
         yaw: g.yaw,

@@ -63,6 +63,60 @@ impl Poly5 {
     }
 }
 
+/// Powers t, t², t³, t⁴, t⁵ of one sample time, computed as [`Poly5::eval`] computes them.
+pub type TimePowers = [f64; 5];
+
+/// The powers of `t` [s] for [`Prepared::eval`].
+#[inline]
+pub fn time_powers(t: f64) -> TimePowers {
+    let t2 = t * t;
+    let t3 = t2 * t;
+    let t4 = t3 * t;
+    let t5 = t4 * t;
+    [t, t2, t3, t4, t5]
+}
+
+/// A polynomial with its derivative coefficients multiplied out, for evaluating many samples at
+/// shared sample times: the same products in the same order as [`Poly5::eval`], so the same
+/// values bit for bit (`2.0 * c2 * t` is `(2.0 * c2) * t`).
+#[derive(Debug, Clone, Copy)]
+pub struct Prepared {
+    value: [f64; 6],
+    first: [f64; 5],
+    second: [f64; 4],
+    third: [f64; 3],
+}
+
+impl Poly5 {
+    pub fn prepared(&self) -> Prepared {
+        let [_, c1, c2, c3, c4, c5] = self.c;
+        Prepared {
+            value: self.c,
+            first: [c1, 2.0 * c2, 3.0 * c3, 4.0 * c4, 5.0 * c5],
+            second: [2.0 * c2, 6.0 * c3, 12.0 * c4, 20.0 * c5],
+            third: [6.0 * c3, 24.0 * c4, 60.0 * c5],
+        }
+    }
+}
+
+impl Prepared {
+    /// Value and derivatives at the sample time whose powers are `p`.
+    #[inline]
+    pub fn eval(&self, p: &TimePowers) -> Derivs {
+        let [t, t2, t3, t4, t5] = *p;
+        let v = &self.value;
+        let f = &self.first;
+        let s = &self.second;
+        let j = &self.third;
+        Derivs {
+            value: v[0] + v[1] * t + v[2] * t2 + v[3] * t3 + v[4] * t4 + v[5] * t5,
+            first: f[0] + f[1] * t + f[2] * t2 + f[3] * t3 + f[4] * t4,
+            second: s[0] + s[1] * t + s[2] * t2 + s[3] * t3,
+            third: j[0] + j[1] * t + j[2] * t2,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -96,6 +150,18 @@ mod tests {
             let tol = 1e-8 * (1.0 + v0.abs() + v1.abs() + a0.abs() * t) / t.min(1.0);
             prop_assert!((e.first - v1).abs() < tol);
             prop_assert!((e.second - a1).abs() < tol);
+        }
+
+        #[test]
+        fn prepared_evaluation_is_bit_identical(
+            c in proptest::array::uniform6(-1e3..1e3f64), t in 0.0..8.0f64,
+        ) {
+            let p = Poly5 { c };
+            let (a, b) = (p.eval(t), p.prepared().eval(&time_powers(t)));
+            prop_assert_eq!(
+                [a.value, a.first, a.second, a.third].map(f64::to_bits),
+                [b.value, b.first, b.second, b.third].map(f64::to_bits)
+            );
         }
     }
 

@@ -85,6 +85,12 @@ impl Spline1d {
         Some((i, t - self.x[i]))
     }
 
+    /// Whether `t` lies in [x_0, x_{n-1}] (where [`Spline1d::segment`] finds a segment).
+    #[inline]
+    fn covers(&self, t: f64) -> bool {
+        !(t.is_nan() || t < self.x[0] || t > self.x[self.x.len() - 1])
+    }
+
     /// Value and slope on segment `i` at offset `u` (the same arithmetic as `eval3`).
     #[inline]
     fn value_slope(&self, i: usize, u: f64) -> (f64, f64) {
@@ -209,6 +215,12 @@ impl Spline2d {
     #[inline]
     pub fn position(&self, s: f64) -> (f64, f64) {
         (self.sx.eval3(s).0, self.sy.eval3(s).0)
+    }
+
+    /// Whether `s` lies on the spline ([`Spline2d::position_heading`] is Some).
+    #[inline]
+    pub fn covers(&self, s: f64) -> bool {
+        self.sx.covers(s)
     }
 
     /// Position and heading at `s` from one segment look-up (no curvature); None outside the
