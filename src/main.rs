@@ -39,6 +39,9 @@ enum Command {
     Compare(cli::analysis::CompareArgs),
     /// Refine one stability limit adaptively (bisection with sequential tests).
     Limit(cli::analysis::LimitArgs),
+    /// Measure the performance figures of the README: episode times, sweep throughput on 1 and
+    /// 2 threads, peak memory of a 10^3- and a 10^5-episode sweep.
+    Bench(cli::bench::BenchArgs),
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -114,6 +117,7 @@ fn main() -> ExitCode {
         Command::Validate(args) => cli::analysis::validate(args),
         Command::Compare(args) => cli::analysis::compare(args),
         Command::Limit(args) => cli::analysis::limit(args),
+        Command::Bench(args) => cli::bench::bench(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

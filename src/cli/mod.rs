@@ -1,6 +1,7 @@
 //! Subcommands of the binary and the helpers they share.
 
 pub mod analysis;
+pub mod bench;
 pub mod run;
 pub mod sweep;
 
@@ -45,6 +46,14 @@ pub fn prepare_out_dir(dir: &Path) -> Result<(), Failure> {
 /// Writes a file atomically (temporary name, then rename).
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
     driftsweep::results::run_dir::write_atomic(path, contents).map_err(|e| anyhow!(e))
+}
+
+/// Peak resident set size of this process [MiB] (VmHWM of /proc/self/status; None elsewhere).
+pub fn peak_rss_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
 }
 
 /// UTC time as RFC 3339 (seconds), from the system clock.

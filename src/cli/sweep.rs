@@ -414,6 +414,11 @@ pub fn sweep(args: SweepArgs) -> Result<(), Failure> {
     m["errors"] = json!(summary.errors);
     write_json(&manifest_path, &m)?;
     let images = write_report(&out)?;
+    let peak = super::peak_rss_mib();
+    if let Some(mib) = peak {
+        m["peak_rss_mib"] = json!(mib);
+        write_json(&manifest_path, &m)?;
+    }
     let ran = units_done - done_units;
     let timing = if ran == 0 {
         "no episode needed running".to_string()
@@ -422,6 +427,10 @@ pub fn sweep(args: SweepArgs) -> Result<(), Failure> {
             "{ran} episodes in {elapsed:.1} s on {threads} threads ({:.1} episodes/s)",
             ran as f64 / elapsed.max(1e-9)
         )
+    };
+    let timing = match peak {
+        Some(mib) => format!("{timing}, peak memory {mib:.1} MiB"),
+        None => timing,
     };
     println!(
         "{}: {} units in {} cells, {} failures ({:.1}%), {} errors; {timing}. Wrote {}/episodes.{{csv,parquet}}, cells.{{csv,parquet}}, manifest.json, report.md, limits.json and {} heatmaps.",
