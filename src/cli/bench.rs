@@ -67,7 +67,7 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
     if args.runs == 0 || args.runs > 10_000 {
         return Err(bad(anyhow!("--runs: must be in [1, 10000], got {}", args.runs)));
     }
-    if !(1_000..=10_000_000).contains(&args.memory_episodes) || args.memory_episodes % 200 != 0 {
+    if !(1_000..=10_000_000).contains(&args.memory_episodes) || !args.memory_episodes.is_multiple_of(200) {
         return Err(bad(anyhow!(
             "--memory-episodes: must be a multiple of 200 in [1000, 10000000], got {}",
             args.memory_episodes
