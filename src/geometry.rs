@@ -121,6 +121,20 @@ pub struct BoxShape {
 }
 
 impl BoxShape {
+    /// The two end circles inscribed along the long axis (as [`OrientedBox::distance_upper_bound`]
+    /// uses them): their centres in the body frame (x forward from the reference point, y left)
+    /// and their radius. The reference point lies in the box when the clearance is 0.
+    pub fn inscribed_circles(&self) -> ([(f64, f64); 2], f64) {
+        let (half_len, half_wid) = ((self.front - self.rear) / 2.0, self.half_w);
+        if half_len >= half_wid {
+            let reach = half_len - half_wid;
+            ([(self.mid_x + reach, 0.0), (self.mid_x - reach, 0.0)], half_wid)
+        } else {
+            let reach = half_wid - half_len;
+            ([(self.mid_x, reach), (self.mid_x, -reach)], half_len)
+        }
+    }
+
     /// A box of full size `size` whose reference point is the centre of its rear edge, inflated
     /// by `clearance` [m] on every side (planner-spec 3.7).
     pub fn new(size: BoxSize, clearance: f64) -> Self {
@@ -290,7 +304,7 @@ impl OrientedBox {
 
     /// The centres of the two end circles inscribed along the long axis, and their radius.
     #[inline]
-    fn inscribed_ends(&self) -> ([(f64, f64); 2], f64) {
+    pub fn inscribed_ends(&self) -> ([(f64, f64); 2], f64) {
         let (c, s) = (self.axis.x, self.axis.y);
         let (reach, r, ux, uy) = if self.half_len >= self.half_wid {
             (self.half_len - self.half_wid, self.half_wid, c, s)
@@ -299,6 +313,109 @@ impl OrientedBox {
         };
         let (x, y) = (self.centre.x, self.centre.y);
         ([(x + reach * ux, y + reach * uy), (x - reach * ux, y - reach * uy)], r)
+    }
+}
+
+/// A rectangle by its centre, unit axis along its length and half sides, for the fast
+/// (not bit-exact) distance [`Rect::distance`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rect {
+    pub cx: f64,
+    pub cy: f64,
+    /// Unit vector along the length.
+    pub ux: f64,
+    pub uy: f64,
+    pub half_len: f64,
+    pub half_wid: f64,
+}
+
+impl Rect {
+    /// The distance between two disjoint rectangles [m]: the smallest distance from a corner of
+    /// either to the other, with each rectangle's corners expressed in the other's frame through
+    /// the relative pose. The same value as [`OrientedBox::distance`] up to rounding (~1e-15
+    /// relative), not bit for bit; NaN if either is NaN. For overlapping rectangles it is 0 when
+    /// a corner lies inside the other, and can be positive when they cross without one.
+    #[inline]
+    pub fn distance(&self, other: &Rect) -> f64 {
+        let (dx, dy) = (self.cx - other.cx, self.cy - other.cy);
+        // This rectangle's axis in the other's frame.
+        let (ca, sa) = (
+            self.ux * other.ux + self.uy * other.uy,
+            self.uy * other.ux - self.ux * other.uy,
+        );
+        let d2 = corners_outside(
+            (dx * other.ux + dy * other.uy, dy * other.ux - dx * other.uy),
+            (ca, sa),
+            (self.half_len, self.half_wid),
+            (other.half_len, other.half_wid),
+        )
+        .min(corners_outside(
+            (-dx * self.ux - dy * self.uy, dx * self.uy - dy * self.ux),
+            (ca, -sa),
+            (other.half_len, other.half_wid),
+            (self.half_len, self.half_wid),
+        ));
+        d2.sqrt()
+    }
+}
+
+impl Rect {
+    /// Distance from the point (x, y) to this rectangle [m] (0 inside), up to rounding.
+    #[inline]
+    pub fn distance_to_point(&self, x: f64, y: f64) -> f64 {
+        let (dx, dy) = (x - self.cx, y - self.cy);
+        let eu = ((dx * self.ux + dy * self.uy).abs() - self.half_len).max(0.0);
+        let ev = ((dy * self.ux - dx * self.uy).abs() - self.half_wid).max(0.0);
+        (eu * eu + ev * ev).sqrt()
+    }
+}
+
+/// Smallest squared distance from the corners of rectangle A (centre `(u, v)` and axis
+/// `(c, s)` in B's frame, half sides `a`) to the axis-aligned rectangle B (half sides `b`).
+#[inline]
+fn corners_outside((u, v): (f64, f64), (c, s): (f64, f64), (al, aw): (f64, f64), (bl, bw): (f64, f64)) -> f64 {
+    let (lc, ls, wc, ws) = (al * c, al * s, aw * c, aw * s);
+    let mut best = f64::INFINITY;
+    for (du, dv) in [
+        (lc - ws, ls + wc),
+        (lc + ws, ls - wc),
+        (-lc + ws, -ls - wc),
+        (-lc - ws, -ls + wc),
+    ] {
+        let eu = ((u + du).abs() - bl).max(0.0);
+        let ev = ((v + dv).abs() - bw).max(0.0);
+        best = best.min(eu * eu + ev * ev);
+    }
+    best
+}
+
+impl OrientedBox {
+    /// This box as a [`Rect`].
+    pub fn rect(&self) -> Rect {
+        Rect {
+            cx: self.centre.x,
+            cy: self.centre.y,
+            ux: self.axis.x,
+            uy: self.axis.y,
+            half_len: self.half_len,
+            half_wid: self.half_wid,
+        }
+    }
+}
+
+impl BoxShape {
+    /// The rectangle of this shape with its reference point at (x, y) and its length along the
+    /// unit vector (ux, uy) — [`BoxShape::place`] without the trigonometry.
+    #[inline]
+    pub fn rect_at(&self, x: f64, y: f64, ux: f64, uy: f64) -> Rect {
+        Rect {
+            cx: x + ux * self.mid_x,
+            cy: y + uy * self.mid_x,
+            ux,
+            uy,
+            half_len: (self.front - self.rear) / 2.0,
+            half_wid: self.half_w,
+        }
     }
 }
 
@@ -511,6 +628,27 @@ mod tests {
                     prop_assert!(ub + 1e-9 >= d, "bound {ub} below distance {d}");
                 }
             }
+        }
+
+        #[test]
+        fn rect_distance_agrees_with_the_box_distance(
+            p in pose(), q in pose(), l in 0.5..10.0f64, w in 0.5..3.0f64, c in 0.0..0.5f64,
+            near in (-7.0..7.0f64, -4.0..4.0f64),
+        ) {
+            let a = BoxShape::new(CAR, 0.0).place(&p);
+            let shape = BoxShape::new(BoxSize { length: l, width: w }, c);
+            for b in [shape.place(&q), shape.place(&Pose2::new(a.centre.x + near.0, a.centre.y + near.1, q.yaw))] {
+                if a.overlaps(&b) {
+                    continue;
+                }
+                let fast = a.rect().distance(&b.rect());
+                prop_assert!((fast - a.distance(&b)).abs() < 1e-9, "{fast} vs {}", a.distance(&b));
+                prop_assert!((b.rect().distance(&a.rect()) - fast).abs() < 1e-9);
+            }
+            let (sin, cos) = p.yaw.sin_cos();
+            let placed = BoxShape::new(CAR, 0.0).rect_at(p.x, p.y, cos, sin);
+            let r = a.rect();
+            prop_assert!((placed.cx - r.cx).abs() < 1e-12 && (placed.cy - r.cy).abs() < 1e-12);
         }
 
         #[test]

@@ -12,7 +12,7 @@
 //! non-negative) stops once the next cheap cost exceeds the best full cost. The result is the
 //! same candidate an exhaustive search picks, with the same tie rule.
 
-use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Pose2};
+use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Pose2, Rect};
 use crate::poly::{time_powers, Poly5, Prepared, TimePowers};
 use crate::profile::{
     CurvatureAngle, LateralOffsets, LeaderSelection, LimitCompare, Profile, StationaryHeading, Switches, TimeGrid,
@@ -167,6 +167,9 @@ pub struct CandidateCounts {
     pub evaluated: u32,
     /// Never fully evaluated: their cheap cost already exceeded the best full cost.
     pub pruned: u32,
+    /// Never fully evaluated: their cheap cost plus a lower bound of their obstacle cost
+    /// exceeded the best full cost (whether they collide is then never decided).
+    pub bounded: u32,
 }
 
 /// The result of planning one lane.
@@ -529,6 +532,8 @@ enum TraceStop {
     /// Fewer than two samples inside the spline.
     OffSpline,
     Collision,
+    /// A lower bound of its cost already exceeds the best full cost.
+    Bounded,
 }
 
 /// The short-path heading correction of following paths (planner-spec 4.7): headings turn
@@ -554,6 +559,9 @@ struct RefCache {
     len: Vec<usize>,
     /// Per slot and sample (slot · n + k): the reference point, once computed.
     pts: Vec<Option<RefSample>>,
+    /// Per slot and sample: position and unit left normal from the tangent (no trigonometry;
+    /// within ~1e-15 of the published normal), for lower bounds only.
+    approx: Vec<Option<[f64; 4]>>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -574,6 +582,7 @@ impl RefCache {
         self.slot_of.resize(profiles, None);
         self.len.clear();
         self.pts.clear();
+        self.approx.clear();
     }
 
     /// The slot of longitudinal profile `lon` (samples `s`), created on first use. The published
@@ -586,8 +595,26 @@ impl RefCache {
         let slot = self.len.len();
         self.len.push(s.iter().take_while(|&&v| spline.covers(v)).count());
         self.pts.resize(self.pts.len() + self.n, None);
+        self.approx.resize(self.approx.len() + self.n, None);
         self.slot_of[lon] = Some(slot);
         slot
+    }
+
+    /// Position and unit left normal at sample `k` (< the slot's length), from the tangent.
+    fn approx(&mut self, slot: usize, k: usize, s: &[f64], spline: &Spline2d, hint: &mut usize) -> [f64; 4] {
+        let at = slot * self.n + k;
+        if let Some(a) = self.approx[at] {
+            return a;
+        }
+        let a = match spline.position_tangent_near(s[k], hint) {
+            Some((x, y, dx, dy)) => {
+                let norm = (dx * dx + dy * dy).sqrt();
+                [x, y, -dy / norm, dx / norm]
+            }
+            None => [f64::NAN; 4],
+        };
+        self.approx[at] = Some(a);
+        a
     }
 
     /// The reference point at sample `k` (< the slot's length) of the profile in `slot`.
@@ -622,10 +649,29 @@ struct TraceScratch {
     boxes: Vec<OrientedBox>,
     /// The ego boxes of the last collision-free candidate, one per sample.
     ego_boxes: Vec<OrientedBox>,
-    /// Suffix sums of lower bounds of the obstacle-cost terms of that candidate.
-    lower_rest: Vec<f64>,
+    approx: ApproxRows,
     hint: Option<usize>,
 }
+
+/// Approximate positions and box axes of one candidate (for lower bounds only).
+#[derive(Debug, Default)]
+struct ApproxRows {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    /// Unit vector along the ego box, or None where the heading is not known well enough.
+    axis: Vec<Option<(f64, f64)>>,
+}
+
+/// End circles of an obstacle's box at one time index (see [`OrientedBox::inscribed_ends`]);
+/// None for a non-finite box.
+type Ends = Option<([(f64, f64); 2], f64)>;
+
+/// Chords shorter than this get no approximate heading [m]: their direction, from positions
+/// exact to ~1e-14 m, would be known only to ~1e-11 rad·(1 mm / chord).
+const APPROX_CHORD_MIN_M: f64 = 1e-3;
+/// Added to every approximate distance upper bound [m]: far above the ~1e-10 m by which the
+/// approximate boxes can differ from the published ones.
+const APPROX_MARGIN_M: f64 = 1e-6;
 
 /// One candidate's samples, converted on demand (planner-spec 4.6–4.7). Every value is computed
 /// by the same arithmetic as a sample-by-sample conversion, so the order in which samples are
@@ -645,9 +691,116 @@ struct Samples<'a> {
     pos_known: &'a mut [bool],
     yaw: &'a mut [f64],
     yaw_known: &'a mut [bool],
+    approx: &'a mut ApproxRows,
 }
 
 impl Samples<'_> {
+    /// Lower bounds of the obstacle-cost terms 1/distance, pushed to `out` in the order the
+    /// exact sum adds them (obstacle by obstacle, sample by sample), without the trigonometry of
+    /// the published conversion. Positions use the tangent's unit normal and box axes the unit
+    /// chord (the published heading rules: the last sample repeats the previous one, the heading
+    /// fix is evaluated as published), so each box is within ~1e-10 m of the published one; a
+    /// sample whose heading is not known that well (a chord under 1 mm) is bounded through the
+    /// reference point, which lies in the ego box whatever its heading. The distance is at most
+    /// the inscribed-circle bound plus [`APPROX_MARGIN_M`].
+    fn obstacle_cost_lower_bounds(
+        &mut self,
+        obstacles: &[Vec<Ends>],
+        (ego_ends, ego_r): ([(f64, f64); 2], f64),
+        out: &mut Vec<f64>,
+    ) {
+        let m = self.m;
+        self.approx_rows();
+        for ends in obstacles {
+            for (k, o) in ends.iter().enumerate().take(m) {
+                let (x, y, axis) = (&self.approx.x, &self.approx.y, &self.approx.axis);
+                let Some((o_ends, o_r)) = o else {
+                    out.push(0.0);
+                    continue;
+                };
+                let (px, py) = (x[k], y[k]);
+                let mut d2 = f64::INFINITY;
+                let upper = match axis[k] {
+                    Some((ux, uy)) => {
+                        for (bx, by) in ego_ends {
+                            let (ex, ey) = (px + ux * bx - uy * by, py + uy * bx + ux * by);
+                            for (ox, oy) in o_ends {
+                                let (dx, dy) = (ex - ox, ey - oy);
+                                d2 = d2.min(dx * dx + dy * dy);
+                            }
+                        }
+                        d2.sqrt() - ego_r - o_r
+                    }
+                    None => {
+                        for (ox, oy) in o_ends {
+                            let (dx, dy) = (px - ox, py - oy);
+                            d2 = d2.min(dx * dx + dy * dy);
+                        }
+                        d2.sqrt() - o_r
+                    }
+                } + APPROX_MARGIN_M;
+                out.push(if upper > 0.0 { 1.0 / upper } else { 0.0 });
+            }
+        }
+    }
+
+    /// Tighter lower bounds than [`Samples::obstacle_cost_lower_bounds`] (run it first: this
+    /// reuses its approximate rows), from the distance between the approximate rectangles
+    /// ([`Rect::distance`], exact for disjoint rectangles up to rounding; for approximate boxes
+    /// that overlap, the published boxes are within ~1e-10 m of touching or overlap too, and the
+    /// candidate then collides or its term is huge, so any bound holds).
+    fn obstacle_cost_tight_bounds(&self, obstacles: &[Vec<Option<Rect>>], ego: &BoxShape, out: &mut Vec<f64>) {
+        let ApproxRows { x, y, axis } = &*self.approx;
+        for rects in obstacles {
+            for (k, o) in rects.iter().enumerate().take(self.m) {
+                let Some(o) = o else {
+                    out.push(0.0);
+                    continue;
+                };
+                let upper = match axis[k] {
+                    Some((ux, uy)) => ego.rect_at(x[k], y[k], ux, uy).distance(o),
+                    // The reference point lies in the ego box: its distance to the rectangle.
+                    None => o.distance_to_point(x[k], y[k]),
+                } + APPROX_MARGIN_M;
+                out.push(if upper > 0.0 { 1.0 / upper } else { 0.0 });
+            }
+        }
+    }
+
+    /// Approximate positions and box axes of every sample (see
+    /// [`Samples::obstacle_cost_lower_bounds`]).
+    fn approx_rows(&mut self) {
+        let m = self.m;
+        let ApproxRows { x, y, axis } = &mut *self.approx;
+        x.clear();
+        y.clear();
+        axis.clear();
+        let mut hint = 0;
+        for k in 0..m {
+            let [rx, ry, nx, ny] = self.refs.approx(self.slot, k, self.s, self.spline, &mut hint);
+            x.push(rx + self.d[k] * nx);
+            y.push(ry + self.d[k] * ny);
+        }
+        for k in 0..m {
+            let a = if let Some((f, yaw_end, rate)) = &self.fix {
+                let heading = if k < f.n_inside {
+                    wrap_angle(f.yaw_start + rate * f.times[k])
+                } else {
+                    *yaw_end
+                };
+                let (sin, cos) = heading.sin_cos();
+                Some((cos, sin))
+            } else if k + 1 < m {
+                let (dx, dy) = (x[k + 1] - x[k], y[k + 1] - y[k]);
+                let len = (dx * dx + dy * dy).sqrt();
+                (len >= APPROX_CHORD_MIN_M).then(|| (dx / len, dy / len))
+            } else {
+                axis[k - 1]
+            };
+            axis.push(a);
+        }
+    }
+
     #[inline]
     fn position(&mut self, k: usize) -> (f64, f64) {
         if !self.pos_known[k] {
@@ -755,6 +908,7 @@ fn trace_candidate(
     switches: &Switches,
     scratch: &mut TraceScratch,
     mut collides: impl FnMut(usize, &OrientedBox) -> bool,
+    mut bounded: impl FnMut(&mut Samples<'_>) -> bool,
 ) -> Result<Geometry, TraceStop> {
     let slot = refs.slot(lon_index, lon.value, spline);
     let m = refs.len[slot];
@@ -771,7 +925,7 @@ fn trace_candidate(
         boxes,
         ego_boxes,
         hint,
-        ..
+        approx,
     } = scratch;
     for v in [&mut *x, &mut *y, &mut *yaw] {
         v.clear();
@@ -798,13 +952,14 @@ fn trace_candidate(
         pos_known,
         yaw,
         yaw_known,
+        approx,
     };
     if let Some(f) = fix {
         let yaw_end = wrap_angle(samples.ref_yaw(m - 1));
         let rate = wrap_angle(yaw_end - f.yaw_start) / f.horizon_s;
         samples.fix = Some((f, yaw_end, rate));
     }
-    for k in visit_order(hint.map_or(m - 1, |h| h.min(m - 1)), m) {
+    for (visited, k) in visit_order(hint.map_or(m - 1, |h| h.min(m - 1)), m).enumerate() {
         let heading = samples.heading(k);
         let (px, py) = samples.position(k);
         let e = ego_shape.place(&Pose2::new(px, py, heading));
@@ -813,6 +968,10 @@ fn trace_candidate(
             return Err(TraceStop::Collision);
         }
         boxes[k] = e;
+        // After the likeliest collision sample: can the obstacle cost alone rule it out?
+        if visited == 0 && bounded(&mut samples) {
+            return Err(TraceStop::Bounded);
+        }
     }
     ego_boxes.clear();
     ego_boxes.extend_from_slice(&boxes[..m]);
@@ -868,9 +1027,15 @@ pub struct PlanScratch {
     lats: Profiles,
     lons: Profiles,
     cands: Vec<Candidate>,
-    order: Vec<usize>,
+    /// (cheap cost, candidate index) of the kinematically feasible candidates.
+    order: Vec<(f64, usize)>,
     refs: RefCache,
     trace: TraceScratch,
+    /// Per obstacle and time index: the end circles of its box, and the box as a rectangle.
+    obstacle_ends: Vec<Vec<Ends>>,
+    obstacle_rects: Vec<Vec<Option<Rect>>>,
+    /// Suffix sums of the lower bounds of the obstacle-cost terms of the candidate in hand.
+    lower_rest: Vec<f64>,
 }
 
 /// [`plan_lane`] with caller-owned working memory (the same result, without the allocations).
@@ -888,6 +1053,9 @@ pub fn plan_lane_with(
         order,
         refs: ref_cache,
         trace: trace_scratch,
+        obstacle_ends,
+        obstacle_rects,
+        lower_rest: rest,
     } = scratch;
     lats.reset(times.t.len());
     lons.reset(times.t.len());
@@ -1030,16 +1198,31 @@ pub fn plan_lane_with(
             continue;
         }
         c.cheap = h.klat * lats.get(c.lat).cost + h.klon * lon.cost;
-        order.push(i);
+        order.push((c.cheap, i));
     }
-    order.sort_by(|&a, &b| cands[a].cheap.total_cmp(&cands[b].cheap).then(a.cmp(&b)));
+    // Keys are unique (the index breaks ties), so an unstable sort gives the stable order.
+    order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
 
     let mut best: Option<(f64, usize, Geometry, f64)> = None;
     // With `collect_all`, every feasible candidate is evaluated and kept (for pictures, 4.12).
     let mut feasible: Vec<(f64, usize, Geometry, f64)> = Vec::new();
     trace_scratch.hint = None;
     ref_cache.reset(lons.len(), times.t.len());
-    for (rank, &i) in order.iter().enumerate() {
+    obstacle_ends.resize_with(req.obstacles.len(), Vec::new);
+    obstacle_rects.resize_with(req.obstacles.len(), Vec::new);
+    for ((ends, rects), ob) in obstacle_ends
+        .iter_mut()
+        .zip(obstacle_rects.iter_mut())
+        .zip(req.obstacles)
+    {
+        ends.clear();
+        ends.extend(ob.boxes.iter().map(|o| o.is_finite().then(|| o.inscribed_ends())));
+        rects.clear();
+        rects.extend(ob.boxes.iter().map(|o| o.is_finite().then(|| o.rect())));
+    }
+    let ego_shape = BoxShape::new(EGO_SIZE, 0.0);
+    let ego_circles = ego_shape.inscribed_circles();
+    for (rank, &(_, i)) in order.iter().enumerate() {
         let c = &cands[i];
         if let Some((best_total, ..)) = &best {
             if !collect_all && c.cheap > *best_total {
@@ -1054,6 +1237,14 @@ pub fn plan_lane_with(
             n_inside: times.inside(c.horizon_s),
             times: &times.t,
         });
+        // Obstacle cost, summed obstacle by obstacle as published; abandoned as soon as the
+        // partial sum already makes this candidate worse than the best (the terms are >= 0).
+        let bound = if collect_all {
+            f64::INFINITY
+        } else {
+            best.as_ref().map_or(f64::INFINITY, |b| b.0)
+        };
+        rest.clear();
         let traced = trace_candidate(
             spline,
             &lat,
@@ -1067,6 +1258,30 @@ pub fn plan_lane_with(
                     .iter()
                     .any(|ob| ob.boxes.get(k).is_some_and(|o| !e.circles_apart(o) && e.overlaps(o)))
             },
+            |samples| {
+                // Lower bounds of the obstacle cost: `rest[j]` bounds the terms from the j-th on,
+                // so the exact sum below can also stop as soon as what it has plus what must
+                // follow exceeds the bound. The margin keeps the test conservative against
+                // rounding in the sums.
+                if !bound.is_finite() {
+                    return false;
+                }
+                // Two tiers: inscribed circles (cheap), then rectangles (tight).
+                let exceeds_bound = |rest: &mut Vec<f64>| {
+                    rest.push(0.0);
+                    for j in (0..rest.len() - 1).rev() {
+                        rest[j] += rest[j + 1];
+                    }
+                    c.cheap + h.ko * (rest[0] * (1.0 - 1e-9)) > bound
+                };
+                samples.obstacle_cost_lower_bounds(obstacle_ends, ego_circles, rest);
+                if exceeds_bound(rest) {
+                    return true;
+                }
+                rest.clear();
+                samples.obstacle_cost_tight_bounds(obstacle_rects, &ego_shape, rest);
+                exceeds_bound(rest)
+            },
         );
         let g = match traced {
             Ok(g) => g,
@@ -1077,6 +1292,10 @@ pub fn plan_lane_with(
             Err(TraceStop::Collision) => {
                 counts.evaluated += 1;
                 counts.collision += 1;
+                continue;
+            }
+            Err(TraceStop::Bounded) => {
+                counts.bounded += 1;
                 continue;
             }
         };
@@ -1095,34 +1314,6 @@ pub fn plan_lane_with(
         {
             counts.yaw_rate += 1;
             continue;
-        }
-        // Obstacle cost, summed obstacle by obstacle as published; abandoned as soon as the
-        // partial sum already makes this candidate worse than the best (the terms are >= 0).
-        let bound = if collect_all {
-            f64::INFINITY
-        } else {
-            best.as_ref().map_or(f64::INFINITY, |b| b.0)
-        };
-        // Lower bounds first: 1/distance is at least the inverse of the inscribed-circle upper
-        // bound of the distance. `rest[j]` bounds the terms from the j-th on, so the exact sum
-        // below stops as soon as what it has plus what must follow exceeds the bound. The
-        // margins keep both tests conservative against rounding in the sums.
-        let rest = &mut trace_scratch.lower_rest;
-        rest.clear();
-        if bound.is_finite() {
-            for ob in req.obstacles {
-                for (e, o) in trace_scratch.ego_boxes.iter().zip(&ob.boxes) {
-                    let upper = e.distance_upper_bound(o) + 1e-9;
-                    rest.push(if upper > 0.0 { 1.0 / upper } else { 0.0 });
-                }
-            }
-            rest.push(0.0);
-            for j in (0..rest.len() - 1).rev() {
-                rest[j] += rest[j + 1];
-            }
-            if c.cheap + h.ko * (rest[0] * (1.0 - 1e-9)) > bound {
-                continue;
-            }
         }
         let mut c_o = 0.0;
         let mut abandoned = false;

@@ -85,6 +85,44 @@ impl Spline1d {
         Some((i, t - self.x[i]))
     }
 
+    /// [`Spline1d::segment`] found by walking from segment `*hint` (updated) instead of a binary
+    /// search: the same segment, since the knots increase. Fast for nearby parameters.
+    #[inline]
+    fn segment_near(&self, t: f64, hint: &mut usize) -> Option<(usize, f64)> {
+        let n = self.x.len();
+        let last = self.x[n - 1];
+        if t.is_nan() || t < self.x[0] || t > last {
+            return None;
+        }
+        let i = if (t - last).abs() < 1e-6 {
+            n - 2
+        } else {
+            // The largest i with x_i <= t (x_0 <= t < x_{n-1} here).
+            let mut i = (*hint).min(n - 1);
+            if self.x[i] <= t {
+                while i + 1 < n && self.x[i + 1] <= t {
+                    i += 1;
+                }
+            } else {
+                while i > 0 && self.x[i] > t {
+                    i -= 1;
+                }
+            }
+            i
+        };
+        *hint = i;
+        Some((i, t - self.x[i]))
+    }
+
+    /// The value at `t` (NaN outside the range), as `eval3(t).0`, with a segment hint.
+    #[inline]
+    fn value_near(&self, t: f64, hint: &mut usize) -> f64 {
+        match self.segment_near(t, hint) {
+            None => f64::NAN,
+            Some((i, u)) => self.a[i] + self.b[i] * u + self.c[i] * u * u + self.d[i] * u * u * u,
+        }
+    }
+
     /// Whether `t` lies in [x_0, x_{n-1}] (where [`Spline1d::segment`] finds a segment).
     #[inline]
     fn covers(&self, t: f64) -> bool {
@@ -233,6 +271,16 @@ impl Spline2d {
         Some((x, y, dy.atan2(dx)))
     }
 
+    /// Position and tangent (X, Y, X′, Y′) at `s` with a segment hint (updated); None outside
+    /// the range. Position and tangent are those of [`Spline2d::position_heading`], bit for bit.
+    #[inline]
+    pub fn position_tangent_near(&self, s: f64, hint: &mut usize) -> Option<(f64, f64, f64, f64)> {
+        let (i, u) = self.sx.segment_near(s, hint)?;
+        let (x, dx) = self.sx.value_slope(i, u);
+        let (y, dy) = self.sy.value_slope(i, u);
+        Some((x, y, dx, dy))
+    }
+
     /// Position, heading and curvature at `s`; NaN outside the range.
     #[inline]
     pub fn ref_point(&self, s: f64) -> RefPoint {
@@ -249,11 +297,14 @@ impl Spline2d {
         let mut hi = self.s_end();
         let mut step = 10.0;
         let mut best_s = lo;
+        // Both coordinates share knots, so one segment hint serves both.
+        let mut hint = 0;
         while step > 1e-3 {
             let mut best_dist = f64::INFINITY;
             let mut s = lo;
             while s <= hi {
-                let (px, py) = self.position(s);
+                let mut hint_y = hint;
+                let (px, py) = (self.sx.value_near(s, &mut hint), self.sy.value_near(s, &mut hint_y));
                 let dist = ((px - x) * (px - x) + (py - y) * (py - y)).sqrt();
                 if dist < best_dist {
                     best_dist = dist;
@@ -683,6 +734,16 @@ mod tests {
     }
 
     proptest! {
+        #[test]
+        fn hinted_segment_lookup_is_bit_identical(t in -5.0..160.0f64, hint in 0usize..10) {
+            let sp = Spline2d::new(&TWO_LANES, WaypointFilter::DedupeOnly).expect("valid");
+            for t in [t, sp.s[1], sp.s_end(), sp.s_end() - 5e-7] {
+                let mut h = hint;
+                prop_assert_eq!(sp.sx.value_near(t, &mut h).to_bits(), sp.sx.eval3(t).0.to_bits());
+                prop_assert_eq!(sp.sx.segment_near(t, &mut h.clone()), sp.sx.segment(t));
+            }
+        }
+
         #[test]
         fn frenet_round_trip(s in 1.0..150.0f64, d in -3.0..3.0f64, yaw_f in -0.5..0.5f64,
                              sd in -5.0..25.0f64, dd in -2.0..2.0f64, sdd in -3.0..3.0f64, ddd in -1.0..1.0f64) {
