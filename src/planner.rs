@@ -927,17 +927,19 @@ fn trace_candidate(
         hint,
         approx,
     } = scratch;
+    // Values are read only where their flag is set (boxes: once every sample was visited), so
+    // the rows keep their memory and contents between candidates.
     for v in [&mut *x, &mut *y, &mut *yaw] {
-        v.clear();
-        v.resize(n, 0.0);
+        v.resize(n.max(v.len()), 0.0);
     }
     for v in [&mut *pos_known, &mut *yaw_known] {
         v.clear();
         v.resize(n, false);
     }
     let ego_shape = BoxShape::new(EGO_SIZE, 0.0);
-    boxes.clear();
-    boxes.resize(n, ego_shape.place(&Pose2::new(0.0, 0.0, 0.0)));
+    if boxes.len() < n {
+        boxes.resize(n, ego_shape.place(&Pose2::new(0.0, 0.0, 0.0)));
+    }
     let mut samples = Samples {
         spline,
         d: lat.value,
