@@ -87,7 +87,7 @@ impl Spline1d {
 
     /// [`Spline1d::segment`] found by walking from segment `*hint` (updated) instead of a binary
     /// search: the same segment, since the knots increase. Fast for nearby parameters.
-    #[inline]
+    #[inline(always)]
     fn segment_near(&self, t: f64, hint: &mut usize) -> Option<(usize, f64)> {
         let n = self.x.len();
         let last = self.x[n - 1];
@@ -115,12 +115,18 @@ impl Spline1d {
     }
 
     /// The value at `t` (NaN outside the range), as `eval3(t).0`, with a segment hint.
-    #[inline]
+    #[cfg(test)]
     fn value_near(&self, t: f64, hint: &mut usize) -> f64 {
         match self.segment_near(t, hint) {
             None => f64::NAN,
-            Some((i, u)) => self.a[i] + self.b[i] * u + self.c[i] * u * u + self.d[i] * u * u * u,
+            Some((i, u)) => self.value_at(i, u),
         }
+    }
+
+    /// The value on segment `i` at offset `u`, as `eval3` computes it.
+    #[inline(always)]
+    fn value_at(&self, i: usize, u: f64) -> f64 {
+        self.a[i] + self.b[i] * u + self.c[i] * u * u + self.d[i] * u * u * u
     }
 
     /// Whether `t` lies in [x_0, x_{n-1}] (where [`Spline1d::segment`] finds a segment).
@@ -297,14 +303,16 @@ impl Spline2d {
         let mut hi = self.s_end();
         let mut step = 10.0;
         let mut best_s = lo;
-        // Both coordinates share knots, so one segment hint serves both.
+        // Both coordinates have the same knots, so one segment look-up serves both.
         let mut hint = 0;
         while step > 1e-3 {
             let mut best_dist = f64::INFINITY;
             let mut s = lo;
             while s <= hi {
-                let mut hint_y = hint;
-                let (px, py) = (self.sx.value_near(s, &mut hint), self.sy.value_near(s, &mut hint_y));
+                let (px, py) = match self.sx.segment_near(s, &mut hint) {
+                    Some((i, u)) => (self.sx.value_at(i, u), self.sy.value_at(i, u)),
+                    None => (f64::NAN, f64::NAN),
+                };
                 let dist = ((px - x) * (px - x) + (py - y) * (py - y)).sqrt();
                 if dist < best_dist {
                     best_dist = dist;
@@ -741,6 +749,9 @@ mod tests {
                 let mut h = hint;
                 prop_assert_eq!(sp.sx.value_near(t, &mut h).to_bits(), sp.sx.eval3(t).0.to_bits());
                 prop_assert_eq!(sp.sx.segment_near(t, &mut h.clone()), sp.sx.segment(t));
+                if let Some((i, u)) = sp.sx.segment(t) {
+                    prop_assert_eq!(sp.sy.value_at(i, u).to_bits(), sp.sy.eval3(t).0.to_bits(), "shared knots");
+                }
             }
         }
 
