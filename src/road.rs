@@ -462,6 +462,22 @@ pub fn to_cartesian(spline: &Spline2d, f: &FrenetState) -> CartesianState {
     from_frenet_at(&r, f)
 }
 
+/// The pose of [`to_cartesian`] at (s, d) with Frenet heading `yaw_f`, bit for bit, without the
+/// twist and acceleration (no curvature, one sine-cosine pair). NaN outside the spline.
+pub fn pose_at(spline: &Spline2d, s: f64, d: f64, yaw_f: f64) -> Pose2 {
+    match spline.position_heading(s) {
+        None => Pose2::new(f64::NAN, f64::NAN, f64::NAN),
+        Some((x, y, theta)) => {
+            let (ts, tc) = theta.sin_cos();
+            Pose2 {
+                x: x + d * -ts,
+                y: y + d * tc,
+                yaw: yaw_f + theta,
+            }
+        }
+    }
+}
+
 /// [`to_cartesian`] with the reference point already evaluated at `f.s`.
 pub fn from_frenet_at(r: &RefPoint, f: &FrenetState) -> CartesianState {
     let (ts, tc) = r.yaw.sin_cos();
@@ -742,6 +758,14 @@ mod tests {
     }
 
     proptest! {
+        #[test]
+        fn pose_at_is_the_pose_of_to_cartesian(s in -5.0..160.0f64, d in -5.0..5.0f64, yaw_f in -1.0..1.0f64) {
+            let sp = Spline2d::new(&TWO_LANES, WaypointFilter::DedupeOnly).expect("valid");
+            let full = to_cartesian(&sp, &FrenetState { s, d, yaw_f, ..Default::default() }).pose;
+            let pose = pose_at(&sp, s, d, yaw_f);
+            prop_assert_eq!([pose.x, pose.y, pose.yaw].map(f64::to_bits), [full.x, full.y, full.yaw].map(f64::to_bits));
+        }
+
         #[test]
         fn hinted_segment_lookup_is_bit_identical(t in -5.0..160.0f64, hint in 0usize..10) {
             let sp = Spline2d::new(&TWO_LANES, WaypointFilter::DedupeOnly).expect("valid");

@@ -6,7 +6,7 @@
 //! once into [`Scene`], which knows nothing of serde.
 
 use crate::geometry::{BoxShape, BoxSize, OrientedBox, Pose2};
-use crate::road::{to_cartesian, to_frenet, CartesianState, FrenetState, Point, Projection, Road, Twist};
+use crate::road::{pose_at, to_cartesian, to_frenet, CartesianState, FrenetState, Point, Projection, Road, Twist};
 
 /// Ego vehicle size (Lincoln MKZ, planner-spec 1.4), full extents [m].
 pub const EGO_SIZE: BoxSize = BoxSize {
@@ -465,16 +465,7 @@ impl Obstacle {
             if road_end == RoadEnd::Drop && f.s > s_end {
                 break;
             }
-            let p = to_cartesian(
-                spline,
-                &FrenetState {
-                    s: f.s,
-                    d: f.d,
-                    yaw_f,
-                    ..Default::default()
-                },
-            )
-            .pose;
+            let p = pose_at(spline, f.s, f.d, yaw_f);
             self.predicted.push(p);
             self.predicted_boxes.push(shape.place(&p));
         }
