@@ -776,11 +776,16 @@ impl Samples<'_> {
         y.clear();
         axis.clear();
         let mut hint = 0;
+        let mut tangent0 = (f64::NAN, f64::NAN);
         for k in 0..m {
             let [rx, ry, nx, ny] = self.refs.approx(self.slot, k, self.s, self.spline, &mut hint);
+            if k == 0 {
+                tangent0 = (ny, -nx);
+            }
             x.push(rx + self.d[k] * nx);
             y.push(ry + self.d[k] * ny);
         }
+        let hold_previous = self.stationary == StationaryHeading::HoldPrevious;
         for k in 0..m {
             let a = if let Some((f, yaw_end, rate)) = &self.fix {
                 let heading = if k < f.n_inside {
@@ -791,9 +796,24 @@ impl Samples<'_> {
                 let (sin, cos) = heading.sin_cos();
                 Some((cos, sin))
             } else if k + 1 < m {
+                // A sample repeating the next one bit for bit has a published chord of exactly
+                // (+0, +0): heading atan2(+0, +0) = 0, or the previous heading (the lane heading
+                // at sample 0) with `hold_previous`.
+                let same = self.s[k].to_bits() == self.s[k + 1].to_bits() && self.d[k].to_bits() == self.d[k + 1].to_bits();
                 let (dx, dy) = (x[k + 1] - x[k], y[k + 1] - y[k]);
                 let len = (dx * dx + dy * dy).sqrt();
-                (len >= APPROX_CHORD_MIN_M).then(|| (dx / len, dy / len))
+                let still = same || (hold_previous && len < STATIONARY_STEP_M * (1.0 - 1e-6));
+                if still && hold_previous {
+                    if k == 0 {
+                        Some(tangent0)
+                    } else {
+                        axis[k - 1]
+                    }
+                } else if same {
+                    Some((1.0, 0.0))
+                } else {
+                    (len >= APPROX_CHORD_MIN_M).then(|| (dx / len, dy / len))
+                }
             } else {
                 axis[k - 1]
             };
