@@ -262,6 +262,13 @@ impl Profiles {
     }
 }
 
+/// An integer key that orders floats as [`f64::total_cmp`] does.
+#[inline]
+fn total_order_key(x: f64) -> i64 {
+    let bits = x.to_bits() as i64;
+    bits ^ ((((bits >> 63) as u64) >> 1) as i64)
+}
+
 #[derive(Debug, Clone, Copy)]
 struct Candidate {
     lat: usize,
@@ -1049,8 +1056,8 @@ pub struct PlanScratch {
     lats: Profiles,
     lons: Profiles,
     cands: Vec<Candidate>,
-    /// (cheap cost, candidate index) of the kinematically feasible candidates.
-    order: Vec<(f64, usize)>,
+    /// (cheap cost as a total-order key, candidate index) of the feasible candidates.
+    order: Vec<(i64, u32)>,
     refs: RefCache,
     trace: TraceScratch,
     /// Per obstacle and time index: the end circles of its box, and the box as a rectangle.
@@ -1220,10 +1227,11 @@ pub fn plan_lane_with(
             continue;
         }
         c.cheap = h.klat * lats.get(c.lat).cost + h.klon * lon.cost;
-        order.push((c.cheap, i));
+        order.push((total_order_key(c.cheap), i as u32));
     }
-    // Keys are unique (the index breaks ties), so an unstable sort gives the stable order.
-    order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    // Keys are unique (the index breaks ties), so an unstable sort gives the order of a stable
+    // sort by `f64::total_cmp`.
+    order.sort_unstable();
 
     let mut best: Option<(f64, usize, Geometry, f64)> = None;
     // With `collect_all`, every feasible candidate is evaluated and kept (for pictures, 4.12).
@@ -1245,6 +1253,7 @@ pub fn plan_lane_with(
     let ego_shape = BoxShape::new(EGO_SIZE, 0.0);
     let ego_circles = ego_shape.inscribed_circles();
     for (rank, &(_, i)) in order.iter().enumerate() {
+        let i = i as usize;
         let c = &cands[i];
         if let Some((best_total, ..)) = &best {
             if !collect_all && c.cheap > *best_total {
@@ -1524,6 +1533,16 @@ pub fn next_planned_state(path: &Path, spline: &Spline2d, dt: f64) -> CartesianS
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sort_keys_order_floats_as_total_cmp() {
+        let values = [f64::NEG_INFINITY, -1.5, -0.0, 0.0, 1e-300, 2.5, f64::INFINITY, f64::NAN, -f64::NAN];
+        for a in values {
+            for b in values {
+                assert_eq!(total_order_key(a).cmp(&total_order_key(b)), a.total_cmp(&b), "{a} vs {b}");
+            }
+        }
+    }
 
     #[test]
     fn accumulated_time_grid_has_the_published_quirks() {
