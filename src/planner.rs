@@ -231,6 +231,7 @@ impl Profiles {
         self.costs.len()
     }
 
+    #[inline]
     fn get(&self, i: usize) -> Profile1d<'_> {
         let n = self.n;
         let block = &self.data[4 * n * i..4 * n * (i + 1)];
