@@ -360,6 +360,27 @@ impl Rect {
 }
 
 impl Rect {
+    /// The separating-axis overlap [m]: the smallest overlap of the two rectangles' projections
+    /// on their four edge directions. Positive: they overlap by at least that much in every
+    /// direction tested; negative: an edge direction separates them by that gap. The sign is
+    /// that of [`OrientedBox::overlaps`] except within rounding of touching; NaN for NaN input.
+    #[inline]
+    pub fn sat_overlap(&self, other: &Rect) -> f64 {
+        let (dx, dy) = (other.cx - self.cx, other.cy - self.cy);
+        let mut overlap = f64::INFINITY;
+        for (ax, ay) in [
+            (self.ux, self.uy),
+            (-self.uy, self.ux),
+            (other.ux, other.uy),
+            (-other.uy, other.ux),
+        ] {
+            let reach =
+                |r: &Rect| r.half_len * (r.ux * ax + r.uy * ay).abs() + r.half_wid * (r.ux * ay - r.uy * ax).abs();
+            overlap = overlap.min(reach(self) + reach(other) - (dx * ax + dy * ay).abs());
+        }
+        overlap
+    }
+
     /// Distance from the point (x, y) to this rectangle [m] (0 inside), up to rounding.
     #[inline]
     pub fn distance_to_point(&self, x: f64, y: f64) -> f64 {
@@ -649,6 +670,21 @@ mod tests {
             let placed = BoxShape::new(CAR, 0.0).rect_at(p.x, p.y, cos, sin);
             let r = a.rect();
             prop_assert!((placed.cx - r.cx).abs() < 1e-12 && (placed.cy - r.cy).abs() < 1e-12);
+        }
+
+        #[test]
+        fn rect_overlap_agrees_with_the_separating_axis_test(
+            p in pose(), l in 0.5..10.0f64, w in 0.5..3.0f64, c in 0.0..0.5f64,
+            near in (-7.0..7.0f64, -4.0..4.0f64), yaw in -PI..PI,
+        ) {
+            let a = BoxShape::new(CAR, 0.0).place(&p);
+            let b = BoxShape::new(BoxSize { length: l, width: w }, c)
+                .place(&Pose2::new(a.centre.x + near.0, a.centre.y + near.1, yaw));
+            let overlap = a.rect().sat_overlap(&b.rect());
+            if overlap.abs() > 1e-9 {
+                prop_assert_eq!(overlap > 0.0, a.overlaps(&b), "overlap {}", overlap);
+            }
+            prop_assert!((b.rect().sat_overlap(&a.rect()) - overlap).abs() < 1e-9);
         }
 
         #[test]

@@ -775,6 +775,31 @@ impl Samples<'_> {
         }
     }
 
+    /// The approximate position and box axis of sample `k` < m − 1 (see
+    /// [`Samples::obstacle_cost_lower_bounds`]), when its heading is the chord to the next
+    /// sample (at least 1 mm long) or the heading fix; None otherwise.
+    fn approx_pose(&mut self, k: usize) -> Option<(f64, f64, f64, f64)> {
+        let mut hint = 0;
+        let mut at = |j: usize| {
+            let [rx, ry, nx, ny] = self.refs.approx(self.slot, j, self.s, self.spline, &mut hint);
+            (rx + self.d[j] * nx, ry + self.d[j] * ny)
+        };
+        let (x0, y0) = at(k);
+        if let Some((f, yaw_end, rate)) = &self.fix {
+            let heading = if k < f.n_inside {
+                wrap_angle(f.yaw_start + rate * f.times[k])
+            } else {
+                *yaw_end
+            };
+            let (sin, cos) = heading.sin_cos();
+            return Some((x0, y0, cos, sin));
+        }
+        let (x1, y1) = at(k + 1);
+        let (dx, dy) = (x1 - x0, y1 - y0);
+        let len = (dx * dx + dy * dy).sqrt();
+        (len >= APPROX_CHORD_MIN_M).then(|| (x0, y0, dx / len, dy / len))
+    }
+
     /// Approximate positions and box axes of every sample (see
     /// [`Samples::obstacle_cost_lower_bounds`]).
     fn approx_rows(&mut self) {
@@ -807,7 +832,8 @@ impl Samples<'_> {
                 // A sample repeating the next one bit for bit has a published chord of exactly
                 // (+0, +0): heading atan2(+0, +0) = 0, or the previous heading (the lane heading
                 // at sample 0) with `hold_previous`.
-                let same = self.s[k].to_bits() == self.s[k + 1].to_bits() && self.d[k].to_bits() == self.d[k + 1].to_bits();
+                let same =
+                    self.s[k].to_bits() == self.s[k + 1].to_bits() && self.d[k].to_bits() == self.d[k + 1].to_bits();
                 let (dx, dy) = (x[k + 1] - x[k], y[k + 1] - y[k]);
                 let len = (dx * dx + dy * dy).sqrt();
                 let still = same || (hold_previous && len < STATIONARY_STEP_M * (1.0 - 1e-6));
@@ -935,6 +961,7 @@ fn trace_candidate(
     fix: Option<HeadingFix<'_>>,
     switches: &Switches,
     scratch: &mut TraceScratch,
+    obstacle_rects: &[Vec<Option<Rect>>],
     mut collides: impl FnMut(usize, &OrientedBox) -> bool,
     mut bounded: impl FnMut(&mut Samples<'_>) -> bool,
 ) -> Result<Geometry, TraceStop> {
@@ -988,6 +1015,24 @@ fn trace_candidate(
         let yaw_end = wrap_angle(samples.ref_yaw(m - 1));
         let rate = wrap_angle(yaw_end - f.yaw_start) / f.horizon_s;
         samples.fix = Some((f, yaw_end, rate));
+    }
+    // Where the last rejected candidate collided, an approximate box (within ~1e-10 m of the
+    // published one) that overlaps an obstacle's by more than the margin proves a collision
+    // without the trigonometry of the published conversion.
+    if let Some(h) = hint.filter(|&h| h + 1 < m) {
+        if let Some((px, py, ux, uy)) = samples.approx_pose(h) {
+            let ego = ego_shape.rect_at(px, py, ux, uy);
+            let hit = obstacle_rects.iter().any(|rects| {
+                rects
+                    .get(h)
+                    .copied()
+                    .flatten()
+                    .is_some_and(|o| ego.sat_overlap(&o) > APPROX_MARGIN_M)
+            });
+            if hit {
+                return Err(TraceStop::Collision);
+            }
+        }
     }
     for (visited, k) in visit_order(hint.map_or(m - 1, |h| h.min(m - 1)), m).enumerate() {
         let heading = samples.heading(k);
@@ -1285,6 +1330,7 @@ pub fn plan_lane_with(
             fix,
             sw,
             trace_scratch,
+            obstacle_rects,
             |k, e| {
                 req.obstacles
                     .iter()
@@ -1537,10 +1583,24 @@ mod tests {
 
     #[test]
     fn sort_keys_order_floats_as_total_cmp() {
-        let values = [f64::NEG_INFINITY, -1.5, -0.0, 0.0, 1e-300, 2.5, f64::INFINITY, f64::NAN, -f64::NAN];
+        let values = [
+            f64::NEG_INFINITY,
+            -1.5,
+            -0.0,
+            0.0,
+            1e-300,
+            2.5,
+            f64::INFINITY,
+            f64::NAN,
+            -f64::NAN,
+        ];
         for a in values {
             for b in values {
-                assert_eq!(total_order_key(a).cmp(&total_order_key(b)), a.total_cmp(&b), "{a} vs {b}");
+                assert_eq!(
+                    total_order_key(a).cmp(&total_order_key(b)),
+                    a.total_cmp(&b),
+                    "{a} vs {b}"
+                );
             }
         }
     }
