@@ -524,7 +524,13 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
     let parquet_tmp = out.join("episodes.parquet.tmp");
     let mut parquet = BatchedParquet::create(&parquet_tmp, &schema)?;
     let mut batch: Vec<Vec<Value>> = Vec::with_capacity(1024);
-    let mut timings = String::from("unit,wall_ms\n");
+    // Streamed like the episode table, so that nothing held here grows with the episodes.
+    let timings_tmp = out.join("timings.csv.tmp");
+    let mut timings = BufWriter::new(io(fs::File::create(&timings_tmp), || {
+        format!("creating {}", timings_tmp.display())
+    })?);
+    let timings_err = |e: std::io::Error| format!("writing {}: {e}", timings_tmp.display());
+    writeln!(timings, "unit,wall_ms").map_err(timings_err)?;
     let cells_schema = cells_schema(sweep);
     let mut cell_rows: Vec<Vec<Value>> = Vec::new();
     let mut current_cell: Vec<EpisodeSummary> = Vec::new();
@@ -575,7 +581,7 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
             .split_whitespace()
             .filter_map(|x| x.parse().ok())
             .collect();
-        timings.push_str(&format!("{unit},{wall}\n"));
+        writeln!(timings, "{unit},{wall}").map_err(timings_err)?;
         let outcome = outcome_from_name(get_s(&row, cols.outcome))?;
         failures += outcome.is_failure() as u64;
         errors += (outcome == Outcome::Error) as u64;
@@ -620,7 +626,11 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
     })?;
     write_csv(&out.join("cells.csv"), &cells_schema, &cell_rows)?;
     write_parquet(&out.join("cells.parquet"), &cells_schema, &cell_rows)?;
-    write_atomic(&out.join("timings.csv"), timings.as_bytes())?;
+    timings.flush().map_err(timings_err)?;
+    drop(timings);
+    io(fs::rename(&timings_tmp, out.join("timings.csv")), || {
+        "renaming timings.csv".to_string()
+    })?;
     // Traces of the sources (shards) are gathered into the output folder.
     let out_traces = out.join(TRACE_DIR);
     io(fs::create_dir_all(&out_traces), || {

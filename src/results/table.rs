@@ -1,7 +1,7 @@
 //! A small typed table, written as CSV (exact shortest round-trip floats, so that outputs are
 //! byte-identical across runs) and as Parquet through polars (the only user of polars).
 
-use polars::prelude::{Column, DataFrame, NamedFrom, ParquetWriter, PolarsError, Series};
+use polars::prelude::{Column, DataFrame, NamedFrom, ParquetWriter, PolarsError, Series, StatisticsOptions};
 use std::io::Write;
 
 /// Column types.
@@ -177,7 +177,17 @@ impl BatchedParquet {
     pub fn create(path: &std::path::Path, schema: &Schema) -> Result<Self, String> {
         let empty = data_frame(schema, &[]).map_err(|e| e.to_string())?;
         let file = std::fs::File::create(path).map_err(|e| format!("creating {}: {e}", path.display()))?;
+        // No column statistics: the writer keeps every row group's metadata until the footer,
+        // and min/max statistics for ~70 columns per 1024-row group made that the one part of a
+        // sweep's memory that grew with the number of episodes.
         let writer = ParquetWriter::new(file)
+            .with_statistics(StatisticsOptions {
+                min_value: false,
+                max_value: false,
+                distinct_count: false,
+                null_count: false,
+            })
+            .set_parallel(false)
             .batched(empty.schema())
             .map_err(|e| format!("writing {}: {e}", path.display()))?;
         Ok(BatchedParquet {
