@@ -503,6 +503,11 @@ pub struct FinalSummary {
     pub errors: u64,
 }
 
+/// Rows per Parquet row group of the episode table. polars' writer keeps ~130 KB of state per
+/// row group until the footer, while a batch costs ~2 KB per row: 4096 rows is near the
+/// smallest peak for 10^5 episodes (measured: 1024 rows 30.3 MiB, 4096 27.3, 16384 48.4).
+const PARQUET_BATCH_ROWS: usize = 4096;
+
 /// Builds `episodes.*`, `cells.*` and `timings.csv` in `out` from the chunks of `sources` (one
 /// folder for a single run, one per shard for a merge), streaming units in order. Every unit
 /// must be present exactly once.
@@ -523,7 +528,7 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
     writeln!(episodes_csv, "{}", schema.header()).map_err(write_err)?;
     let parquet_tmp = out.join("episodes.parquet.tmp");
     let mut parquet = BatchedParquet::create(&parquet_tmp, &schema)?;
-    let mut batch: Vec<Vec<Value>> = Vec::with_capacity(1024);
+    let mut batch: Vec<Vec<Value>> = Vec::with_capacity(PARQUET_BATCH_ROWS);
     // Streamed like the episode table, so that nothing held here grows with the episodes.
     let timings_tmp = out.join("timings.csv.tmp");
     let mut timings = BufWriter::new(io(fs::File::create(&timings_tmp), || {
@@ -598,7 +603,7 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
             norms,
         });
         batch.push(row);
-        if batch.len() >= 1024 {
+        if batch.len() >= PARQUET_BATCH_ROWS {
             parquet.write(&schema, &batch)?;
             batch.clear();
         }
