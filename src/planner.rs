@@ -553,6 +553,26 @@ struct HeadingFix<'a> {
     times: &'a [f64],
 }
 
+/// A [`HeadingFix`] with its end heading (the lane heading at the last converted sample) and
+/// its turn rate.
+struct FixLine<'a> {
+    fix: HeadingFix<'a>,
+    yaw_end: f64,
+    rate: f64,
+}
+
+impl FixLine<'_> {
+    /// The fixed heading at sample `k` [rad].
+    #[inline]
+    fn heading(&self, k: usize) -> f64 {
+        if k < self.fix.n_inside {
+            wrap_angle(self.fix.yaw_start + self.rate * self.fix.times[k])
+        } else {
+            self.yaw_end
+        }
+    }
+}
+
 /// Lane reference points (position, heading, left normal) along the longitudinal profiles of
 /// one lane, computed on demand sample by sample and shared by every candidate with that
 /// profile: the velocity-keeping end offsets share their s(t), so the spline is evaluated once
@@ -693,7 +713,7 @@ struct Samples<'a> {
     /// Samples inside the spline.
     m: usize,
     stationary: StationaryHeading,
-    fix: Option<(HeadingFix<'a>, f64, f64)>,
+    fix: Option<FixLine<'a>>,
     x: &'a mut [f64],
     y: &'a mut [f64],
     pos_known: &'a mut [bool],
@@ -785,13 +805,8 @@ impl Samples<'_> {
             (rx + self.d[j] * nx, ry + self.d[j] * ny)
         };
         let (x0, y0) = at(k);
-        if let Some((f, yaw_end, rate)) = &self.fix {
-            let heading = if k < f.n_inside {
-                wrap_angle(f.yaw_start + rate * f.times[k])
-            } else {
-                *yaw_end
-            };
-            let (sin, cos) = heading.sin_cos();
+        if let Some(line) = &self.fix {
+            let (sin, cos) = line.heading(k).sin_cos();
             return Some((x0, y0, cos, sin));
         }
         let (x1, y1) = at(k + 1);
@@ -820,13 +835,8 @@ impl Samples<'_> {
         }
         let hold_previous = self.stationary == StationaryHeading::HoldPrevious;
         for k in 0..m {
-            let a = if let Some((f, yaw_end, rate)) = &self.fix {
-                let heading = if k < f.n_inside {
-                    wrap_angle(f.yaw_start + rate * f.times[k])
-                } else {
-                    *yaw_end
-                };
-                let (sin, cos) = heading.sin_cos();
+            let a = if let Some(line) = &self.fix {
+                let (sin, cos) = line.heading(k).sin_cos();
                 Some((cos, sin))
             } else if k + 1 < m {
                 // A sample repeating the next one bit for bit has a published chord of exactly
@@ -895,12 +905,8 @@ impl Samples<'_> {
         if self.yaw_known[k] {
             return self.yaw[k];
         }
-        if let Some((f, yaw_end, rate)) = &self.fix {
-            let value = if k < f.n_inside {
-                wrap_angle(f.yaw_start + rate * f.times[k])
-            } else {
-                *yaw_end
-            };
+        if let Some(line) = &self.fix {
+            let value = line.heading(k);
             self.yaw[k] = value;
             self.yaw_known[k] = true;
             return value;
@@ -1014,7 +1020,7 @@ fn trace_candidate(
     if let Some(f) = fix {
         let yaw_end = wrap_angle(samples.ref_yaw(m - 1));
         let rate = wrap_angle(yaw_end - f.yaw_start) / f.horizon_s;
-        samples.fix = Some((f, yaw_end, rate));
+        samples.fix = Some(FixLine { fix: f, yaw_end, rate });
     }
     // Where the last rejected candidate collided, an approximate box (within ~1e-10 m of the
     // published one) that overlaps an obstacle's by more than the margin proves a collision

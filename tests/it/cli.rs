@@ -269,3 +269,63 @@ fn an_unwritable_output_folder_fails_before_any_work() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("creating output folder"), "{}", stderr(&o));
 }
+
+#[test]
+fn bench_prints_the_readme_figures_and_writes_them_as_json() {
+    // One timed run per episode and a 20-unit throughput run: checks the command, not the speed.
+    let json = temp_dir("bench").join("bench.json");
+    let o = run_cli(&[
+        "bench",
+        "--runs",
+        "1",
+        "--sweep-units",
+        "20",
+        "--skip-memory",
+        "--json",
+        json.to_str().expect("utf8"),
+    ]);
+    let out = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert_eq!(o.status.code(), Some(0), "{out}{}", stderr(&o));
+    for needle in [
+        "| noise-free `two_lanes` episode, `reference`, 1 thread |",
+        "| noise-free `paper_stop` episode, `clean`, 1 thread |",
+        "× the published 6.5–7.1 s",
+        "| the same on 2 threads |",
+    ] {
+        assert!(out.contains(needle), "missing {needle:?} in\n{out}");
+    }
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("json written")).expect("valid json");
+    let episodes = report["episodes"].as_array().expect("episodes");
+    assert_eq!(episodes.len(), 4);
+    assert_eq!(
+        episodes[0]["frames"], 145,
+        "the noise-free two_lanes episode reaches its goal in 145 frames"
+    );
+    assert!(episodes
+        .iter()
+        .all(|e| e["median_ms"].as_f64().is_some_and(|m| m > 0.0)));
+    assert_eq!(report["throughput"]["units"], 20);
+    assert!(report["throughput"]["scaling_2_threads"]
+        .as_f64()
+        .is_some_and(|r| r > 0.0));
+}
+
+#[test]
+fn bench_rejects_bad_flags_with_exit_code_2() {
+    for (args, needle) in [
+        (vec!["bench", "--runs", "0"], "--runs: must be in [1, 10000], got 0"),
+        (
+            vec!["bench", "--memory-episodes", "1234"],
+            "--memory-episodes: must be a multiple of 200",
+        ),
+        (
+            vec!["bench", "--skip-episodes", "--sweep", "sweeps/nope.toml"],
+            "sweeps/nope.toml",
+        ),
+    ] {
+        let o = run_cli(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+    }
+}
