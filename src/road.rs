@@ -72,23 +72,37 @@ impl Spline1d {
     /// Segment index for parameter `t`, or `None` outside [x_0, x_{n-1}] (or NaN).
     #[inline]
     fn segment(&self, t: f64) -> Option<(usize, f64)> {
-        let n = self.x.len();
-        let last = self.x[n - 1];
-        if t.is_nan() || t < self.x[0] || t > last {
-            return None;
-        }
-        let i = if (t - last).abs() < 1e-6 {
-            n - 2
-        } else {
-            self.x.partition_point(|&k| k <= t) - 1
-        };
-        Some((i, t - self.x[i]))
+        self.segment_by(t, |x| x.partition_point(|&k| k <= t) - 1)
     }
 
     /// [`Spline1d::segment`] found by walking from segment `*hint` (updated) instead of a binary
     /// search: the same segment, since the knots increase. Fast for nearby parameters.
     #[inline(always)]
     fn segment_near(&self, t: f64, hint: &mut usize) -> Option<(usize, f64)> {
+        let found = self.segment_by(t, |x| {
+            let n = x.len();
+            let mut i = (*hint).min(n - 1);
+            if x[i] <= t {
+                while i + 1 < n && x[i + 1] <= t {
+                    i += 1;
+                }
+            } else {
+                while i > 0 && x[i] > t {
+                    i -= 1;
+                }
+            }
+            i
+        });
+        if let Some((i, _)) = found {
+            *hint = i;
+        }
+        found
+    }
+
+    /// The range test and end rule of both look-ups; `largest_at_or_below` finds the largest i
+    /// with x_i <= t when x_0 <= t < x_{n-1}.
+    #[inline(always)]
+    fn segment_by(&self, t: f64, largest_at_or_below: impl FnOnce(&[f64]) -> usize) -> Option<(usize, f64)> {
         let n = self.x.len();
         let last = self.x[n - 1];
         if t.is_nan() || t < self.x[0] || t > last {
@@ -97,20 +111,8 @@ impl Spline1d {
         let i = if (t - last).abs() < 1e-6 {
             n - 2
         } else {
-            // The largest i with x_i <= t (x_0 <= t < x_{n-1} here).
-            let mut i = (*hint).min(n - 1);
-            if self.x[i] <= t {
-                while i + 1 < n && self.x[i + 1] <= t {
-                    i += 1;
-                }
-            } else {
-                while i > 0 && self.x[i] > t {
-                    i -= 1;
-                }
-            }
-            i
+            largest_at_or_below(&self.x)
         };
-        *hint = i;
         Some((i, t - self.x[i]))
     }
 
