@@ -503,10 +503,10 @@ pub struct FinalSummary {
     pub errors: u64,
 }
 
-/// Rows per Parquet row group of the episode table. polars' writer keeps ~130 KB of state per
-/// row group until the footer, while a batch costs ~2 KB per row: 4096 rows is near the
-/// smallest peak for 10^5 episodes (measured: 1024 rows 30.3 MiB, 4096 27.3, 16384 48.4).
-const PARQUET_BATCH_ROWS: usize = 4096;
+/// Rows per Parquet row group of the episode table. polars' writer keeps state for every row
+/// group until the footer, and a buffered row costs ~0.6 KB in column builders: finalising a
+/// 10^5-episode folder peaked at 23.9 MiB with 2048 rows, 22.1 with 4096 and 21.1 with 8192.
+const PARQUET_BATCH_ROWS: usize = 8192;
 
 /// Builds `episodes.*`, `cells.*` and `timings.csv` in `out` from the chunks of `sources` (one
 /// folder for a single run, one per shard for a merge), streaming units in order. Every unit
@@ -528,7 +528,6 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
     writeln!(episodes_csv, "{}", schema.header()).map_err(write_err)?;
     let parquet_tmp = out.join("episodes.parquet.tmp");
     let mut parquet = BatchedParquet::create(&parquet_tmp, &schema)?;
-    let mut batch: Vec<Vec<Value>> = Vec::with_capacity(PARQUET_BATCH_ROWS);
     // Streamed like the episode table, so that nothing held here grows with the episodes.
     let timings_tmp = out.join("timings.csv.tmp");
     let mut timings = BufWriter::new(io(fs::File::create(&timings_tmp), || {
@@ -602,10 +601,9 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
             terminal_radius: get_f(&row, cols.radius),
             norms,
         });
-        batch.push(row);
-        if batch.len() >= PARQUET_BATCH_ROWS {
-            parquet.write(&schema, &batch)?;
-            batch.clear();
+        parquet.push(&row);
+        if parquet.buffered() >= PARQUET_BATCH_ROWS {
+            parquet.flush(&schema)?;
         }
         if (unit + 1) % sweep.replicates == 0 {
             let params = sweep.cell(unit / sweep.replicates);
@@ -619,8 +617,7 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
             sources[i].display()
         ));
     }
-    parquet.write(&schema, &batch)?;
-    parquet.finish()?;
+    parquet.finish(&schema)?;
     episodes_csv.flush().map_err(write_err)?;
     drop(episodes_csv);
     io(fs::rename(&episodes_tmp, out.join("episodes.csv")), || {

@@ -1,7 +1,10 @@
 //! A small typed table, written as CSV (exact shortest round-trip floats, so that outputs are
 //! byte-identical across runs) and as Parquet through polars (the only user of polars).
 
-use polars::prelude::{Column, DataFrame, NamedFrom, ParquetWriter, PolarsError, Series, StatisticsOptions};
+use polars::prelude::{
+    BooleanChunkedBuilder, ChunkedBuilder, Column, DataFrame, Float64Type, IntoSeries, NamedFrom, ParquetWriter,
+    PolarsError, PrimitiveChunkedBuilder, Series, StatisticsOptions, StringChunkedBuilder, UInt64Type,
+};
 use std::io::Write;
 
 /// Column types.
@@ -168,18 +171,44 @@ pub fn write_parquet(path: &std::path::Path, schema: &Schema, rows: &[Vec<Value>
 }
 
 /// A Parquet file written in batches, so that memory does not grow with the number of rows.
+/// Rows are appended straight into typed column builders (8 bytes a number instead of a
+/// 32-byte [`Value`] and a second copy when the batch is converted), and each batch becomes one
+/// row group.
 pub struct BatchedParquet {
     writer: Option<polars::io::parquet::write::BatchedWriter<std::fs::File>>,
     path: std::path::PathBuf,
+    columns: Vec<ColumnBuilder>,
+    rows: usize,
+}
+
+enum ColumnBuilder {
+    U64(PrimitiveChunkedBuilder<UInt64Type>),
+    F64(PrimitiveChunkedBuilder<Float64Type>),
+    Bool(BooleanChunkedBuilder),
+    Str(StringChunkedBuilder),
+}
+
+fn column_builders(schema: &Schema) -> Vec<ColumnBuilder> {
+    schema
+        .columns
+        .iter()
+        .map(|(name, kind)| {
+            let name = name.as_str().into();
+            match kind {
+                Kind::U64 => ColumnBuilder::U64(PrimitiveChunkedBuilder::new(name, 1024)),
+                Kind::F64 => ColumnBuilder::F64(PrimitiveChunkedBuilder::new(name, 1024)),
+                Kind::Bool => ColumnBuilder::Bool(BooleanChunkedBuilder::new(name, 1024)),
+                Kind::Str => ColumnBuilder::Str(StringChunkedBuilder::new(name, 1024)),
+            }
+        })
+        .collect()
 }
 
 impl BatchedParquet {
     pub fn create(path: &std::path::Path, schema: &Schema) -> Result<Self, String> {
         let empty = data_frame(schema, &[]).map_err(|e| e.to_string())?;
         let file = std::fs::File::create(path).map_err(|e| format!("creating {}: {e}", path.display()))?;
-        // No column statistics: the writer keeps every row group's metadata until the footer,
-        // and min/max statistics for ~70 columns per 1024-row group made that the one part of a
-        // sweep's memory that grew with the number of episodes.
+        // No column statistics, one encoder thread: less state held until the footer.
         let writer = ParquetWriter::new(file)
             .with_statistics(StatisticsOptions {
                 min_value: false,
@@ -193,20 +222,58 @@ impl BatchedParquet {
         Ok(BatchedParquet {
             writer: Some(writer),
             path: path.to_path_buf(),
+            columns: column_builders(schema),
+            rows: 0,
         })
     }
 
-    pub fn write(&mut self, schema: &Schema, rows: &[Vec<Value>]) -> Result<(), String> {
-        if rows.is_empty() {
+    /// Appends one row (typed as the schema says; anything else is stored as null, as
+    /// [`data_frame`] does).
+    pub fn push(&mut self, row: &[Value]) {
+        for (builder, value) in self.columns.iter_mut().zip(row) {
+            match (builder, value) {
+                (ColumnBuilder::U64(b), Value::U64(x)) => b.append_value(*x),
+                (ColumnBuilder::U64(b), _) => b.append_null(),
+                (ColumnBuilder::F64(b), Value::F64(x)) => b.append_value(*x),
+                (ColumnBuilder::F64(b), _) => b.append_null(),
+                (ColumnBuilder::Bool(b), Value::Bool(x)) => b.append_value(*x),
+                (ColumnBuilder::Bool(b), _) => b.append_null(),
+                (ColumnBuilder::Str(b), Value::Str(x)) => b.append_value(x),
+                (ColumnBuilder::Str(b), _) => b.append_null(),
+            }
+        }
+        self.rows += 1;
+    }
+
+    /// Rows appended since the last row group was written.
+    pub fn buffered(&self) -> usize {
+        self.rows
+    }
+
+    /// Writes the buffered rows as one row group.
+    pub fn flush(&mut self, schema: &Schema) -> Result<(), String> {
+        if self.rows == 0 {
             return Ok(());
         }
-        let df = data_frame(schema, rows).map_err(|e| e.to_string())?;
+        let done = std::mem::replace(&mut self.columns, column_builders(schema));
+        self.rows = 0;
+        let cols: Vec<Column> = done
+            .into_iter()
+            .map(|b| match b {
+                ColumnBuilder::U64(b) => b.finish().into_series().into(),
+                ColumnBuilder::F64(b) => b.finish().into_series().into(),
+                ColumnBuilder::Bool(b) => b.finish().into_series().into(),
+                ColumnBuilder::Str(b) => b.finish().into_series().into(),
+            })
+            .collect();
+        let df = DataFrame::new(cols).map_err(|e| e.to_string())?;
         let w = self.writer.as_mut().ok_or("writer already finished")?;
         w.write_batch(&df)
             .map_err(|e| format!("writing {}: {e}", self.path.display()))
     }
 
-    pub fn finish(mut self) -> Result<(), String> {
+    pub fn finish(mut self, schema: &Schema) -> Result<(), String> {
+        self.flush(schema)?;
         if let Some(w) = self.writer.take() {
             w.finish()
                 .map_err(|e| format!("finishing {}: {e}", self.path.display()))?;
@@ -224,4 +291,51 @@ pub fn write_csv(path: &std::path::Path, schema: &Schema, rows: &[Vec<Value>]) -
         writeln!(out, "{}", row_csv(r)).map_err(|e| e.to_string())?;
     }
     out.flush().map_err(|e| format!("writing {}: {e}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use polars::prelude::{ParquetReader, SerReader};
+
+    #[test]
+    fn batched_parquet_holds_the_rows_as_one_data_frame_would() {
+        let mut schema = Schema::default();
+        for (name, kind) in [("u", Kind::U64), ("f", Kind::F64), ("b", Kind::Bool), ("s", Kind::Str)] {
+            schema.push(name, kind);
+        }
+        let rows: Vec<Vec<Value>> = (0..10u64)
+            .map(|i| {
+                vec![
+                    if i % 3 == 0 { Value::Null } else { Value::U64(i) },
+                    Value::f(if i % 4 == 0 { f64::NAN } else { i as f64 / 3.0 }),
+                    if i % 5 == 0 {
+                        Value::Null
+                    } else {
+                        Value::Bool(i % 2 == 0)
+                    },
+                    if i % 7 == 0 {
+                        Value::Null
+                    } else {
+                        Value::Str(format!("r{i}"))
+                    },
+                ]
+            })
+            .collect();
+        let path = std::env::temp_dir().join(format!("driftsweep-batched-{}.parquet", std::process::id()));
+        let mut writer = BatchedParquet::create(&path, &schema).expect("create");
+        for (i, row) in rows.iter().enumerate() {
+            writer.push(row);
+            if i == 3 {
+                writer.flush(&schema).expect("a first row group");
+            }
+        }
+        writer.finish(&schema).expect("finish");
+        let read = ParquetReader::new(std::fs::File::open(&path).expect("open"))
+            .finish()
+            .expect("read");
+        std::fs::remove_file(&path).ok();
+        let expected = data_frame(&schema, &rows).expect("frame");
+        assert!(read.equals_missing(&expected), "{read}\nvs\n{expected}");
+    }
 }
