@@ -13,6 +13,7 @@ use super::sweep::load_sweep_text;
 use super::{bad, runtime, Failure};
 use anyhow::{anyhow, Context};
 use driftsweep::episode::{run, EpisodeConfig, EpisodeSeed};
+use driftsweep::metrics::quantile_sorted;
 use driftsweep::profile::Profile;
 use driftsweep::scene::Scene;
 use driftsweep::sensors::SensorModel;
@@ -115,14 +116,10 @@ fn machine() -> serde_json::Value {
     json!({ "cpu": cpu, "cores": cores, "version": env!("CARGO_PKG_VERSION"), "commit": env!("DRIFTSWEEP_GIT_COMMIT") })
 }
 
+/// The median (sorts `values`).
 fn median(values: &mut [f64]) -> f64 {
     values.sort_by(f64::total_cmp);
-    let n = values.len();
-    if n % 2 == 1 {
-        values[n / 2]
-    } else {
-        0.5 * (values[n / 2 - 1] + values[n / 2])
-    }
+    quantile_sorted(values, 0.5)
 }
 
 fn episodes(runs: usize, table: &mut Vec<String>) -> Result<serde_json::Value, Failure> {
@@ -148,11 +145,8 @@ fn episodes(runs: usize, table: &mut Vec<String>) -> Result<serde_json::Value, F
             for _ in 0..runs {
                 ms.push(once()?.0);
             }
-            let (lo, hi) = (
-                ms.iter().copied().fold(f64::INFINITY, f64::min),
-                ms.iter().copied().fold(0.0, f64::max),
-            );
             let med = median(&mut ms);
+            let (lo, hi) = (ms[0], ms[ms.len() - 1]);
             let ratio = (PUBLISHED_EPISODE_S.0 * 1e3 / med, PUBLISHED_EPISODE_S.1 * 1e3 / med);
             println!(
                 "episode {name} {profile_name}: {frames} frames, median {med:.1} ms (min {lo:.1}, max {hi:.1}, {runs} runs): {:.0}-{:.0}x the published {}-{} s",
