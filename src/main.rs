@@ -1,6 +1,6 @@
 //! The `driftsweep` command line: argument parsing, file IO, progress, printing and exit codes.
-//! Everything else lives in the library. Exit codes: 0 success, 1 runtime failure (or a FAIL /
-//! regression verdict), 2 bad input, 3 an INCONCLUSIVE verdict.
+//! Everything else lives in the library. Exit codes (`EXIT_CODES`): 0 success or PASS, 1 a FAIL /
+//! regression verdict, 2 bad input, 3 an INCONCLUSIVE verdict, 4 a runtime failure.
 
 mod cli;
 
@@ -10,11 +10,20 @@ use driftsweep::episode::DEFAULT_FRAME_LIMIT;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+/// The exit codes of every command, printed by `--help`.
+const EXIT_CODES: &str = "Exit codes:
+  0  success (validate: PASS; compare/trend: no significant change)
+  1  a verdict: validate FAIL, compare/trend found a significant change
+  2  bad input (a file, key or flag out of range; named in the message)
+  3  validate INCONCLUSIVE (the episode budget ran out)
+  4  runtime failure (I/O error, full disk, results folder locked by another run)";
+
 #[derive(Parser, Debug)]
 #[command(
     name = "driftsweep",
     version,
-    about = "Monte-Carlo stability sweeps of local Frenet planning without absolute localization"
+    about = "Monte-Carlo stability sweeps of local Frenet planning without absolute localization",
+    after_help = EXIT_CODES
 )]
 struct Cli {
     #[command(subcommand)]
@@ -34,11 +43,11 @@ enum Command {
     /// Draw the heatmaps and write limits.json and report.md of a results folder.
     Report(cli::sweep::ReportArgs),
     /// Validate a sensor spec: PASS (exit 0), FAIL (1) or INCONCLUSIVE (3).
-    Validate(cli::analysis::ValidateArgs),
+    Validate(cli::validate::ValidateArgs),
     /// List the cells whose failure rate changed significantly between two runs (exit 1 if any).
-    Compare(cli::analysis::CompareArgs),
+    Compare(cli::compare::CompareArgs),
     /// Refine one stability limit adaptively (bisection with sequential tests).
-    Limit(cli::analysis::LimitArgs),
+    Limit(cli::validate::LimitArgs),
     /// Measure the performance figures of the README: episode times, sweep throughput on 1 and
     /// 2 threads, peak memory of a 10^3- and a 10^5-episode sweep.
     Bench(cli::bench::BenchArgs),
@@ -114,20 +123,20 @@ fn main() -> ExitCode {
         Command::Merge(args) => cli::sweep::merge(args),
         Command::Replay(args) => cli::sweep::replay(args),
         Command::Report(args) => cli::sweep::report(args),
-        Command::Validate(args) => cli::analysis::validate(args),
-        Command::Compare(args) => cli::analysis::compare(args),
-        Command::Limit(args) => cli::analysis::limit(args),
+        Command::Validate(args) => cli::validate::validate(args),
+        Command::Compare(args) => cli::compare::compare(args),
+        Command::Limit(args) => cli::validate::limit(args),
         Command::Bench(args) => cli::bench::bench(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure::BadInput(e)) => {
-            eprintln!("error: {e:#}");
+            crate::errln!("error: {e:#}");
             ExitCode::from(2)
         }
         Err(Failure::Runtime(e)) => {
-            eprintln!("error: {e:#}");
-            ExitCode::from(1)
+            crate::errln!("error: {e:#}");
+            ExitCode::from(4)
         }
         Err(Failure::Verdict(code)) => ExitCode::from(code),
     }

@@ -91,13 +91,13 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
     if !args.skip_memory {
         report["memory"] = memory(args.memory_episodes, args.memory_frames, &mut table)?;
     }
-    println!("\n{}", table.join("\n"));
+    crate::outln!("\n{}", table.join("\n"));
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&report).map_err(runtime)?;
         super::write_atomic(path, text.as_bytes())
             .with_context(|| format!("writing {}", path.display()))
             .map_err(runtime)?;
-        println!("wrote {}", path.display());
+        crate::outln!("wrote {}", path.display());
     }
     Ok(())
 }
@@ -148,7 +148,7 @@ fn episodes(runs: usize, table: &mut Vec<String>) -> Result<serde_json::Value, F
             let med = median(&mut ms);
             let (lo, hi) = (ms[0], ms[ms.len() - 1]);
             let ratio = (PUBLISHED_EPISODE_S.0 * 1e3 / med, PUBLISHED_EPISODE_S.1 * 1e3 / med);
-            println!(
+            crate::outln!(
                 "episode {name} {profile_name}: {frames} frames, median {med:.1} ms (min {lo:.1}, max {hi:.1}, {runs} runs): {:.0}-{:.0}x the published {}-{} s",
                 ratio.0, ratio.1, PUBLISHED_EPISODE_S.0, PUBLISHED_EPISODE_S.1
             );
@@ -190,7 +190,7 @@ fn throughput(file: &Path, wanted: u64, table: &mut Vec<String>) -> Result<serde
             let results = run_units(sweep, &units, &pool);
             let s = started.elapsed().as_secs_f64();
             let errors = results.iter().filter(|r| r.error.is_some()).count();
-            println!(
+            crate::outln!(
                 "throughput round {}: {} units of {} on {threads} thread(s): {s:.1} s ({:.2} episodes/s, {errors} error rows)",
                 round + 1,
                 units.len(),
@@ -283,7 +283,7 @@ fn memory(large: u64, frames: u64, table: &mut Vec<String>) -> Result<serde_json
             let peak = manifest["peak_rss_mib"]
                 .as_f64()
                 .ok_or_else(|| anyhow!("{} has no peak_rss_mib (not Linux?)", manifest_path.display()))?;
-            println!(
+            crate::outln!(
                 "memory: {episodes} episodes ({frames} frames each, 2 threads): peak RSS {peak:.1} MiB, {wall:.1} s"
             );
             measured.push((episodes, peak, wall));

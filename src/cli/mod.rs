@@ -1,9 +1,29 @@
 //! Subcommands of the binary and the helpers they share.
 
-pub mod analysis;
+/// `println!` that never fails: a closed stdout (a pipe whose reader went away, a dropped ssh
+/// session) is ignored, so that output can never stop the work (issue 10).
+#[macro_export]
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
+/// `eprintln!` that never fails (see `outln!`).
+#[macro_export]
+macro_rules! errln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
+
 pub mod bench;
+pub mod compare;
 pub mod run;
 pub mod sweep;
+pub mod validate;
 
 use anyhow::{anyhow, Result};
 use std::path::Path;
@@ -12,7 +32,8 @@ use std::path::Path;
 pub enum Failure {
     /// Exit code 2.
     BadInput(anyhow::Error),
-    /// Exit code 1.
+    /// Exit code 4: the work could not be done (I/O, a full disk, a lost lock), distinct from
+    /// every verdict.
     Runtime(anyhow::Error),
     /// A verdict that is not success, already reported (exit code 1 for FAIL / a regression,
     /// 3 for INCONCLUSIVE).
@@ -101,7 +122,7 @@ pub fn render(
 ) -> Result<(), Failure> {
     let r = driftsweep::render::render_episode(out, ep, road, mode, name).map_err(|e| runtime(anyhow!(e)))?;
     let files: Vec<String> = r.files.iter().map(|f| f.display().to_string()).collect();
-    println!(
+    crate::outln!(
         "Rendered {} frames into {}/frames/{{world,ego}}: {}.",
         ep.records.len(),
         out.display(),

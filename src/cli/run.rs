@@ -130,7 +130,7 @@ pub fn run(args: crate::RunArgs) -> Result<(), Failure> {
         .first()
         .map(|r| format!("{} lane {}", r.mode.label(), r.lane_id))
         .unwrap_or_else(|| "no plan".into());
-    println!(
+    crate::outln!(
         "{} ({} profile, {} planning, {} estimator; speed offset {} m/s, σ {} m/s; yaw-rate offset {} rad/s = {:.3} deg/s, σ {} rad/s; seed {}): \
          outcome {} after {} frames ({:.1} s). Started {}{}{}. Min gap {} m, max road departure {:.3} m, \
          max |ε| = ({:.4} m, {:.4} m, {:.5} rad). Wrote {} and {}.",

@@ -209,7 +209,7 @@ impl Progress {
                     } else {
                         f64::NAN
                     };
-                    eprintln!(
+                    crate::errln!(
                         "progress: {}/{} units ({:.0}%), {:.1} episodes/s, ETA {:.0} s, failures so far {}",
                         self.done,
                         self.total,
@@ -318,7 +318,7 @@ pub fn sweep(args: SweepArgs) -> Result<(), Failure> {
             && old["shard"]["index"].as_u64() == Some(shard.index)
             && old["shard"]["count"].as_u64() == Some(shard.count);
         if same_and_complete && !args.resume {
-            eprintln!(
+            crate::errln!(
                 "{} already holds this sweep, complete: rebuilding its tables and report",
                 out.display()
             );
@@ -359,14 +359,14 @@ pub fn sweep(args: SweepArgs) -> Result<(), Failure> {
         &manifest(&loaded, shard, threads, &started, "running", done_units),
     )?;
     if !done.is_empty() {
-        eprintln!(
+        crate::errln!(
             "resuming {}: {} of {} chunks already done",
             out.display(),
             done.len(),
             chunks
         );
     }
-    eprintln!(
+    crate::errln!(
         "{}: {} cells × {} replicates = {} units{} on {} threads → {}",
         sweep.name,
         sweep.cells(),
@@ -400,7 +400,7 @@ pub fn sweep(args: SweepArgs) -> Result<(), Failure> {
         &manifest(&loaded, shard, threads, &started, "complete", units_done),
     )?;
     if shard.count > 1 {
-        println!(
+        crate::outln!(
             "{}: shard {}/{} done ({} units in {:.1} s). Merge all shards with: driftsweep merge <shard folders> --out results/{}",
             sweep.name, shard.index, shard.count, units_in_shard, elapsed, sweep.name
         );
@@ -432,7 +432,7 @@ pub fn sweep(args: SweepArgs) -> Result<(), Failure> {
         Some(mib) => format!("{timing}, peak memory {mib:.1} MiB"),
         None => timing,
     };
-    println!(
+    crate::outln!(
         "{}: {} units in {} cells, {} failures ({:.1}%), {} errors; {timing}. Wrote {}/episodes.{{csv,parquet}}, cells.{{csv,parquet}}, manifest.json, report.md, limits.json and {} heatmaps.",
         sweep.name,
         summary.units,
@@ -498,7 +498,7 @@ pub fn merge(args: MergeArgs) -> Result<(), Failure> {
     m["finished"] = json!(now_rfc3339());
     write_json(&out.join(MANIFEST), &m)?;
     write_report(&out)?;
-    println!(
+    crate::outln!(
         "{}: merged {} shards: {} units in {} cells, {} failures, {} errors. Wrote {}/episodes.{{csv,parquet}}, cells.{{csv,parquet}}.",
         sweep.name,
         count,
@@ -570,7 +570,7 @@ pub fn replay(args: ReplayArgs) -> Result<(), Failure> {
         Some(_) => "DIFFERENT from the stored row",
         None => "no stored row to compare (episodes.csv not found)",
     };
-    println!(
+    crate::outln!(
         "unit {} (cell {cell}, replicate {replicate}, scene {}): outcome {} after {} frames; {verdict}. Wrote {}/trace.csv, summary.json, row.csv.",
         args.unit,
         scene.name,
@@ -615,7 +615,7 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
 
 pub fn report(args: ReportArgs) -> Result<(), Failure> {
     let images = write_report(&args.dir)?;
-    println!(
+    crate::outln!(
         "wrote {} heatmaps (PNG and SVG) to {}, limits.json and report.md",
         images.len(),
         args.dir.join("heatmaps").display()

@@ -1,11 +1,11 @@
-//! `driftsweep validate` (sensor-spec validation) and `driftsweep compare` (nightly regression
-//! check), on top of the sweep runner and its seeding.
+//! `driftsweep validate` (sensor-spec validation) and `driftsweep limit` (adaptive limit
+//! search), on top of the sweep runner and its seeding.
 
 use super::sweep::{write_json, LoadedSweep};
 use super::{bad, runtime, Failure};
 use anyhow::{anyhow, Context};
-use driftsweep::results::run_dir::{create_run_dir_guard, read_cells, MANIFEST};
-use driftsweep::stats::{fisher_exact, halton, holm, sequential_point_test, zero_failure_sample_size, PointVerdict};
+use driftsweep::results::run_dir::{create_run_dir_guard, MANIFEST};
+use driftsweep::stats::{halton, sequential_point_test, zero_failure_sample_size, PointVerdict};
 use driftsweep::sweep::{run_units, thread_pool, AxisKind, Sweep};
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -33,17 +33,6 @@ pub struct ValidateArgs {
     /// Test only this scene of the spec (its file name without .json).
     #[arg(long)]
     scene: Option<String>,
-}
-
-#[derive(clap::Args, Debug)]
-pub struct CompareArgs {
-    /// The earlier results folder.
-    old: PathBuf,
-    /// The later results folder (same sweep grid).
-    new: PathBuf,
-    /// Family-wise false-alarm rate (Holm-corrected Fisher exact tests).
-    #[arg(long, default_value_t = 0.05)]
-    alpha: f64,
 }
 
 const SPEC_KEYS: &[&str] = &[
@@ -300,7 +289,7 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
         .unwrap_or_else(|| PathBuf::from("results").join(format!("validate-{}", spec.name)));
     create_run_dir_guard(&out).map_err(|e| bad(anyhow!(e)))?;
     let pool = thread_pool(args.threads).map_err(|e| runtime(anyhow!(e)))?;
-    eprintln!(
+    crate::errln!(
         "{}: {} points × {} scenes, Bonferroni α = {:.2e}, up to {cap} episodes per point in batches of {}",
         spec.name,
         points.len(),
@@ -348,9 +337,14 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
                 .zip(values)
                 .map(|((k, _), v)| json!({"axis": k.name(), "value": v}))
                 .collect();
-            eprintln!(
+            crate::errln!(
                 "  {scene} {kind} {:?}: {:?} after {} episodes ({} failures, one-sided CP [{:.3}, {:.3}])",
-                values, result.verdict, result.n, result.failures, result.lower, result.upper
+                values,
+                result.verdict,
+                result.n,
+                result.failures,
+                result.lower,
+                result.upper
             );
             results.push(json!({
                 "scene": scene, "kind": kind, "parameters": params, "verdict": format!("{:?}", result.verdict).to_uppercase(),
@@ -393,7 +387,7 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
         });
     }
     write_json(&out.join("validate.json"), &report)?;
-    println!(
+    crate::outln!(
         "{}: {verdict} ({} points, {episodes} episodes; failure rate <= {} at {:.0} % confidence, Bonferroni-corrected). Wrote {}.{}",
         spec.name,
         results.len(),
@@ -406,89 +400,6 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
         "PASS" => Ok(()),
         "FAIL" => Err(Failure::Verdict(1)),
         _ => Err(Failure::Verdict(3)),
-    }
-}
-
-pub fn compare(args: CompareArgs) -> Result<(), Failure> {
-    if !(args.alpha > 0.0 && args.alpha < 1.0) {
-        return Err(bad(anyhow!("--alpha: must be in (0, 1), got {}", args.alpha)));
-    }
-    let (old_sweep, old) = read_cells(&args.old).map_err(|e| bad(anyhow!(e)))?;
-    let (new_sweep, new) = read_cells(&args.new).map_err(|e| bad(anyhow!(e)))?;
-    if old.rows.len() != new.rows.len() {
-        return Err(bad(anyhow!(
-            "{} has {} cells, {} has {}: compare runs of the same grid",
-            args.old.display(),
-            old.rows.len(),
-            args.new.display(),
-            new.rows.len()
-        )));
-    }
-    let axes_old: Vec<&str> = old_sweep.axes.iter().map(|a| a.kind.name()).collect();
-    let axes_new: Vec<&str> = new_sweep.axes.iter().map(|a| a.kind.name()).collect();
-    if axes_old != axes_new {
-        return Err(bad(anyhow!("the axes differ: {axes_old:?} vs {axes_new:?}")));
-    }
-    let failures = |t: &driftsweep::results::run_dir::TableData, i: usize| {
-        let f = t.f64(i, "n_collision") + t.f64(i, "n_off_road") + t.f64(i, "n_planner_starved");
-        (f as u64, (t.f64(i, "n") - t.f64(i, "n_error")) as u64)
-    };
-    let mut p_values = Vec::new();
-    for i in 0..old.rows.len() {
-        if old.str(i, "scene") != new.str(i, "scene") {
-            return Err(bad(anyhow!(
-                "cell {i}: scene {} vs {}",
-                old.str(i, "scene"),
-                new.str(i, "scene")
-            )));
-        }
-        let (a, n1) = failures(&old, i);
-        let (b, n2) = failures(&new, i);
-        p_values.push(fisher_exact(a, n1, b, n2));
-    }
-    let significant = holm(&p_values, args.alpha);
-    let mut changed = Vec::new();
-    for (i, &sig) in significant.iter().enumerate() {
-        if !sig {
-            continue;
-        }
-        let label: Vec<String> = old_sweep
-            .axes
-            .iter()
-            .map(|a| format!("{}={}", a.kind.name(), new.f64(i, a.kind.name())))
-            .collect();
-        let (a, n1) = failures(&old, i);
-        let (b, n2) = failures(&new, i);
-        println!(
-            "cell {i} ({}, {}): failure rate {:.3} ({a}/{n1}) -> {:.3} ({b}/{n2}), Fisher p = {:.2e}",
-            new.str(i, "scene"),
-            label.join(", "),
-            a as f64 / n1.max(1) as f64,
-            b as f64 / n2.max(1) as f64,
-            p_values[i]
-        );
-        changed.push(
-            json!({"cell": i, "scene": new.str(i, "scene"), "old": [a, n1], "new": [b, n2], "p_value": p_values[i]}),
-        );
-    }
-    let out = json!({"old": args.old.display().to_string(), "new": args.new.display().to_string(), "alpha": args.alpha, "correction": "holm", "cells": p_values.len(), "changed": changed});
-    write_json(&args.new.join("compare.json"), &out)?;
-    if changed.is_empty() {
-        println!(
-            "no cell's failure rate changed significantly ({} cells, Holm-corrected Fisher exact tests at α = {})",
-            p_values.len(),
-            args.alpha
-        );
-        Ok(())
-    } else {
-        println!(
-            "{} of {} cells changed significantly (Holm-corrected at α = {}); wrote {}",
-            changed.len(),
-            p_values.len(),
-            args.alpha,
-            args.new.join("compare.json").display()
-        );
-        Err(Failure::Verdict(1))
     }
 }
 
@@ -610,7 +521,7 @@ pub fn limit(args: LimitArgs) -> Result<(), Failure> {
                 sprt.update(r.metrics.outcome.is_failure());
             }
         }
-        eprintln!(
+        crate::errln!(
             "  {} = {v:.5}: {:?} after {} episodes ({} failures)",
             args.axis,
             sprt.decision(),
@@ -639,7 +550,7 @@ pub fn limit(args: LimitArgs) -> Result<(), Failure> {
         "method": "bisection; each decision is Wald's SPRT of p_max/2 against 2 p_max on batches of episodes",
     });
     write_json(&out.join("limit.json"), &report)?;
-    println!(
+    crate::outln!(
         "{scene_name}: the {} limit (failure rate crossing {}) lies in [{:.5}, {:.5}] after {} decisions and {} episodes. Wrote {}.",
         args.axis,
         args.p_max,
