@@ -73,6 +73,11 @@ pub enum Outcome {
     Collision,
     OffRoad,
     PlannerStarved,
+    /// The selected path's next state is undefined (0/0): a following path with a single
+    /// sample after its start, which the published planner accepts once every other path
+    /// collides (issue 10). A planner failure, counted as a failure; the `clean` profile's
+    /// `guard_short_horizons` switch removes it.
+    DegeneratePlan,
     Goal,
     Completed,
     /// Non-finite state or a panic: recorded, never lost.
@@ -80,10 +85,11 @@ pub enum Outcome {
 }
 
 impl Outcome {
-    pub const ALL: [Outcome; 6] = [
+    pub const ALL: [Outcome; 7] = [
         Outcome::Collision,
         Outcome::OffRoad,
         Outcome::PlannerStarved,
+        Outcome::DegeneratePlan,
         Outcome::Goal,
         Outcome::Completed,
         Outcome::Error,
@@ -94,15 +100,20 @@ impl Outcome {
             Outcome::Collision => "collision",
             Outcome::OffRoad => "off_road",
             Outcome::PlannerStarved => "planner_starved",
+            Outcome::DegeneratePlan => "degenerate_plan",
             Outcome::Goal => "goal",
             Outcome::Completed => "completed",
             Outcome::Error => "error",
         }
     }
 
-    /// Collision, off-road and planner-starved count as failures.
+    /// Collision, off-road, planner-starved and a degenerate plan count as failures. The one
+    /// definition of failure: episodes, statistics and reports all call this.
     pub fn is_failure(self) -> bool {
-        matches!(self, Outcome::Collision | Outcome::OffRoad | Outcome::PlannerStarved)
+        matches!(
+            self,
+            Outcome::Collision | Outcome::OffRoad | Outcome::PlannerStarved | Outcome::DegeneratePlan
+        )
     }
 }
 
@@ -436,7 +447,19 @@ pub fn run(
             .as_ref()
             .expect("select_across_lanes returns a lane with a path");
         let (s_ref, d_ref) = road.reference_frenet(truth.pose.x, truth.pose.y);
-        let planned_next = next_planned_state(best, &local_splines[best_index], dt);
+        let planned_next = next_planned_state(best, &local_splines[best_index], dt, sw.guard_short_horizons);
+        if !(planned_next.pose.is_finite()
+            && [
+                planned_next.twist.vx,
+                planned_next.twist.vy,
+                planned_next.twist.yaw_rate,
+            ]
+            .iter()
+            .all(|v| v.is_finite()))
+        {
+            end = Some(Outcome::DegeneratePlan);
+            break;
+        }
         records.push(FrameRecord {
             frame,
             t,

@@ -494,6 +494,7 @@ impl<'a> Builder<'a> {
         let h = &self.profile.hyper;
         let n = self.times.t.len();
         let n_in = self.times.inside(horizon_s);
+        let poly_raw = poly;
         let poly = poly.prepared();
         let [value, first, second, third] = out.push_zeroed();
         fill_inside(&poly, &self.times.powers[..n_in], [value, first, second, third]);
@@ -506,8 +507,14 @@ impl<'a> Builder<'a> {
                 first[n_in..].fill(end_speed);
             }
         }
-        let ok_speed = !first.iter().fold(false, |x, &v| x | self.max_speed.exceeded_by(v));
-        let ok_accel = !second.iter().fold(false, |x, &v| x | self.max_accel.exceeded_by(v));
+        let mut ok_speed = !first.iter().fold(false, |x, &v| x | self.max_speed.exceeded_by(v));
+        let mut ok_accel = !second.iter().fold(false, |x, &v| x | self.max_accel.exceeded_by(v));
+        if self.profile.switches.guard_short_horizons && (ok_speed || ok_accel) {
+            // Between samples too: the polynomial's own extremes inside the horizon.
+            let (v_max, a_max) = poly_raw.abs_max_first_second(horizon_s);
+            ok_speed &= !self.max_speed.exceeded_by(v_max);
+            ok_accel &= !self.max_accel.exceeded_by(a_max);
+        }
         let (c_sdd, c_sddd) = (abs_sum(&second[..n_in]), abs_sum(&third[..n_in]));
         let c_eff = 100.0 / (value[n - 1] - value[0]).max(10.0);
         let end_error = match hold {
@@ -1235,6 +1242,10 @@ pub fn plan_lane_with(
             let t_lo = (t_mid - FOLLOW_T_HALF_WINDOW_S).max(FOLLOW_T_STEP_S);
             let t_hi = t_mid + FOLLOW_T_HALF_WINDOW_S;
             for t_f in inclusive_range(t_lo, t_hi, FOLLOW_T_STEP_S, 1e-6) {
+                if profile.switches.guard_short_horizons && t_f < 2.0 * profile.hyper.dt - 1e-9 {
+                    // At least two samples after the start (issue 10).
+                    continue;
+                }
                 // Every following candidate ends at d = 0, so its lateral profile depends on T_lat
                 // alone; horizons beyond 5 s all share T_lat = 5 s.
                 let t_lat = t_f.min(TRAJECTORY_LENGTH_S);
@@ -1552,11 +1563,18 @@ pub fn select_across_lanes(plans: &[LanePlan]) -> Option<usize> {
 
 /// The next planned state: the path at index 1 (t = dt) as a Cartesian state in the planning
 /// frame, with the short-path patch for stopping and creeping (planner-spec 7.3).
-pub fn next_planned_state(path: &Path, spline: &Spline2d, dt: f64) -> CartesianState {
+/// With `guard_zero_speed` (the `guard_short_horizons` switch) a path standing still at
+/// index 1 gets heading rate 0 instead of the published 0/0 = NaN.
+pub fn next_planned_state(path: &Path, spline: &Spline2d, dt: f64, guard_zero_speed: bool) -> CartesianState {
     let i = 1.min(path.s.len() - 1);
     let (sd, dd, sdd, ddd) = (path.s_d[i], path.d_d[i], path.s_dd[i], path.d_dd[i]);
     let yaw_f = wrap_angle(dd.atan2(sd));
-    let yaw_f_d = (sd * ddd - dd * sdd) / (sd * sd + dd * dd);
+    let speed_sq = sd * sd + dd * dd;
+    let yaw_f_d = if guard_zero_speed && speed_sq == 0.0 {
+        0.0
+    } else {
+        (sd * ddd - dd * sdd) / speed_sq
+    };
     let f = FrenetState {
         s: path.s[i],
         d: path.d[i],

@@ -63,6 +63,80 @@ impl Poly5 {
     }
 }
 
+impl Poly5 {
+    /// The largest |first derivative| and |second derivative| over [0, `horizon_s`], found
+    /// analytically (endpoints and interior stationary points), not only at samples. Used to
+    /// check kinematic limits between samples (issue 10: a one-sample path passed them all).
+    pub fn abs_max_first_second(&self, horizon_s: f64) -> (f64, f64) {
+        let [_, c1, c2, c3, c4, c5] = self.c;
+        // v(t) = c1 + 2c2 t + 3c3 t² + 4c4 t³ + 5c5 t⁴; a(t) = v'(t); j(t) = a'(t).
+        let v = [c1, 2.0 * c2, 3.0 * c3, 4.0 * c4, 5.0 * c5];
+        let a = [2.0 * c2, 6.0 * c3, 12.0 * c4, 20.0 * c5];
+        let j = [6.0 * c3, 24.0 * c4, 60.0 * c5];
+        let horizon = horizon_s.max(0.0);
+        // Stationary points of a: roots of the quadratic j.
+        let mut a_points = vec![0.0, horizon];
+        a_points.extend(quadratic_roots(j).into_iter().filter(|&t| t > 0.0 && t < horizon));
+        let a_max = a_points.iter().map(|&t| horner(&a, t).abs()).fold(0.0, f64::max);
+        // Stationary points of v: roots of the cubic a, bracketed between the stationary
+        // points of a (a is monotone between them) and refined by bisection.
+        a_points.sort_by(f64::total_cmp);
+        let mut v_points = a_points.clone();
+        for w in a_points.windows(2) {
+            if let Some(t) = bisect_root(&a, w[0], w[1]) {
+                v_points.push(t);
+            }
+        }
+        let v_max = v_points.iter().map(|&t| horner(&v, t).abs()).fold(0.0, f64::max);
+        (v_max, a_max)
+    }
+}
+
+/// Σ c_i t^i by Horner's rule.
+fn horner(c: &[f64], t: f64) -> f64 {
+    c.iter().rev().fold(0.0, |acc, &ci| acc * t + ci)
+}
+
+/// Real roots of c0 + c1 t + c2 t² (none when degenerate and constant).
+fn quadratic_roots([c0, c1, c2]: [f64; 3]) -> Vec<f64> {
+    if c2 == 0.0 {
+        return if c1 == 0.0 { Vec::new() } else { vec![-c0 / c1] };
+    }
+    let disc = c1 * c1 - 4.0 * c2 * c0;
+    if disc < 0.0 {
+        return Vec::new();
+    }
+    let q = -0.5 * (c1 + c1.signum() * disc.sqrt());
+    let mut roots = vec![q / c2];
+    if q != 0.0 {
+        roots.push(c0 / q);
+    }
+    roots
+}
+
+/// A root of the polynomial `c` in [lo, hi] when it changes sign there (c is monotone on the
+/// interval), by bisection to the resolution of f64.
+fn bisect_root(c: &[f64], lo: f64, hi: f64) -> Option<f64> {
+    let (mut lo, mut hi) = (lo, hi);
+    let (f_lo, f_hi) = (horner(c, lo), horner(c, hi));
+    if !(f_lo.is_finite() && f_hi.is_finite()) || f_lo.signum() == f_hi.signum() && f_lo != 0.0 {
+        return None;
+    }
+    let rising = f_hi > f_lo;
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if (horner(c, mid) > 0.0) == rising {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    Some(0.5 * (lo + hi))
+}
+
 /// Powers t, t², t³, t⁴, t⁵ of one sample time, computed as [`Poly5::eval`] computes them.
 pub type TimePowers = [f64; 5];
 
@@ -153,6 +227,26 @@ mod tests {
         }
 
         #[test]
+        fn abs_max_between_samples_bounds_a_dense_scan(
+            x0 in -50.0..50.0f64, v0 in -5.0..25.0f64, a0 in -5.0..5.0f64,
+            x1 in -50.0..50.0f64, v1 in -5.0..25.0f64, a1 in -5.0..5.0f64, t in 0.1..8.0f64,
+        ) {
+            let p = Poly5::quintic(x0, v0, a0, x1, v1, a1, t);
+            let (v_max, a_max) = p.abs_max_first_second(t);
+            let (mut v_scan, mut a_scan) = (0.0f64, 0.0f64);
+            for k in 0..=4000 {
+                let d = p.eval(t * k as f64 / 4000.0);
+                v_scan = v_scan.max(d.first.abs());
+                a_scan = a_scan.max(d.second.abs());
+            }
+            // Never below the scan, and not above it by more than the scan's resolution.
+            prop_assert!(v_max >= v_scan * (1.0 - 1e-12), "v {v_max} < scan {v_scan}");
+            prop_assert!(a_max >= a_scan * (1.0 - 1e-12), "a {a_max} < scan {a_scan}");
+            prop_assert!(v_max <= v_scan * (1.0 + 1e-4) + 1e-9, "v {v_max} >> scan {v_scan}");
+            prop_assert!(a_max <= a_scan * (1.0 + 1e-3) + 1e-9, "a {a_max} >> scan {a_scan}");
+        }
+
+        #[test]
         fn prepared_evaluation_is_bit_identical(
             c in proptest::array::uniform6(-1e3..1e3f64), t in 0.0..8.0f64,
         ) {
@@ -175,5 +269,17 @@ mod tests {
             assert!(((hi.first - lo.first) / (2.0 * h) - mid.second).abs() < 1e-6);
             assert!(((hi.second - lo.second) / (2.0 * h) - mid.third).abs() < 1e-6);
         }
+    }
+
+    /// The one-sample stopping path of issue 10 (T = 0.1 s, 10 m ahead at 5 m/s): its speed and
+    /// acceleration peak between the samples t = 0 and t = 0.1 s.
+    #[test]
+    fn a_one_sample_stop_exceeds_its_limits_between_samples() {
+        let p = Poly5::quintic(0.0, 5.0, 0.0, 10.0, 0.0, 0.0, 0.1);
+        let (v_max, a_max) = p.abs_max_first_second(0.1);
+        let (start, end) = (p.eval(0.0), p.eval(0.1));
+        assert!(start.first.abs() <= 5.0 + 1e-9 && end.first.abs() < 1e-6);
+        assert!(v_max > 100.0, "peak speed {v_max}");
+        assert!(a_max > 1000.0, "peak acceleration {a_max}");
     }
 }

@@ -111,6 +111,11 @@ pub struct Switches {
     pub stationary_heading: StationaryHeading,
     /// Replace an obstacle's pose by its snapped Frenet round trip at every prediction.
     pub snap_obstacle_pose: bool,
+    /// Guard against degenerate short paths (issue 10): every candidate has at least two
+    /// samples after its start (horizon ≥ 2·dt), longitudinal speed and acceleration limits are
+    /// checked analytically between samples, and the next state's heading rate is 0 (not 0/0)
+    /// when the path stands still. Off in the published code.
+    pub guard_short_horizons: bool,
 }
 
 /// Planner hyperparameters (planner-spec 1.3), SI units.
@@ -209,6 +214,7 @@ mod file {
         pub curvature_angle: String,
         pub stationary_heading: String,
         pub snap_obstacle_pose: bool,
+        pub guard_short_horizons: bool,
     }
 
     #[derive(Debug, Clone, Deserialize, Serialize)]
@@ -358,6 +364,7 @@ impl Profile {
             curvature_angle: pick(file, "curvature_angle", &s.curvature_angle, CURVATURE_ANGLE)?,
             stationary_heading: pick(file, "stationary_heading", &s.stationary_heading, STATIONARY_HEADING)?,
             snap_obstacle_pose: s.snap_obstacle_pose,
+            guard_short_horizons: s.guard_short_horizons,
         };
         let h = &raw.hyper;
         let key = |k: &str, v: f64, lo: f64, hi: f64, lo_open: bool| -> Result<f64, ProfileError> {
@@ -437,6 +444,7 @@ impl Profile {
                 curvature_angle: name_of(s.curvature_angle, CURVATURE_ANGLE).into(),
                 stationary_heading: name_of(s.stationary_heading, STATIONARY_HEADING).into(),
                 snap_obstacle_pose: s.snap_obstacle_pose,
+                guard_short_horizons: s.guard_short_horizons,
             },
             hyper: file::HyperFile {
                 max_speed: h.max_speed,

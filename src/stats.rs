@@ -234,7 +234,7 @@ impl Rate {
 pub struct CellStats {
     /// Episodes in the cell, and how many ended in each outcome (in `Outcome::ALL` order).
     pub n: u64,
-    pub outcome_counts: [u64; 6],
+    pub outcome_counts: [u64; Outcome::ALL.len()],
     /// Rates over the episodes that ran (n − errors).
     pub failure: Rate,
     pub collision: Rate,
@@ -260,7 +260,7 @@ pub struct CellStats {
 /// Computes the statistics of one cell from its episodes (any order; reductions are serial).
 pub fn cell_stats(episodes: &[EpisodeSummary], alpha: f64) -> CellStats {
     let n = episodes.len() as u64;
-    let mut outcome_counts = [0u64; 6];
+    let mut outcome_counts = [0u64; Outcome::ALL.len()];
     for e in episodes {
         let i = Outcome::ALL
             .iter()
@@ -270,7 +270,12 @@ pub fn cell_stats(episodes: &[EpisodeSummary], alpha: f64) -> CellStats {
     }
     let count = |o: Outcome| outcome_counts[Outcome::ALL.iter().position(|x| *x == o).expect("listed")];
     let ran = n - count(Outcome::Error);
-    let failures = count(Outcome::Collision) + count(Outcome::OffRoad) + count(Outcome::PlannerStarved);
+    let failures: u64 = Outcome::ALL
+        .iter()
+        .zip(&outcome_counts)
+        .filter(|(o, _)| o.is_failure())
+        .map(|(_, &c)| c)
+        .sum();
     let valid: Vec<&EpisodeSummary> = episodes.iter().filter(|e| e.outcome != Outcome::Error).collect();
     let mean = |f: &dyn Fn(&EpisodeSummary) -> f64| -> f64 {
         if valid.is_empty() {

@@ -6,6 +6,7 @@ mod cli;
 mod cluster;
 mod golden;
 mod paper;
+mod reliability;
 mod snapshot;
 mod support;
 mod sweep;
