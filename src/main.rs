@@ -81,17 +81,17 @@ struct RunArgs {
     #[arg(long, value_enum, default_value = "local")]
     mode: ModeArg,
     /// Speed sensor offset μ_v [m/s].
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_name = "M/S")]
-    speed_offset: f64,
+    #[arg(long, allow_negative_numbers = true, value_name = "M/S")]
+    speed_offset: Option<f64>,
     /// Speed sensor noise σ_v [m/s].
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_name = "M/S")]
-    speed_sigma: f64,
+    #[arg(long, allow_negative_numbers = true, value_name = "M/S")]
+    speed_sigma: Option<f64>,
     /// Yaw-rate sensor offset μ_ω [rad/s] (0.01 rad/s = 0.573 deg/s).
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_name = "RAD/S")]
-    yaw_rate_offset: f64,
+    #[arg(long, allow_negative_numbers = true, value_name = "RAD/S")]
+    yaw_rate_offset: Option<f64>,
     /// Yaw-rate sensor noise σ_ω [rad/s].
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_name = "RAD/S")]
-    yaw_rate_sigma: f64,
+    #[arg(long, allow_negative_numbers = true, value_name = "RAD/S")]
+    yaw_rate_sigma: Option<f64>,
     /// Use the paper's baseline errors (μ_v −0.1, σ_v 0.1 m/s, μ_ω 0.01, σ_ω 0.03 rad/s) unless
     /// a flag above overrides one of them.
     #[arg(long)]

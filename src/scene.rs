@@ -159,10 +159,125 @@ pub struct Scene {
 
 /// Largest number of lanes on either side accepted in a scene file.
 const MAX_LANES_PER_SIDE: i64 = 8;
+/// Size limits of a scene file (issue 10: a 1e9 m road or 10⁴ obstacles ran for minutes).
+/// Longest reference line, as the length of the waypoint polyline [m].
+pub const MAX_ROAD_LENGTH_M: f64 = 20_000.0;
+/// Most waypoints.
+pub const MAX_WAYPOINTS: usize = 10_000;
+/// Most obstacles.
+pub const MAX_OBSTACLES: usize = 100;
+/// Largest turn between consecutive waypoint segments [deg]; a sharper one folds the road.
+pub const MAX_WAYPOINT_TURN_DEG: f64 = 90.0;
+
+/// The message for a text that starts with a UTF-8 byte-order mark (rejected in every file
+/// format the tool reads, so that JSON and TOML behave alike).
+pub fn byte_order_mark_problem(text: &str) -> Option<&'static str> {
+    text.starts_with('\u{feff}')
+        .then_some("starts with a UTF-8 byte-order mark (BOM); save it as UTF-8 without a BOM")
+}
+
+/// Checks the waypoint polyline: its length, no fold (a turn sharper than
+/// [`MAX_WAYPOINT_TURN_DEG`] between consecutive distinct segments) and no crossing of two
+/// non-adjacent segments. Returns the polyline length [m] or (field, problem).
+fn check_polyline(wp: &[[f64; 2]]) -> Result<f64, (String, String)> {
+    let pts: Vec<[f64; 2]> = wp
+        .iter()
+        .enumerate()
+        .filter(|(i, p)| *i == 0 || wp[i - 1] != **p)
+        .map(|(_, p)| *p)
+        .collect();
+    let length: f64 = pts
+        .windows(2)
+        .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+        .sum();
+    if !(length <= MAX_ROAD_LENGTH_M) {
+        return Err((
+            "wp".into(),
+            format!("the road is {length:.6e} m long; at most {MAX_ROAD_LENGTH_M} m is accepted"),
+        ));
+    }
+    let index_of = |p: &[f64; 2]| wp.iter().position(|q| q == p).unwrap_or(0);
+    for w in pts.windows(3) {
+        let a = [w[1][0] - w[0][0], w[1][1] - w[0][1]];
+        let b = [w[2][0] - w[1][0], w[2][1] - w[1][1]];
+        let turn = (a[0] * b[1] - a[1] * b[0])
+            .atan2(a[0] * b[0] + a[1] * b[1])
+            .abs()
+            .to_degrees();
+        if turn > MAX_WAYPOINT_TURN_DEG {
+            return Err((
+                format!("wp[{}]", index_of(&w[1])),
+                format!(
+                    "the waypoints fold back on themselves here (a turn of {turn:.1} deg between consecutive segments; at most {MAX_WAYPOINT_TURN_DEG} deg)"
+                ),
+            ));
+        }
+    }
+    let segs: Vec<([f64; 2], [f64; 2])> = pts.windows(2).map(|w| (w[0], w[1])).collect();
+    for i in 0..segs.len() {
+        for j in i + 2..segs.len() {
+            if segments_cross(segs[i], segs[j]) {
+                return Err((
+                    format!("wp[{}]", index_of(&segs[j].0)),
+                    format!(
+                        "the road crosses itself: the segment from wp[{}] meets the one from wp[{}]",
+                        index_of(&segs[i].0),
+                        index_of(&segs[j].0)
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(length)
+}
+
+/// True when two closed segments share a point.
+fn segments_cross(p: ([f64; 2], [f64; 2]), q: ([f64; 2], [f64; 2])) -> bool {
+    let lo = |a: f64, b: f64| a.min(b);
+    let hi = |a: f64, b: f64| a.max(b);
+    if hi(p.0[0], p.1[0]) < lo(q.0[0], q.1[0])
+        || hi(q.0[0], q.1[0]) < lo(p.0[0], p.1[0])
+        || hi(p.0[1], p.1[1]) < lo(q.0[1], q.1[1])
+        || hi(q.0[1], q.1[1]) < lo(p.0[1], p.1[1])
+    {
+        return false;
+    }
+    let orient = |a: [f64; 2], b: [f64; 2], c: [f64; 2]| {
+        let v = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+        if v > 0.0 {
+            1
+        } else if v < 0.0 {
+            -1
+        } else {
+            0
+        }
+    };
+    let (o1, o2) = (orient(p.0, p.1, q.0), orient(p.0, p.1, q.1));
+    let (o3, o4) = (orient(q.0, q.1, p.0), orient(q.0, q.1, p.1));
+    if o1 != o2 && o3 != o4 {
+        return true;
+    }
+    // Collinear overlaps (the bounding boxes already overlap).
+    (o1 == 0 && o2 == 0)
+        || (o1 == 0 && on_box(q.0, p))
+        || (o2 == 0 && on_box(q.1, p))
+        || (o3 == 0 && on_box(p.0, q))
+        || (o4 == 0 && on_box(p.1, q))
+}
+
+fn on_box(c: [f64; 2], s: ([f64; 2], [f64; 2])) -> bool {
+    c[0] >= s.0[0].min(s.1[0]) && c[0] <= s.0[0].max(s.1[0]) && c[1] >= s.0[1].min(s.1[1]) && c[1] <= s.0[1].max(s.1[1])
+}
 
 impl Scene {
     /// Parses and validates a scene from JSON text. `file` names the source in messages.
     pub fn from_json(text: &str, file: &str) -> Result<Scene, SceneError> {
+        if let Some(problem) = byte_order_mark_problem(text) {
+            return Err(SceneError::Parse {
+                file: file.to_string(),
+                message: problem.to_string(),
+            });
+        }
         let raw: file::SceneFile = serde_json::from_str(text).map_err(|e| SceneError::Parse {
             file: file.to_string(),
             message: e.to_string(),
@@ -199,9 +314,22 @@ impl Scene {
             finite(&format!("wp[{i}][0]"), p[0])?;
             finite(&format!("wp[{i}][1]"), p[1])?;
         }
+        if raw.wp.len() > MAX_WAYPOINTS {
+            return Err(err(
+                "wp",
+                format!("{} waypoints; at most {MAX_WAYPOINTS} are accepted", raw.wp.len()),
+            ));
+        }
         let distinct = raw.wp.windows(2).filter(|w| w[0] != w[1]).count();
         if distinct == 0 {
             return Err(err("wp", "needs at least 2 distinct waypoints".to_string()));
+        }
+        let road_length_m = check_polyline(&raw.wp).map_err(|(field, problem)| err(&field, problem))?;
+        if raw.obs.len() > MAX_OBSTACLES {
+            return Err(err(
+                "obs",
+                format!("{} obstacles; at most {MAX_OBSTACLES} are accepted", raw.obs.len()),
+            ));
         }
         let lane_width = finite("lane_width", raw.lane_width)?;
         if !(lane_width > EGO_SIZE.width && lane_width <= 20.0) {
@@ -263,6 +391,15 @@ impl Scene {
                         format!("speed must be in [0, 60] m/s, got {v}"),
                     ));
                 }
+                if k > 0 && t < o.speed_profile[k - 1][0] {
+                    return Err(err(
+                        &format!("obs[{i}].speed_profile[{k}][0]"),
+                        format!(
+                            "times must not decrease: {t} s comes after {} s",
+                            o.speed_profile[k - 1][0]
+                        ),
+                    ));
+                }
             }
             obstacles.push(ObstacleSpec {
                 s_m: o.pose[0],
@@ -297,8 +434,11 @@ impl Scene {
                     ));
                 }
                 let s = finite("stop_target.s", t.s)?;
-                if s < 0.0 {
-                    return Err(err("stop_target.s", format!("must be >= 0 m, got {s}")));
+                if !(0.0..road_length_m).contains(&s) {
+                    return Err(err(
+                        "stop_target.s",
+                        format!("must be on the road, in [0, {road_length_m:.3}) m (the length of its reference line), got {s}"),
+                    ));
                 }
                 Some(StopTarget {
                     lane_id: t.lane as usize,

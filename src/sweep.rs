@@ -76,8 +76,9 @@ impl AxisKind {
         )
     }
 
-    /// Accepted range (inclusive) and its description.
-    fn range(self) -> (f64, f64, &'static str) {
+    /// Accepted range (inclusive) and its description: of the sweep-file key, of `run`'s flag of
+    /// the same name and of a spec's bound.
+    pub fn range(self) -> (f64, f64, &'static str) {
         match self {
             AxisKind::SpeedOffset => (-50.0, 50.0, "[-50, 50] m/s"),
             AxisKind::SpeedSigma => (0.0, 50.0, "[0, 50] m/s"),
@@ -311,16 +312,32 @@ fn axis_values(ctx: &Ctx<'_>, key: &str, v: &toml::Value) -> Result<Vec<f64>, Sw
     }
     // Generated grids are snapped to 12 significant digits, so that 0.1·3/4 is the double
     // nearest 0.075 (clean labels, and the same value a list would give).
-    Ok(values
+    let values: Vec<f64> = values
         .into_iter()
         .map(|v| format!("{v:.11e}").parse().unwrap_or(v))
-        .collect())
+        .collect();
+    // A value twice would make two cells of one setting (and compare by axis values ambiguous).
+    for (i, v) in values.iter().enumerate() {
+        if let Some(j) = values[..i].iter().position(|w| w == v) {
+            return Err(ctx.key(
+                key,
+                format!("duplicate value {v} (positions {j} and {i}); every value of an axis must be distinct"),
+            ));
+        }
+    }
+    Ok(values)
 }
 
 impl Sweep {
     /// Parses and validates a sweep file. Scenes and profile files are read through `resolver`.
     pub fn from_toml(text: &str, file: &str, resolver: &dyn Resolver) -> Result<Sweep, SweepError> {
         let ctx = Ctx { file };
+        if let Some(problem) = crate::scene::byte_order_mark_problem(text) {
+            return Err(SweepError::Parse {
+                file: file.to_string(),
+                message: problem.to_string(),
+            });
+        }
         let table: toml::Table = toml::from_str(text).map_err(|e| SweepError::Parse {
             file: file.to_string(),
             message: e.to_string(),
@@ -666,8 +683,17 @@ pub fn run_units(sweep: &Sweep, units: &[u64], pool: &rayon::ThreadPool) -> Vec<
     pool.install(|| units.par_iter().map(|&u| run_unit(sweep, u)).collect())
 }
 
-/// A thread pool with `threads` workers (0 = one per core).
+/// Most worker threads a run may ask for (issue 10: `--threads 100000` sat for a minute
+/// starting threads).
+pub const MAX_THREADS: usize = 256;
+
+/// A thread pool with `threads` workers (0 = one per core, at most [`MAX_THREADS`]).
 pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, String> {
+    if threads > MAX_THREADS {
+        return Err(format!(
+            "--threads: must be in [0, {MAX_THREADS}] (0 = one per core), got {threads}"
+        ));
+    }
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()

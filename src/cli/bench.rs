@@ -17,7 +17,7 @@ use driftsweep::metrics::quantile_sorted;
 use driftsweep::profile::Profile;
 use driftsweep::scene::Scene;
 use driftsweep::sensors::SensorModel;
-use driftsweep::sweep::{run_units, thread_pool};
+use driftsweep::sweep::run_units;
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -185,7 +185,7 @@ fn throughput(file: &Path, wanted: u64, table: &mut Vec<String>) -> Result<serde
     let mut seconds = [Vec::new(), Vec::new()];
     for round in 0..3 {
         for (slot, threads) in [1usize, 2].into_iter().enumerate() {
-            let pool = thread_pool(threads).map_err(|e| runtime(anyhow!(e)))?;
+            let pool = super::pool(threads)?;
             let started = Instant::now();
             let results = run_units(sweep, &units, &pool);
             let s = started.elapsed().as_secs_f64();

@@ -22,6 +22,7 @@ macro_rules! errln {
 pub mod bench;
 pub mod compare;
 pub mod run;
+pub mod status;
 pub mod sweep;
 pub mod validate;
 
@@ -57,6 +58,18 @@ pub fn check_flag(flag: &str, value: f64, lo: f64, hi: f64, unit: &str) -> Resul
             "--{flag}: must be a finite number in [{lo}, {hi}] {unit}, got {value}"
         )))
     }
+}
+
+/// The worker pool of `--threads N` (0 = one per core): more than
+/// `driftsweep::sweep::MAX_THREADS` is bad input.
+pub fn pool(threads: usize) -> Result<rayon::ThreadPool, Failure> {
+    if threads > driftsweep::sweep::MAX_THREADS {
+        return Err(bad(anyhow!(
+            "--threads: must be in [0, {}] (0 = one per core), got {threads}",
+            driftsweep::sweep::MAX_THREADS
+        )));
+    }
+    driftsweep::sweep::thread_pool(threads).map_err(|e| runtime(anyhow!(e)))
 }
 
 /// Creates the output folder and proves it is writable before any work is done.

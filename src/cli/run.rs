@@ -8,6 +8,7 @@ use driftsweep::profile::Profile;
 use driftsweep::results::{settings_json, summary_json, trace_csv};
 use driftsweep::scene::Scene;
 use driftsweep::sensors::{Estimator, SensorError, SensorModel};
+use driftsweep::sweep::AxisKind;
 use std::path::Path;
 
 /// Reads a scene file, naming it in every error.
@@ -43,39 +44,35 @@ pub fn run(args: crate::RunArgs) -> Result<(), Failure> {
     } else {
         SensorModel::default()
     };
-    let pick = |given: f64, default_value: f64, baseline: f64| if given != default_value { given } else { baseline };
+    // A flag that is given wins over --paper-baseline, even when it is 0; each goes through the
+    // same range check as the sweep-file axis of the same name.
+    let flag = |name: &str, given: Option<f64>, baseline: f64, kind: AxisKind| -> Result<f64, Failure> {
+        let (lo, hi, _) = kind.range();
+        check_flag(name, given.unwrap_or(baseline), lo, hi, kind.unit())
+    };
     let sensors = SensorModel {
         speed: SensorError {
-            offset: check_flag(
+            offset: flag(
                 "speed-offset",
-                pick(args.speed_offset, 0.0, base.speed.offset),
-                -50.0,
-                50.0,
-                "m/s",
+                args.speed_offset,
+                base.speed.offset,
+                AxisKind::SpeedOffset,
             )?,
-            sigma: check_flag(
-                "speed-sigma",
-                pick(args.speed_sigma, 0.0, base.speed.sigma),
-                0.0,
-                50.0,
-                "m/s",
-            )?,
+            sigma: flag("speed-sigma", args.speed_sigma, base.speed.sigma, AxisKind::SpeedSigma)?,
             ..Default::default()
         },
         yaw_rate: SensorError {
-            offset: check_flag(
+            offset: flag(
                 "yaw-rate-offset",
-                pick(args.yaw_rate_offset, 0.0, base.yaw_rate.offset),
-                -5.0,
-                5.0,
-                "rad/s",
+                args.yaw_rate_offset,
+                base.yaw_rate.offset,
+                AxisKind::YawRateOffset,
             )?,
-            sigma: check_flag(
+            sigma: flag(
                 "yaw-rate-sigma",
-                pick(args.yaw_rate_sigma, 0.0, base.yaw_rate.sigma),
-                0.0,
-                5.0,
-                "rad/s",
+                args.yaw_rate_sigma,
+                base.yaw_rate.sigma,
+                AxisKind::YawRateSigma,
             )?,
             ..Default::default()
         },

@@ -1,16 +1,17 @@
 //! `driftsweep sweep`, `merge` and `replay`: running sweep files into results folders, with
 //! progress, resume, shards and bit-exact replays.
 
+use super::status::{lock_and_check, RunStatus};
 use super::{bad, host_name, now_rfc3339, runtime, write_atomic, Failure};
 use anyhow::{anyhow, Context};
 use driftsweep::metrics::{episode_metrics, lyapunov};
 use driftsweep::results::run_dir::{
-    chunk_count, chunk_units, create_run_dir_guard, done_chunks, episode_row, episode_schema, finalize, read_manifest,
-    write_chunk, Shard, MANIFEST,
+    chunk_count, chunk_rows_path, chunk_units, create_run_dir_guard, episode_row, episode_schema, finalize,
+    read_manifest, remove_chunk, scan_chunks, write_chunk, Shard, MANIFEST,
 };
 use driftsweep::results::table::row_csv;
 use driftsweep::results::{summary_json, trace_csv};
-use driftsweep::sweep::{run_episode, run_units, thread_pool, Sweep, UnitResult, MAX_UNITS_WITHOUT_FORCE};
+use driftsweep::sweep::{run_episode, run_units, Sweep, UnitResult, MAX_UNITS_WITHOUT_FORCE};
 use serde_json::json;
 use std::cell::RefCell;
 use std::io::IsTerminal;
@@ -299,6 +300,8 @@ pub fn sweep(args: SweepArgs) -> Result<(), Failure> {
             sweep.replicates
         )));
     }
+    let pool = super::pool(args.threads)?;
+    let threads = pool.current_num_threads();
     let out = args.out.clone().unwrap_or_else(|| {
         let base = PathBuf::from("results").join(&sweep.name);
         if shard.count > 1 {
@@ -307,57 +310,15 @@ pub fn sweep(args: SweepArgs) -> Result<(), Failure> {
             base
         }
     });
-    let manifest_path = out.join(MANIFEST);
-    let mut started = now_rfc3339();
-    if manifest_path.exists() {
-        let old = read_manifest(&out).map_err(|e| bad(anyhow!(e)))?;
-        // Rerunning a finished run of the same sweep only redraws its tables and report; an
-        // unfinished one is continued only when asked (--resume).
-        let same_and_complete = old["sweep_hash"].as_str() == Some(sweep.hash.as_str())
-            && old["status"] == "complete"
-            && old["shard"]["index"].as_u64() == Some(shard.index)
-            && old["shard"]["count"].as_u64() == Some(shard.count);
-        if same_and_complete && !args.resume {
-            crate::errln!(
-                "{} already holds this sweep, complete: rebuilding its tables and report",
-                out.display()
-            );
-        } else if !args.resume {
-            return Err(bad(anyhow!(
-                "{} already holds a run of `{}`; pass --resume to continue it, or choose another --out",
-                out.display(),
-                old["sweep_name"].as_str().unwrap_or("?")
-            )));
-        }
-        if old["sweep_hash"].as_str() != Some(sweep.hash.as_str()) {
-            return Err(bad(anyhow!(
-                "refusing to resume {}: it was made by a different sweep (hash {} there, {} now: the sweep file, a scene or the profile changed)",
-                out.display(),
-                old["sweep_hash"].as_str().unwrap_or("?"),
-                sweep.hash
-            )));
-        }
-        if old["shard"]["index"].as_u64() != Some(shard.index) || old["shard"]["count"].as_u64() != Some(shard.count) {
-            return Err(bad(anyhow!(
-                "refusing to resume {}: it holds shard {}/{}",
-                out.display(),
-                old["shard"]["index"],
-                old["shard"]["count"]
-            )));
-        }
-        started = old["started"].as_str().unwrap_or(&started).to_string();
-    }
     create_run_dir_guard(&out).map_err(|e| bad(anyhow!(e)))?;
-    let pool = thread_pool(args.threads).map_err(|e| runtime(anyhow!(e)))?;
-    let threads = pool.current_num_threads();
-    let done = done_chunks(&out).map_err(|e| runtime(anyhow!(e)))?;
+    let _lock = lock_and_check(&out)?;
+    let previous = previous_manifest(&out, sweep, shard, args.resume)?;
+    let done = verified_chunks(&out)?;
     let chunks = chunk_count(sweep, shard);
     let units_in_shard = shard.units(sweep.units());
     let done_units: u64 = done.iter().map(|&k| chunk_units(sweep, shard, k).len() as u64).sum();
-    write_json(
-        &manifest_path,
-        &manifest(&loaded, shard, threads, &started, "running", done_units),
-    )?;
+    let mut status = RunStatus::new(&loaded, shard, threads, &out, previous.as_ref(), done_units);
+    status.write("running", done_units)?;
     if !done.is_empty() {
         crate::errln!(
             "resuming {}: {} of {} chunks already done",
@@ -380,7 +341,6 @@ pub fn sweep(args: SweepArgs) -> Result<(), Failure> {
         threads,
         out.display()
     );
-    let clock = Instant::now();
     let mut progress = Progress::new(units_in_shard, done_units);
     let mut units_done = done_units;
     for k in 0..chunks {
@@ -392,33 +352,29 @@ pub fn sweep(args: SweepArgs) -> Result<(), Failure> {
         write_chunk(&out, k, sweep, &results).map_err(|e| runtime(anyhow!(e)))?;
         units_done += results.len() as u64;
         progress.add(&results);
+        status.progress(units_done)?;
     }
     progress.finish();
-    let elapsed = clock.elapsed().as_secs_f64();
-    write_json(
-        &manifest_path,
-        &manifest(&loaded, shard, threads, &started, "complete", units_done),
-    )?;
+    let elapsed = status.elapsed_s();
     if shard.count > 1 {
+        status.write("complete", units_done)?;
         crate::outln!(
             "{}: shard {}/{} done ({} units in {:.1} s). Merge all shards with: driftsweep merge <shard folders> --out results/{}",
             sweep.name, shard.index, shard.count, units_in_shard, elapsed, sweep.name
         );
         return Ok(());
     }
-    let summary = finalize(&out, std::slice::from_ref(&out), sweep).map_err(|e| runtime(anyhow!(e)))?;
-    let mut m = manifest(&loaded, shard, threads, &started, "complete", units_done);
-    m["finished"] = json!(now_rfc3339());
-    m["wall_s"] = json!(elapsed);
-    m["failures"] = json!(summary.failures);
-    m["errors"] = json!(summary.errors);
-    write_json(&manifest_path, &m)?;
-    let images = write_report(&out)?;
+    status.write("finalizing", units_done)?;
+    let summary =
+        finalize(&out, std::slice::from_ref(&out), sweep).map_err(|e| status.fail(units_done, runtime(anyhow!(e))))?;
+    status.set("failures", json!(summary.failures));
+    status.set("errors", json!(summary.errors));
+    let images = write_report(&out).map_err(|e| status.fail(units_done, e))?;
     let peak = super::peak_rss_mib();
     if let Some(mib) = peak {
-        m["peak_rss_mib"] = json!(mib);
-        write_json(&manifest_path, &m)?;
+        status.set("peak_rss_mib", json!(mib));
     }
+    status.write("complete", units_done)?;
     let ran = units_done - done_units;
     let timing = if ran == 0 {
         "no episode needed running".to_string()
@@ -444,6 +400,70 @@ pub fn sweep(args: SweepArgs) -> Result<(), Failure> {
         images.len()
     );
     Ok(())
+}
+
+/// The manifest already in `out`, checked: the same sweep and shard, and `--resume` unless the
+/// run there is complete (then its tables and report are rebuilt). None for a new folder.
+fn previous_manifest(
+    out: &Path,
+    sweep: &Sweep,
+    shard: Shard,
+    resume: bool,
+) -> Result<Option<serde_json::Value>, Failure> {
+    if !out.join(MANIFEST).exists() {
+        return Ok(None);
+    }
+    let old = read_manifest(out).map_err(|e| bad(anyhow!(e)))?;
+    let same_sweep = old["sweep_hash"].as_str() == Some(sweep.hash.as_str());
+    let same_shard =
+        old["shard"]["index"].as_u64() == Some(shard.index) && old["shard"]["count"].as_u64() == Some(shard.count);
+    // Rerunning a finished run of the same sweep only rebuilds its tables and report; an
+    // unfinished one is continued only when asked (--resume).
+    if same_sweep && same_shard && old["status"] == "complete" && !resume {
+        crate::errln!(
+            "{} already holds this sweep, complete: rebuilding its tables and report",
+            out.display()
+        );
+    } else if !resume {
+        return Err(bad(anyhow!(
+            "{} already holds a run of `{}` (status {}); pass --resume to continue it, or choose another --out",
+            out.display(),
+            old["sweep_name"].as_str().unwrap_or("?"),
+            old["status"]
+        )));
+    }
+    if !same_sweep {
+        return Err(bad(anyhow!(
+            "refusing to resume {}: it was made by a different sweep (hash {} there, {} now: the sweep file, a scene or the profile changed)",
+            out.display(),
+            old["sweep_hash"].as_str().unwrap_or("?"),
+            sweep.hash
+        )));
+    }
+    if !same_shard {
+        return Err(bad(anyhow!(
+            "refusing to resume {}: it holds shard {}/{}",
+            out.display(),
+            old["shard"]["index"],
+            old["shard"]["count"]
+        )));
+    }
+    Ok(Some(old))
+}
+
+/// The chunks of `out` that pass their checksum. Bad ones (a run killed while writing them, or
+/// files changed or truncated since) are removed, to be run again, and said so.
+fn verified_chunks(out: &Path) -> Result<std::collections::BTreeSet<u64>, Failure> {
+    let scan = scan_chunks(out).map_err(|e| runtime(anyhow!(e)))?;
+    for (k, problem) in &scan.bad {
+        crate::errln!(
+            "chunk {} {}: running it again",
+            chunk_rows_path(out, *k).display(),
+            problem.describe()
+        );
+        remove_chunk(out, *k).map_err(|e| runtime(anyhow!(e)))?;
+    }
+    Ok(scan.good)
 }
 
 pub fn merge(args: MergeArgs) -> Result<(), Failure> {
@@ -487,17 +507,35 @@ pub fn merge(args: MergeArgs) -> Result<(), Failure> {
     }
     let out = args.out.unwrap_or_else(|| PathBuf::from("results").join(&sweep.name));
     create_run_dir_guard(&out).map_err(|e| bad(anyhow!(e)))?;
-    let summary = finalize(&out, &args.dirs, &sweep).map_err(|e| runtime(anyhow!(e)))?;
+    let _lock = lock_and_check(&out)?;
     let mut m = first.clone();
     m["shard"] = json!({"index": 0, "count": 1});
     m["merged_from"] = json!(args.dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>());
-    m["units_done"] = json!(summary.units);
+    m["units_done"] = json!(sweep.units());
     m["updated"] = json!(now_rfc3339());
+    m["status"] = json!("finalizing");
+    let manifest_path = out.join(MANIFEST);
+    write_json(&manifest_path, &m)?;
+    let finished = finalize(&out, &args.dirs, &sweep)
+        .map_err(|e| runtime(anyhow!(e)))
+        .and_then(|summary| write_report(&out).map(|_| summary));
+    let summary = match finished {
+        Ok(summary) => summary,
+        Err(e) => {
+            m["status"] = json!("failed");
+            m["error"] = json!(match &e {
+                Failure::BadInput(x) | Failure::Runtime(x) => format!("{x:#}"),
+                Failure::Verdict(c) => format!("verdict {c}"),
+            });
+            write_json(&manifest_path, &m)?;
+            return Err(e);
+        }
+    };
+    m["status"] = json!("complete");
     m["failures"] = json!(summary.failures);
     m["errors"] = json!(summary.errors);
     m["finished"] = json!(now_rfc3339());
-    write_json(&out.join(MANIFEST), &m)?;
-    write_report(&out)?;
+    write_json(&manifest_path, &m)?;
     crate::outln!(
         "{}: merged {} shards: {} units in {} cells, {} failures, {} errors. Wrote {}/episodes.{{csv,parquet}}, cells.{{csv,parquet}}.",
         sweep.name,

@@ -8,6 +8,7 @@ use crate::scene::Scene;
 use crate::sensors::SensorModel;
 use serde_json::{json, Value};
 
+pub mod integrity;
 pub mod run_dir;
 pub mod table;
 use std::fmt::Write;

@@ -3,10 +3,12 @@
 //! failures, manifests, and the final tables built by streaming the chunks of one or more
 //! folders (shards) in unit order.
 //!
-//! Layout of a run folder: `manifest.json`, `chunks/chunk-NNNNNN.csv` (episode rows) and
-//! `chunks/chunk-NNNNNN.aux` (unit, wall time, Lyapunov window norms), `traces/unit-N.csv`, and
+//! Layout of a run folder: `manifest.json`, `chunks/chunk-NNNNNN.csv` (episode rows),
+//! `chunks/chunk-NNNNNN.aux` (unit, wall time, Lyapunov window norms) and
+//! `chunks/chunk-NNNNNN.sum` (their checksum, written last), `traces/unit-N.csv`, and
 //! after finalisation `episodes.{csv,parquet}`, `cells.{csv,parquet}`, `timings.csv`.
 
+use super::integrity::{check_chunk, chunk_checksum, ChunkProblem, PathKind};
 use super::table::{row_csv, sanitize, write_csv, write_parquet, BatchedParquet, Kind, Schema, Value};
 use crate::episode::Outcome;
 use crate::metrics::LyapunovKind;
@@ -20,6 +22,28 @@ use std::path::{Path, PathBuf};
 pub const CHUNK_DIR: &str = "chunks";
 pub const TRACE_DIR: &str = "traces";
 pub const MANIFEST: &str = "manifest.json";
+
+/// Every path a run writes into its folder (with the temporary names of the streamed tables),
+/// checked before the first episode (issue 10: a folder named `episodes.csv` was found only
+/// after every episode had run).
+pub const OUTPUT_PATHS: &[(&str, PathKind)] = &[
+    (MANIFEST, PathKind::File),
+    ("manifest.json.tmp", PathKind::File),
+    (CHUNK_DIR, PathKind::Folder),
+    (TRACE_DIR, PathKind::Folder),
+    ("episodes.csv", PathKind::File),
+    ("episodes.csv.tmp", PathKind::File),
+    ("episodes.parquet", PathKind::File),
+    ("episodes.parquet.tmp", PathKind::File),
+    ("cells.csv", PathKind::File),
+    ("cells.parquet", PathKind::File),
+    ("timings.csv", PathKind::File),
+    ("timings.csv.tmp", PathKind::File),
+    ("limits.json", PathKind::File),
+    ("report.md", PathKind::File),
+    ("report.html", PathKind::File),
+    ("heatmaps", PathKind::Folder),
+];
 
 /// Which part of the units a run covers: u mod count = index.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -192,30 +216,91 @@ pub fn write_chunk(dir: &Path, k: u64, sweep: &Sweep, results: &[UnitResult]) ->
         csv.push_str(&row_csv(&episode_row(sweep, r)));
         csv.push('\n');
     }
-    write_atomic(&chunk_path(dir, k, "csv"), csv.as_bytes())
+    write_atomic(&chunk_path(dir, k, "csv"), csv.as_bytes())?;
+    // The checksum goes last: its presence marks the chunk as done.
+    write_atomic(
+        &chunk_path(dir, k, "sum"),
+        format!("{}\n", chunk_checksum(&csv, &aux)).as_bytes(),
+    )
 }
 
-/// Chunks already written in a run folder.
-pub fn done_chunks(dir: &Path) -> Result<BTreeSet<u64>, String> {
+/// Indices of every chunk with any file (rows, aux or checksum) in a run folder.
+fn chunk_indices(dir: &Path) -> Result<BTreeSet<u64>, String> {
     let chunks = dir.join(CHUNK_DIR);
-    let mut done = BTreeSet::new();
+    let mut found = BTreeSet::new();
     if !chunks.exists() {
-        return Ok(done);
+        return Ok(found);
     }
     for entry in io(fs::read_dir(&chunks), || format!("reading {}", chunks.display()))? {
         let entry = io(entry, || format!("reading {}", chunks.display()))?;
         let name = entry.file_name().to_string_lossy().to_string();
-        if let Some(k) = name
-            .strip_prefix("chunk-")
-            .and_then(|n| n.strip_suffix(".csv"))
-            .and_then(|n| n.parse().ok())
-        {
-            if chunk_path(dir, k, "aux").exists() {
-                done.insert(k);
-            }
+        if let Some(k) = name.strip_prefix("chunk-").and_then(|n| {
+            [".csv", ".aux", ".sum"]
+                .iter()
+                .find_map(|ext| n.strip_suffix(ext))
+                .and_then(|n| n.parse().ok())
+        }) {
+            found.insert(k);
         }
     }
-    Ok(done)
+    Ok(found)
+}
+
+/// A chunk's rows and aux lines, verified against its checksum. `Ok(Err(problem))` when the
+/// chunk cannot be trusted; `Err` on an IO error other than a missing file.
+fn read_chunk(dir: &Path, k: u64) -> Result<Result<(String, String), ChunkProblem>, String> {
+    let read = |ext: &str| -> Result<Option<String>, String> {
+        let path = chunk_path(dir, k, ext);
+        match fs::read(&path) {
+            Ok(bytes) => Ok(Some(String::from_utf8(bytes).unwrap_or_default())),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(format!("reading {}: {e}", path.display())),
+        }
+    };
+    let (csv, aux, sum) = (read("csv")?, read("aux")?, read("sum")?);
+    let (Some(csv), Some(aux)) = (csv, aux) else {
+        return Ok(Err(ChunkProblem::Incomplete));
+    };
+    Ok(check_chunk(&csv, &aux, sum.as_deref()).map(|()| (csv, aux)))
+}
+
+/// The chunks of a run folder that can be trusted, and those that cannot (with why).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ChunkScan {
+    pub good: BTreeSet<u64>,
+    pub bad: Vec<(u64, ChunkProblem)>,
+}
+
+/// Verifies every chunk of a run folder against its checksum (resume reruns the bad ones).
+pub fn scan_chunks(dir: &Path) -> Result<ChunkScan, String> {
+    let mut scan = ChunkScan::default();
+    for k in chunk_indices(dir)? {
+        match read_chunk(dir, k)? {
+            Ok(_) => {
+                scan.good.insert(k);
+            }
+            Err(problem) => scan.bad.push((k, problem)),
+        }
+    }
+    Ok(scan)
+}
+
+/// Removes every file of chunk `k` (before it is run again).
+pub fn remove_chunk(dir: &Path, k: u64) -> Result<(), String> {
+    for ext in ["sum", "csv", "aux"] {
+        let path = chunk_path(dir, k, ext);
+        match fs::remove_file(&path) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(format!("removing {}: {e}", path.display())),
+        }
+    }
+    Ok(())
+}
+
+/// The path of chunk `k`'s rows (for messages).
+pub fn chunk_rows_path(dir: &Path, k: u64) -> PathBuf {
+    chunk_path(dir, k, "csv")
 }
 
 /// Creates the folders of a run.
@@ -443,7 +528,7 @@ struct ChunkStream {
 
 impl ChunkStream {
     fn open(dir: &Path) -> Result<Self, String> {
-        let chunks: Vec<u64> = done_chunks(dir)?.into_iter().collect();
+        let chunks: Vec<u64> = chunk_indices(dir)?.into_iter().collect();
         Ok(ChunkStream {
             dir: dir.to_path_buf(),
             chunks,
@@ -463,12 +548,12 @@ impl ChunkStream {
             };
             self.next_chunk += 1;
             let csv_path = chunk_path(&self.dir, k, "csv");
-            let aux_path = chunk_path(&self.dir, k, "aux");
-            let csv = io(fs::read_to_string(&csv_path), || {
-                format!("reading {}", csv_path.display())
-            })?;
-            let aux = io(fs::read_to_string(&aux_path), || {
-                format!("reading {}", aux_path.display())
+            let (csv, aux) = read_chunk(&self.dir, k)?.map_err(|problem| {
+                format!(
+                    "chunk {} {}; rerun the sweep with --resume to recompute it",
+                    csv_path.display(),
+                    problem.describe()
+                )
             })?;
             let lines: Vec<&str> = csv.lines().skip(1).collect();
             let aux_lines: Vec<&str> = aux.lines().collect();

@@ -49,7 +49,7 @@ fn read(p: &Path) -> Vec<u8> {
     std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
-fn assert_same_tables(a: &Path, b: &Path) {
+pub fn assert_same_tables(a: &Path, b: &Path) {
     for f in ["episodes.csv", "cells.csv"] {
         let (x, y) = (read(&a.join(f)), read(&b.join(f)));
         assert!(x == y, "{f} differs between {} and {}", a.display(), b.display());
