@@ -14,6 +14,11 @@ pub fn wrap_angle(mut angle_rad: f64) -> f64 {
     if !angle_rad.is_finite() {
         return angle_rad;
     }
+    if angle_rad.abs() > 64.0 * PI {
+        // Far outside any angle the published code meets: reduce first, so that a huge value
+        // (1e308 - 2π == 1e308) cannot loop forever (found by the scene fuzz test, issue 10).
+        angle_rad %= 2.0 * PI;
+    }
     while angle_rad > PI {
         angle_rad -= 2.0 * PI;
     }

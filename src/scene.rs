@@ -166,6 +166,12 @@ pub const MAX_ROAD_LENGTH_M: f64 = 20_000.0;
 pub const MAX_WAYPOINTS: usize = 10_000;
 /// Most obstacles.
 pub const MAX_OBSTACLES: usize = 100;
+/// Largest |coordinate| of a waypoint or of the ego's start [m].
+pub const MAX_COORDINATE_M: f64 = 1e6;
+/// Largest |Frenet d| of an obstacle [m].
+pub const MAX_LATERAL_M: f64 = 100.0;
+/// Largest |heading| in a scene file [rad].
+pub const MAX_ANGLE_RAD: f64 = 2.0 * std::f64::consts::PI;
 /// Largest turn between consecutive waypoint segments [deg]; a sharper one folds the road.
 pub const MAX_WAYPOINT_TURN_DEG: f64 = 90.0;
 
@@ -310,9 +316,19 @@ impl Scene {
                 format!("needs at least 2 waypoints [x, y], got {}", raw.wp.len()),
             ));
         }
+        // Bounds on every coordinate and angle: finite is not enough (a heading of 1e308 rad or
+        // a waypoint at 1e300 m makes no road).
+        let within = |field: &str, v: f64, bound: f64, unit: &str| -> Result<f64, SceneError> {
+            let v = finite(field, v)?;
+            if v.abs() <= bound {
+                Ok(v)
+            } else {
+                Err(err(field, format!("must be in [-{bound}, {bound}] {unit}, got {v}")))
+            }
+        };
         for (i, p) in raw.wp.iter().enumerate() {
-            finite(&format!("wp[{i}][0]"), p[0])?;
-            finite(&format!("wp[{i}][1]"), p[1])?;
+            within(&format!("wp[{i}][0]"), p[0], MAX_COORDINATE_M, "m")?;
+            within(&format!("wp[{i}][1]"), p[1], MAX_COORDINATE_M, "m")?;
         }
         if raw.wp.len() > MAX_WAYPOINTS {
             return Err(err(
@@ -364,9 +380,9 @@ impl Scene {
                     ));
                 }
             }
-            for (k, v) in o.pose.iter().enumerate() {
-                finite(&format!("obs[{i}].pose[{k}]"), *v)?;
-            }
+            within(&f("pose[0]"), o.pose[0], 2.0 * MAX_ROAD_LENGTH_M, "m (Frenet s)")?;
+            within(&f("pose[1]"), o.pose[1], MAX_LATERAL_M, "m (Frenet d)")?;
+            within(&f("pose[2]"), o.pose[2], MAX_ANGLE_RAD, "rad")?;
             for (name, v) in [("length", o.length), ("width", o.width)] {
                 let v = finite(&f(name), v)?;
                 if !(v > 0.0 && v <= 100.0) {
@@ -412,12 +428,12 @@ impl Scene {
                 speed: SpeedTable::new(&o.speed_profile),
             });
         }
-        for (k, v) in raw.pose.iter().enumerate() {
-            finite(&format!("pose[{k}]"), *v)?;
-        }
-        for (k, v) in raw.vel.iter().enumerate() {
-            finite(&format!("vel[{k}]"), *v)?;
-        }
+        within("pose[0]", raw.pose[0], MAX_COORDINATE_M, "m")?;
+        within("pose[1]", raw.pose[1], MAX_COORDINATE_M, "m")?;
+        within("pose[2]", raw.pose[2], MAX_ANGLE_RAD, "rad")?;
+        within("vel[1]", raw.vel[1], 60.0, "m/s")?;
+        within("vel[2]", raw.vel[2], 10.0, "rad/s")?;
+        finite("vel[0]", raw.vel[0])?;
         if !(0.0..=60.0).contains(&raw.vel[0]) {
             return Err(err(
                 "vel[0]",

@@ -317,11 +317,16 @@ fn axis_values(ctx: &Ctx<'_>, key: &str, v: &toml::Value) -> Result<Vec<f64>, Sw
         .map(|v| format!("{v:.11e}").parse().unwrap_or(v))
         .collect();
     // A value twice would make two cells of one setting (and compare by axis values ambiguous).
-    for (i, v) in values.iter().enumerate() {
-        if let Some(j) = values[..i].iter().position(|w| w == v) {
+    let mut order: Vec<usize> = (0..values.len()).collect();
+    order.sort_by(|&a, &b| values[a].total_cmp(&values[b]).then(a.cmp(&b)));
+    for w in order.windows(2) {
+        if values[w[0]] == values[w[1]] {
             return Err(ctx.key(
                 key,
-                format!("duplicate value {v} (positions {j} and {i}); every value of an axis must be distinct"),
+                format!(
+                    "duplicate value {} (positions {} and {}); every value of an axis must be distinct",
+                    values[w[0]], w[0], w[1]
+                ),
             ));
         }
     }

@@ -4,6 +4,7 @@
 mod analysis;
 mod cli;
 mod cluster;
+mod fuzz;
 mod golden;
 mod paper;
 mod reliability;

@@ -318,3 +318,116 @@ fn duplicate_axis_values_are_bad_input_issue10() {
         stderr(&o)
     );
 }
+
+// ---------------------------------------------------------------------------------------------
+// Item 7: scenes that make no sense, and the size limits of item 6.
+
+use driftsweep::scene::Scene;
+
+fn paper_stop_json() -> serde_json::Value {
+    let text = std::fs::read_to_string(root().join("sweeps/scenes/paper_stop.json")).expect("scene");
+    serde_json::from_str(&text).expect("json")
+}
+
+fn scene_error(v: &serde_json::Value) -> String {
+    match Scene::from_json(&v.to_string(), "edited.json") {
+        Ok(_) => panic!("accepted: {v}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn scenes_that_make_no_sense_are_rejected_issue10() {
+    let cases: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>, &str)> = vec![
+        (
+            "waypoints that fold back",
+            Box::new(|v| v["wp"] = serde_json::json!([[0, 0], [50, 20], [10, 4]])),
+            "field `wp[1]`: the waypoints fold back on themselves here (a turn of 180.0 deg",
+        ),
+        (
+            "a road that crosses itself",
+            Box::new(|v| {
+                // A loop of 400 deg on a 50 m circle, turning 20 deg at each waypoint.
+                let loop_points: Vec<serde_json::Value> = (0..=20)
+                    .map(|i| {
+                        let a = (i as f64 * 20.0 - 90.0).to_radians();
+                        serde_json::json!([50.0 * a.cos(), 50.0 + 50.0 * a.sin()])
+                    })
+                    .collect();
+                v["wp"] = serde_json::Value::Array(loop_points);
+            }),
+            "the road crosses itself",
+        ),
+        (
+            "a stop target past the end of the road",
+            Box::new(|v| v["stop_target"]["s"] = serde_json::json!(120.0)),
+            "field `stop_target.s`: must be on the road, in [0, 107.703) m",
+        ),
+        (
+            "speed-profile times out of order",
+            Box::new(|v| v["obs"][0]["speed_profile"] = serde_json::json!([[0, 1.0], [10, 2.0], [5, 0.0]])),
+            "field `obs[0].speed_profile[2][0]`: times must not decrease: 5 s comes after 10 s",
+        ),
+        (
+            "a road of 1e9 m",
+            Box::new(|v| v["wp"] = serde_json::json!([[0, 0], [1e9, 0]])),
+            "the road is 1.000000e9 m long; at most 20000 m is accepted",
+        ),
+        (
+            "10^4 obstacles",
+            Box::new(|v| {
+                let one = v["obs"][0].clone();
+                v["obs"] = serde_json::Value::Array(vec![one; 10_000]);
+            }),
+            "field `obs`: 10000 obstacles; at most 100 are accepted",
+        ),
+        (
+            "too many waypoints",
+            Box::new(|v| {
+                v["wp"] =
+                    serde_json::Value::Array((0..10_001).map(|i| serde_json::json!([i as f64 * 0.1, 0.0])).collect())
+            }),
+            "field `wp`: 10001 waypoints; at most 10000 are accepted",
+        ),
+    ];
+    for (what, edit, expected) in cases {
+        let mut v = paper_stop_json();
+        edit(&mut v);
+        let e = scene_error(&v);
+        assert!(e.contains(expected), "{what}: {e}");
+        assert!(e.starts_with("scene file edited.json"), "{what}: {e}");
+    }
+    // The shipped scenes (and equal times in a speed profile, as published) stay valid.
+    assert!(Scene::from_json(&paper_stop_json().to_string(), "paper_stop.json").is_ok());
+}
+
+#[test]
+fn a_byte_order_mark_is_rejected_in_json_and_toml_alike_issue10() {
+    let bom = |path: &str| format!("\u{feff}{}", std::fs::read_to_string(root().join(path)).expect("file"));
+    let e = Scene::from_json(&bom("sweeps/scenes/two_lanes.json"), "s.json").expect_err("BOM");
+    assert!(e.to_string().contains("byte-order mark"), "{e}");
+    let e = Profile::from_toml(&bom("sweeps/planners/clean.toml"), "p.toml").expect_err("BOM");
+    assert!(e.to_string().contains("byte-order mark"), "{e}");
+    let resolver = |p: &str| std::fs::read_to_string(root().join("sweeps").join(p)).map_err(|e| e.to_string());
+    let e = driftsweep::sweep::Sweep::from_toml(&bom("sweeps/smoke.toml"), "smoke.toml", &resolver).expect_err("BOM");
+    assert!(e.to_string().contains("byte-order mark"), "{e}");
+}
+
+/// A folded road ended `planner_starved` at frame 1 and was counted as a sensor failure; now
+/// `run` refuses it with exit 2.
+#[test]
+fn run_refuses_a_folded_road_with_exit_2_issue10() {
+    let dir = scratch("folded");
+    let mut v = paper_stop_json();
+    v["wp"] = serde_json::json!([[0, 0], [50, 20], [0, 1]]);
+    v.as_object_mut().expect("object").remove("stop_target");
+    let path = dir.join("folded.json");
+    std::fs::write(&path, v.to_string()).expect("write");
+    let o = bin()
+        .args(["run", "--scene", path.to_str().expect("utf8"), "--out"])
+        .arg(dir.join("out"))
+        .output()
+        .expect("runs");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("fold back on themselves"), "{}", stderr(&o));
+}
