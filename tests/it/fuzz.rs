@@ -175,10 +175,8 @@ fn runner(cases: u32) -> TestRunner {
     if std::env::var_os("DRIFTSWEEP_FUZZ_CASES").is_some() {
         TestRunner::new(config)
     } else {
-        TestRunner::new_with_rng(
-            config,
-            proptest::test_runner::TestRng::deterministic_rng(config.rng_algorithm),
-        )
+        let rng = proptest::test_runner::TestRng::deterministic_rng(config.rng_algorithm);
+        TestRunner::new_with_rng(config, rng)
     }
 }
 
