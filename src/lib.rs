@@ -4,6 +4,7 @@
 //! Layers (a module may use only the layers below it): `geometry`, `poly` → `road` → `scene`,
 //! `sensors` → `profile`, `planner` → `episode` → `metrics`. See ARCHITECTURE.md.
 
+pub mod comparison;
 pub mod episode;
 pub mod geometry;
 pub mod metrics;

@@ -133,12 +133,14 @@ fn validate_reports_inconclusive_with_exit_code_3() {
     assert_eq!(json(&out.join("o/validate.json"))["verdict"], "INCONCLUSIVE");
 }
 
-fn small_sweep(dir: &Path, name: &str, seed: u64, yaw: &str) -> std::path::PathBuf {
+/// A small smoke-style sweep of the traffic scene into `dir/name`; `axes` are the lines of its
+/// `[axes]` table.
+pub fn small_sweep(dir: &Path, name: &str, seed: u64, replicates: u64, axes: &str) -> std::path::PathBuf {
     let file = dir.join(format!("{name}.toml"));
     std::fs::write(
         &file,
         format!(
-            "name = \"{name}\"\nscenes = [\"{}/sweeps/scenes/two_lanes.json\"]\nprofile = \"reference\"\nreplicates = 20\nmaster_seed = {seed}\n[axes]\nspeed_offset = [-0.1]\nspeed_sigma = [0.1]\nyaw_rate_sigma = [0.03]\nyaw_rate_offset = {yaw}\n",
+            "name = \"{name}\"\nscenes = [\"{}/sweeps/scenes/two_lanes.json\"]\nprofile = \"reference\"\nreplicates = {replicates}\nmaster_seed = {seed}\n[axes]\n{axes}\n",
             root().display()
         ),
     )
@@ -157,20 +159,78 @@ fn small_sweep(dir: &Path, name: &str, seed: u64, yaw: &str) -> std::path::PathB
     out
 }
 
+/// The yaw-rate line of the compare and trend tests: the paper's baseline noise and speed offset.
+pub fn yaw_axes(yaw: &str) -> String {
+    format!("speed_offset = [-0.1]\nspeed_sigma = [0.1]\nyaw_rate_sigma = [0.03]\nyaw_rate_offset = {yaw}")
+}
+
+/// A planted regression with the grid unchanged, as a code change that adds a yaw-rate bias
+/// would make it: a copy of `run` (its manifest: same grid and seed) whose cells.csv keeps the
+/// cell, scene and axis columns of `run` and takes every statistic from `shifted`, a run of the
+/// same sweep with yaw-rate offsets 0.04 rad/s larger.
+pub fn plant_worse(run: &Path, shifted: &Path, out: &Path) {
+    std::fs::create_dir_all(out).expect("mkdir");
+    std::fs::copy(run.join("manifest.json"), out.join("manifest.json")).expect("manifest");
+    let (a, b) = (
+        std::fs::read_to_string(run.join("cells.csv")).expect("cells"),
+        std::fs::read_to_string(shifted.join("cells.csv")).expect("cells"),
+    );
+    let keep = a
+        .lines()
+        .next()
+        .expect("header")
+        .split(',')
+        .position(|c| c == "n")
+        .expect("an n column");
+    let spliced: Vec<String> = a
+        .lines()
+        .zip(b.lines())
+        .map(|(x, y)| {
+            let mut f: Vec<&str> = x.split(',').take(keep).collect();
+            f.extend(y.split(',').skip(keep));
+            f.join(",")
+        })
+        .collect();
+    std::fs::write(out.join("cells.csv"), spliced.join("\n") + "\n").expect("cells");
+}
+
 #[test]
 fn compare_flags_a_planted_change_and_stays_quiet_on_reseeded_runs() {
     let dir = scratch("compare");
-    let old = small_sweep(&dir, "old", 1, "[0.0, 0.02, 0.04]");
-    let reseeded = small_sweep(&dir, "reseeded", 2, "[0.0, 0.02, 0.04]");
-    let worse = small_sweep(&dir, "worse", 1, "[0.04, 0.06, 0.08]");
+    let old = small_sweep(&dir, "old", 1, 20, &yaw_axes("[0.0, 0.02, 0.04]"));
+    let reseeded = small_sweep(&dir, "reseeded", 2, 20, &yaw_axes("[0.0, 0.02, 0.04]"));
+    let shifted = small_sweep(&dir, "shifted", 2, 20, &yaw_axes("[0.04, 0.06, 0.08]"));
+    let worse = dir.join("worse");
+    plant_worse(&reseeded, &shifted, &worse);
     let o = bin().arg("compare").arg(&old).arg(&reseeded).output().expect("runs");
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stdout));
     assert!(String::from_utf8_lossy(&o.stdout).contains("no cell's failure rate changed significantly"));
     let o = bin().arg("compare").arg(&old).arg(&worse).output().expect("runs");
     assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stdout));
     let c = json(&worse.join("compare.json"));
-    assert!(!c["changed"].as_array().expect("changed").is_empty());
+    let changed = c["changed"].as_array().expect("changed");
+    assert!(!changed.is_empty() && changed.iter().all(|x| x["worse"] == true), "{c}");
     assert!(String::from_utf8_lossy(&o.stdout).contains("changed significantly"));
+    // The shifted run itself is another grid: matched by values, not compared by position.
+    let o = bin().arg("compare").arg(&old).arg(&shifted).output().expect("runs");
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stdout));
+}
+
+#[test]
+fn compare_refuses_smoke_runs_whose_speed_offset_axes_differ() {
+    // Issue 10 item 5: matched by position these compared as "no change" (exit 0).
+    let dir = scratch("compare-grids");
+    let axes = |speed: &str| format!("speed_offset = {speed}\nyaw_rate_offset = [0.0, 0.04]");
+    let a = small_sweep(&dir, "a", 1, 2, &axes("[-0.1, -0.5, -1.0]"));
+    let b = small_sweep(&dir, "b", 1, 2, &axes("[-0.1, -0.3, -1.0]"));
+    let o = bin().arg("compare").arg(&a).arg(&b).output().expect("runs");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("not the same grid") && err.contains("speed_offset"),
+        "{err}"
+    );
+    assert!(!b.join("compare.json").exists());
 }
 
 #[test]
