@@ -40,8 +40,8 @@ enum Command {
     Merge(cli::sweep::MergeArgs),
     /// Rerun one unit of a sweep bit-exactly and write its trace.
     Replay(cli::sweep::ReplayArgs),
-    /// Draw the heatmaps and write limits.json and report.md of a results folder.
-    Report(cli::sweep::ReportArgs),
+    /// Draw the heatmaps and write limits.json, report.md and report.html of a results folder.
+    Report(cli::report::ReportArgs),
     /// Validate a sensor spec: PASS (exit 0), FAIL (1) or INCONCLUSIVE (3).
     Validate(cli::validate::ValidateArgs),
     /// List the cells whose failure rate changed significantly between two runs (exit 1 if any).
@@ -122,7 +122,7 @@ fn main() -> ExitCode {
         Command::Sweep(args) => cli::sweep::sweep(args),
         Command::Merge(args) => cli::sweep::merge(args),
         Command::Replay(args) => cli::sweep::replay(args),
-        Command::Report(args) => cli::sweep::report(args),
+        Command::Report(args) => cli::report::report(args),
         Command::Validate(args) => cli::validate::validate(args),
         Command::Compare(args) => cli::compare::compare(args),
         Command::Limit(args) => cli::validate::limit(args),

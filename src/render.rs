@@ -20,9 +20,59 @@ const LANE_COLOURS: [RGBColor; 4] = [
     RGBColor(148, 103, 189),
 ];
 const PREDICTION_INDICES: [usize; 5] = [1, 11, 21, 31, 41];
+/// Pixel size of the per-frame views, and the height/width ratio of their plotting area (so
+/// that a metre is as long across as up).
+const VIEW_SIZE: (u32, u32) = (900, 480);
+const VIEW_ASPECT: f64 = 0.47;
 
 fn err<E: std::fmt::Debug>(e: E) -> String {
     format!("drawing: {e:?}")
+}
+
+/// Tick labels with as many decimals as the axis span needs, so that neighbouring ticks never
+/// print the same text (plotters places at most ~10 ticks on a span, on multiples of 1, 2 or 5).
+pub fn tick_decimals(span: f64) -> usize {
+    if !(span.is_finite() && span > 0.0) {
+        return 2;
+    }
+    (-(span / 20.0).log10()).ceil().clamp(0.0, 9.0) as usize
+}
+
+fn tick_label(v: f64, decimals: usize) -> String {
+    let s = format!("{v:.decimals$}");
+    if s.trim_start_matches('-').chars().all(|c| c == '0' || c == '.') {
+        format!("{:.decimals$}", 0.0)
+    } else {
+        s
+    }
+}
+
+/// A view window of `x_span` [m] from `x_from` ahead of `centre`, its height fitted to the road
+/// (every point of `road` inside the window, 2 m margin) but never below `aspect` × the width so
+/// that boxes keep their shape; a window taller than that grows wider to keep the aspect.
+fn fitted_window(
+    road: &[(f64, f64)],
+    centre: (f64, f64),
+    x_from: f64,
+    x_span: f64,
+    aspect: f64,
+) -> ((f64, f64), (f64, f64)) {
+    let (x0, x1) = (centre.0 + x_from, centre.0 + x_from + x_span);
+    let (mut lo, mut hi) = (centre.1, centre.1);
+    for &(x, y) in road {
+        if x >= x0 && x <= x1 {
+            lo = lo.min(y);
+            hi = hi.max(y);
+        }
+    }
+    let (lo, hi) = (lo - 2.0, hi + 2.0);
+    let span_y = (hi - lo).max(x_span * aspect);
+    let mid = 0.5 * (lo + hi);
+    let extra = span_y / aspect - x_span;
+    (
+        (x0 - 0.2 * extra, x1 + 0.8 * extra),
+        (mid - 0.5 * span_y, mid + 0.5 * span_y),
+    )
 }
 
 /// Boundary lines of the road sampled every metre, in G.
@@ -71,6 +121,9 @@ struct View<'a> {
     x_range: (f64, f64),
     y_range: (f64, f64),
     title: String,
+    /// Axis descriptions (quantity, unit and frame).
+    x_desc: &'static str,
+    y_desc: &'static str,
     /// Draw the planner's believed ego pose (the start state) and the candidates.
     ego_view: bool,
 }
@@ -94,16 +147,25 @@ fn clip(points: Vec<(f64, f64)>, x: (f64, f64), y: (f64, f64)) -> Vec<Vec<(f64, 
 fn draw_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, v: &View<'_>) -> Result<(), String> {
     area.fill(&WHITE).map_err(err)?;
     let mut chart = ChartBuilder::on(area)
-        .caption(&v.title, (FONT, 16))
+        .caption(&v.title, (FONT, 15))
         .margin(8)
-        .x_label_area_size(30)
-        .y_label_area_size(40)
+        .x_label_area_size(40)
+        .y_label_area_size(52)
         .build_cartesian_2d(v.x_range.0..v.x_range.1, v.y_range.0..v.y_range.1)
         .map_err(err)?;
+    let (dx, dy) = (
+        tick_decimals(v.x_range.1 - v.x_range.0),
+        tick_decimals(v.y_range.1 - v.y_range.0),
+    );
     chart
         .configure_mesh()
         .light_line_style(WHITE)
+        .x_desc(v.x_desc)
+        .y_desc(v.y_desc)
+        .x_label_formatter(&|x| tick_label(*x, dx))
+        .y_label_formatter(&|y| tick_label(*y, dy))
         .label_style((FONT, 11))
+        .axis_desc_style((FONT, 12))
         .draw()
         .map_err(err)?;
     let (xr, yr) = (v.x_range, v.y_range);
@@ -179,7 +241,54 @@ fn draw_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, v: &View<'_>) ->
             RGBColor(0, 100, 0).stroke_width(1),
         )?;
     }
-    Ok(())
+    let lanes = rec.lane_paths.len().max(1);
+    legend(&mut chart, v.ego_view, lanes)
+}
+
+/// The legend of an episode view: what each colour means.
+fn legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<
+        'a,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    ego_view: bool,
+    lanes: usize,
+) -> Result<(), String> {
+    let mut entries: Vec<(String, ShapeStyle)> = vec![
+        ("ego (true box)".into(), GREEN.stroke_width(2)),
+        ("obstacles".into(), BLUE.stroke_width(2)),
+        ("predicted obstacles".into(), BLUE.mix(0.35).stroke_width(1)),
+        ("chosen path".into(), RED.stroke_width(2)),
+    ];
+    for lane in 0..lanes {
+        entries.push((
+            format!("best path, lane {lane}"),
+            LANE_COLOURS[lane % LANE_COLOURS.len()].stroke_width(2),
+        ));
+    }
+    if ego_view {
+        entries.push(("candidates".into(), RGBColor(120, 150, 230).mix(0.6).stroke_width(1)));
+        entries.push((
+            "planner's start state (at ε)".into(),
+            RGBColor(0, 100, 0).stroke_width(1),
+        ));
+    }
+    for (label, style) in entries {
+        chart
+            .draw_series(std::iter::empty::<PathElement<(f64, f64)>>())
+            .map_err(err)?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], style));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font((FONT, 10))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)
 }
 
 /// What one rendering produced.
@@ -208,10 +317,11 @@ pub fn render_episode(
     let lines = boundary_lines(road);
     let world_gif = dir.join("world.gif");
     let ego_gif = dir.join("ego.gif");
-    let gif_world = BitMapBackend::gif(&world_gif, (640, 640), 100)
+    let road_points: Vec<(f64, f64)> = lines.iter().flatten().copied().collect();
+    let gif_world = BitMapBackend::gif(&world_gif, VIEW_SIZE, 100)
         .map_err(err)?
         .into_drawing_area();
-    let gif_ego = BitMapBackend::gif(&ego_gif, (800, 440), 100)
+    let gif_ego = BitMapBackend::gif(&ego_gif, VIEW_SIZE, 100)
         .map_err(err)?
         .into_drawing_area();
     for rec in &ep.records {
@@ -233,19 +343,22 @@ pub fn render_episode(
             rec.mode.label(),
             rec.lane_id
         );
+        let world_window = fitted_window(&road_points, (truth.x, truth.y), -10.0, 60.0, VIEW_ASPECT);
         let world = View {
             rec,
             lines: &lines,
             from_world: &world_id,
             from_plan: &plan_to_world,
-            x_range: (truth.x - 10.0, truth.x + 50.0),
-            y_range: (truth.y - 30.0, truth.y + 30.0),
+            x_range: world_window.0,
+            y_range: world_window.1,
             title: title.clone(),
+            x_desc: "x [m] (scene frame G)",
+            y_desc: "y [m] (scene frame G)",
             ego_view: false,
         };
         let png = world_dir.join(format!("{:04}.png", rec.frame));
         {
-            let area = BitMapBackend::new(&png, (640, 640)).into_drawing_area();
+            let area = BitMapBackend::new(&png, VIEW_SIZE).into_drawing_area();
             draw_view(&area, &world).map_err(|e| format!("{}: {e}", png.display()))?;
             area.present().map_err(err)?;
         }
@@ -270,19 +383,23 @@ pub fn render_episode(
         } else {
             (0.0, 0.0)
         };
+        let road_ego: Vec<(f64, f64)> = road_points.iter().map(|&(x, y)| world_to_ego(x, y)).collect();
+        let ego_window = fitted_window(&road_ego, (x0, y0), -10.0, 60.0, VIEW_ASPECT);
         let ego = View {
             rec,
             lines: &lines,
             from_world: &world_to_ego,
             from_plan: &plan_id,
-            x_range: (x0 - 10.0, x0 + 50.0),
-            y_range: (y0 - 10.0, y0 + 20.0),
-            title: format!("{title} (ego frame; dark green: the planner's start state, at ε)"),
+            x_range: ego_window.0,
+            y_range: ego_window.1,
+            title: format!("{title} (ego frame)"),
+            x_desc: "x [m] (ego frame, forward)",
+            y_desc: "y [m] (ego frame, left)",
             ego_view: true,
         };
         let png_e = ego_dir.join(format!("{:04}.png", rec.frame));
         {
-            let area = BitMapBackend::new(&png_e, (800, 440)).into_drawing_area();
+            let area = BitMapBackend::new(&png_e, VIEW_SIZE).into_drawing_area();
             draw_view(&area, &ego).map_err(|e| format!("{}: {e}", png_e.display()))?;
             area.present().map_err(err)?;
         }
@@ -319,10 +436,13 @@ fn series_chart<DB: DrawingBackend>(
         .y_label_area_size(55)
         .build_cartesian_2d(0.0..t_max.max(0.1), lo..hi)
         .map_err(err)?;
+    let (dx, dy) = (tick_decimals(t_max.max(0.1)), tick_decimals(hi - lo));
     chart
         .configure_mesh()
-        .x_desc("t [s]")
+        .x_desc("time t [s]")
         .y_desc(y_label)
+        .x_label_formatter(&|x| tick_label(*x, dx))
+        .y_label_formatter(&|y| tick_label(*y, dy))
         .label_style((FONT, 11))
         .axis_desc_style((FONT, 12))
         .draw()
@@ -368,7 +488,7 @@ fn sensor_plot(dir: &Path, ep: &Episode, name: &str) -> Result<PathBuf, String> 
     series_chart(
         &panels[0],
         "speed",
-        "[m/s]",
+        "speed [m/s]",
         t_max,
         &[
             ("measured", pts(&|r| r.step.reading.speed_meas), BLUE, true),
@@ -378,7 +498,7 @@ fn sensor_plot(dir: &Path, ep: &Episode, name: &str) -> Result<PathBuf, String> 
     series_chart(
         &panels[1],
         "yaw rate",
-        "[deg/s]",
+        "yaw rate [deg/s]",
         t_max,
         &[
             (
@@ -393,14 +513,14 @@ fn sensor_plot(dir: &Path, ep: &Episode, name: &str) -> Result<PathBuf, String> 
     series_chart(
         &panels[2],
         "speed measurement error",
-        "[m/s]",
+        "speed error [m/s]",
         t_max,
         &[("error", pts(&|r| r.step.reading.speed_error), BLUE, true)],
     )?;
     series_chart(
         &panels[3],
         "yaw-rate measurement error",
-        "[deg/s]",
+        "yaw-rate error [deg/s]",
         t_max,
         &[(
             "error",
@@ -429,19 +549,23 @@ fn error_boxes(dir: &Path, ep: &Episode, name: &str) -> Result<PathBuf, String> 
     let series: [(&str, &str, Vec<f64>); 5] = [
         (
             "speed error",
-            "[m/s]",
+            "speed error [m/s]",
             recs.iter().map(|r| r.step.reading.speed_error).collect(),
         ),
         (
             "yaw-rate error",
-            "[deg/s]",
+            "yaw-rate error [deg/s]",
             recs.iter()
                 .map(|r| r.step.reading.yaw_rate_error.to_degrees())
                 .collect(),
         ),
-        ("ε Δx", "[m]", recs.iter().map(|r| r.eps.x).collect()),
-        ("ε Δy", "[m]", recs.iter().map(|r| r.eps.y).collect()),
-        ("ε Δθ", "[deg]", recs.iter().map(|r| r.eps.yaw.to_degrees()).collect()),
+        ("ε Δx", "ε Δx [m]", recs.iter().map(|r| r.eps.x).collect()),
+        ("ε Δy", "ε Δy [m]", recs.iter().map(|r| r.eps.y).collect()),
+        (
+            "ε Δθ",
+            "ε Δθ [deg]",
+            recs.iter().map(|r| r.eps.yaw.to_degrees()).collect(),
+        ),
     ];
     let panels = area.split_evenly((1, 5));
     for (panel, (title, unit, values)) in panels.iter().zip(series.iter()) {
@@ -457,15 +581,19 @@ fn error_boxes(dir: &Path, ep: &Episode, name: &str) -> Result<PathBuf, String> 
             .caption(*title, (FONT, 14))
             .margin(10)
             .x_label_area_size(20)
-            .y_label_area_size(60)
+            .y_label_area_size(72)
             .build_cartesian_2d(0.0..2.0, (lo - pad) as f32..(hi + pad) as f32)
             .map_err(err)?;
+        let decimals = tick_decimals(hi - lo + 2.0 * pad);
         chart
             .configure_mesh()
             .disable_x_mesh()
             .disable_x_axis()
             .y_desc(*unit)
+            .y_labels(8)
+            .y_label_formatter(&|y| tick_label(*y as f64, decimals))
             .label_style((FONT, 11))
+            .axis_desc_style((FONT, 12))
             .draw()
             .map_err(err)?;
         let q = Quartiles::new(&values);
@@ -483,4 +611,147 @@ fn error_boxes(dir: &Path, ep: &Episode, name: &str) -> Result<PathBuf, String> 
     area.present().map_err(err)?;
     // The drawing areas borrow the path until the end of the function.
     Ok(path.clone())
+}
+
+/// One picture of a whole episode in the scene frame (for the worst cells of `report.html`):
+/// the road, the true ego path with its box every second, the obstacles at the last frame with
+/// their paths, and where the episode ended. The window is fitted to the path and the road
+/// beside it, at equal scale across and up.
+pub fn episode_overview(png: &Path, ep: &Episode, road: &Road, _mode: PlanningMode, title: &str) -> Result<(), String> {
+    register_font()?;
+    if let Some(parent) = png.parent() {
+        std::fs::create_dir_all(parent).map_err(|e| format!("creating {}: {e}", parent.display()))?;
+    }
+    let path: Vec<(f64, f64)> = ep.records.iter().map(|r| (r.truth.pose.x, r.truth.pose.y)).collect();
+    let (mut x0, mut x1, mut y0, mut y1) = path.iter().fold(
+        (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY),
+        |(a, b, c, d), &(x, y)| (a.min(x), b.max(x), c.min(y), d.max(y)),
+    );
+    if !x0.is_finite() {
+        return Err("the episode has no frames to draw".into());
+    }
+    let lines = boundary_lines(road);
+    for &(x, y) in lines.iter().flatten() {
+        if x >= x0 - 15.0 && x <= x1 + 15.0 {
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+    }
+    (x0, x1, y0, y1) = (x0 - 15.0, x1 + 15.0, y0 - 3.0, y1 + 3.0);
+    let (width, plot_w) = (1100u32, 1100.0 - 80.0);
+    let aspect = (y1 - y0) / (x1 - x0);
+    let height = ((plot_w * aspect) as u32 + 110).clamp(320, 800);
+    let plot_h = (height - 110) as f64;
+    // Equal scale: widen whichever span is short.
+    if (y1 - y0) / plot_h < (x1 - x0) / plot_w {
+        let grow = (x1 - x0) / plot_w * plot_h - (y1 - y0);
+        (y0, y1) = (y0 - 0.5 * grow, y1 + 0.5 * grow);
+    } else {
+        let grow = (y1 - y0) / plot_h * plot_w - (x1 - x0);
+        (x0, x1) = (x0 - 0.5 * grow, x1 + 0.5 * grow);
+    }
+    let area = BitMapBackend::new(png, (width, height)).into_drawing_area();
+    area.fill(&WHITE).map_err(err)?;
+    let mut chart = ChartBuilder::on(&area)
+        .caption(title, (FONT, 16))
+        .margin(8)
+        .x_label_area_size(40)
+        .y_label_area_size(52)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(err)?;
+    let (dx, dy) = (tick_decimals(x1 - x0), tick_decimals(y1 - y0));
+    chart
+        .configure_mesh()
+        .light_line_style(WHITE)
+        .x_desc("x [m] (scene frame G)")
+        .y_desc("y [m] (scene frame G)")
+        .x_label_formatter(&|x| tick_label(*x, dx))
+        .y_label_formatter(&|y| tick_label(*y, dy))
+        .label_style((FONT, 11))
+        .axis_desc_style((FONT, 12))
+        .draw()
+        .map_err(err)?;
+    let (xr, yr) = ((x0, x1), (y0, y1));
+    let ego_size = BoxSize {
+        length: crate::scene::EGO_SIZE.length,
+        width: crate::scene::EGO_SIZE.width,
+    };
+    {
+        let plot = chart.plotting_area();
+        let line = |points: Vec<(f64, f64)>, style: ShapeStyle| -> Result<(), String> {
+            for run in clip(points, xr, yr) {
+                plot.draw(&PathElement::new(run, style)).map_err(err)?;
+            }
+            Ok(())
+        };
+        for l in &lines {
+            line(l.clone(), BLACK.stroke_width(1))?;
+        }
+        let n_obstacles = ep.records.last().map_or(0, |r| r.obstacles.len());
+        for k in 0..n_obstacles {
+            let track: Vec<(f64, f64)> = ep
+                .records
+                .iter()
+                .filter_map(|r| r.obstacles.get(k).map(|o| (o.pose.x, o.pose.y)))
+                .collect();
+            line(track, BLUE.mix(0.4).stroke_width(1))?;
+        }
+        if let Some(last) = ep.records.last() {
+            for ob in &last.obstacles {
+                line(
+                    polygon(&OrientedBox::from_rear_pose(&ob.pose, ob.size, 0.0)),
+                    BLUE.stroke_width(2),
+                )?;
+            }
+        }
+        line(path.clone(), GREEN.stroke_width(2))?;
+        for r in ep.records.iter().step_by(10).chain(ep.records.last()) {
+            line(
+                polygon(&OrientedBox::from_rear_pose(&r.truth.pose, ego_size, 0.0)),
+                GREEN.mix(0.6).stroke_width(1),
+            )?;
+        }
+        if let Some(&end) = path.last() {
+            plot.draw(&Cross::new(end, 8, RED.stroke_width(3))).map_err(err)?;
+        }
+    }
+    let entries: [(&str, ShapeStyle); 5] = [
+        ("road edges and lane dividers", BLACK.stroke_width(1)),
+        ("ego path (truth) and box every 1 s", GREEN.stroke_width(2)),
+        ("obstacles at the last frame", BLUE.stroke_width(2)),
+        ("obstacle paths", BLUE.mix(0.4).stroke_width(1)),
+        ("where the episode ended", RED.stroke_width(3)),
+    ];
+    for (label, style) in entries {
+        chart
+            .draw_series(std::iter::empty::<PathElement<(f64, f64)>>())
+            .map_err(err)?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], style));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font((FONT, 11))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)?;
+    area.present().map_err(err)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tick_labels_of_a_short_span_never_repeat() {
+        // errors_box.png printed -0.1 twice: ticks -0.12 and -0.08 on a 0.23 span at 1 decimal.
+        let d = tick_decimals(0.23);
+        let labels: Vec<String> = (0..12).map(|k| tick_label(-0.12 + 0.02 * k as f64, d)).collect();
+        let mut unique = labels.clone();
+        unique.dedup();
+        assert_eq!(labels, unique);
+        assert_eq!(tick_label(-0.0001, 2), "0.00");
+    }
 }

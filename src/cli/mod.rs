@@ -21,6 +21,7 @@ macro_rules! errln {
 
 pub mod bench;
 pub mod compare;
+pub mod report;
 pub mod run;
 pub mod sweep;
 pub mod validate;

@@ -591,34 +591,4 @@ pub fn replay(args: ReplayArgs) -> Result<(), Failure> {
     Ok(())
 }
 
-#[derive(clap::Args, Debug)]
-pub struct ReportArgs {
-    /// A finalised results folder.
-    #[arg(value_name = "DIR")]
-    dir: PathBuf,
-}
-
-/// Draws the heatmaps, writes limits.json and report.md of a finalised results folder.
-pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
-    let (sweep, cells) = driftsweep::results::run_dir::read_cells(dir).map_err(|e| bad(anyhow!(e)))?;
-    let manifest = read_manifest(dir).map_err(|e| bad(anyhow!(e)))?;
-    let images = driftsweep::report::heatmaps(dir, &sweep, &cells).map_err(|e| runtime(anyhow!(e)))?;
-    let limits = driftsweep::report::grid_limits(&sweep, &cells);
-    write_json(
-        &dir.join("limits.json"),
-        &driftsweep::report::limits_json(&sweep, &limits),
-    )?;
-    let md = driftsweep::report::report_markdown(&sweep, &manifest, &cells, &limits, &images);
-    write_atomic(&dir.join("report.md"), md.as_bytes()).map_err(Failure::Runtime)?;
-    Ok(images)
-}
-
-pub fn report(args: ReportArgs) -> Result<(), Failure> {
-    let images = write_report(&args.dir)?;
-    crate::outln!(
-        "wrote {} heatmaps (PNG and SVG) to {}, limits.json and report.md",
-        images.len(),
-        args.dir.join("heatmaps").display()
-    );
-    Ok(())
-}
+pub use super::report::write_report;
