@@ -19,3 +19,4 @@ pub mod scene;
 pub mod sensors;
 pub mod stats;
 pub mod sweep;
+pub mod trend;

@@ -46,6 +46,9 @@ enum Command {
     Validate(cli::validate::ValidateArgs),
     /// List the cells whose failure rate changed significantly between two runs (exit 1 if any).
     Compare(cli::compare::CompareArgs),
+    /// Stability limits over nightly results folders in date order: charts, trend.html and
+    /// trend.json (exit 1 if the latest run moved a limit significantly).
+    Trend(cli::trend::TrendArgs),
     /// Refine one stability limit adaptively (bisection with sequential tests).
     Limit(cli::validate::LimitArgs),
     /// Measure the performance figures of the README: episode times, sweep throughput on 1 and
@@ -125,6 +128,7 @@ fn main() -> ExitCode {
         Command::Report(args) => cli::report::report(args),
         Command::Validate(args) => cli::validate::validate(args),
         Command::Compare(args) => cli::compare::compare(args),
+        Command::Trend(args) => cli::trend::run_trend(args),
         Command::Limit(args) => cli::validate::limit(args),
         Command::Bench(args) => cli::bench::bench(args),
     };

@@ -24,6 +24,7 @@ pub mod compare;
 pub mod report;
 pub mod run;
 pub mod sweep;
+pub mod trend;
 pub mod validate;
 
 use anyhow::{anyhow, Result};

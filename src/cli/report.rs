@@ -88,7 +88,7 @@ pub fn write_report(dir: &Path) -> Result<Vec<Figure>, Failure> {
     write_atomic(&dir.join("report.md"), md.as_bytes()).map_err(Failure::Runtime)?;
     let worst = worst(dir, &sweep, &cells)?;
     let heatmaps = dir.join("heatmaps");
-    let figure_png = |stem: &str| std::fs::read(heatmaps.join(format!("{stem}.png"))).ok();
+    let figure_svg = |stem: &str| std::fs::read(heatmaps.join(format!("{stem}.svg"))).ok();
     let (validate, compare) = (
         optional_json(&dir.join("validate.json")),
         optional_json(&dir.join("compare.json")),
@@ -99,7 +99,7 @@ pub fn write_report(dir: &Path) -> Result<Vec<Figure>, Failure> {
         cells: &cells,
         limits: &limits,
         figures: &figures,
-        figure_png: &figure_png,
+        figure_svg: &figure_svg,
         worst: &worst,
         validate: validate.as_ref(),
         compare: compare.as_ref(),

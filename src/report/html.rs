@@ -38,10 +38,15 @@ pub fn escape(s: &str) -> String {
 
 /// An inline PNG image.
 pub fn img(png: &[u8], alt: &str) -> String {
+    img_data("image/png", png, alt)
+}
+
+/// An inline image of any type (`image/png`, `image/svg+xml`).
+pub fn img_data(mime: &str, bytes: &[u8], alt: &str) -> String {
     format!(
-        "<img alt=\"{}\" src=\"data:image/png;base64,{}\">",
+        "<img alt=\"{}\" src=\"data:{mime};base64,{}\">",
         escape(alt),
-        base64(png)
+        base64(bytes)
     )
 }
 
@@ -84,8 +89,8 @@ pub struct ReportInputs<'a> {
     pub cells: &'a TableData,
     pub limits: &'a [GridLimit],
     pub figures: &'a [Figure],
-    /// The PNG bytes of a figure stem (read by the caller).
-    pub figure_png: &'a dyn Fn(&str) -> Option<Vec<u8>>,
+    /// The SVG bytes of a figure stem (read by the caller).
+    pub figure_svg: &'a dyn Fn(&str) -> Option<Vec<u8>>,
     pub worst: &'a [WorstCell],
     /// `validate.json` and `compare.json` of the folder, if present.
     pub validate: Option<&'a serde_json::Value>,
@@ -270,7 +275,8 @@ pub fn report_html(r: &ReportInputs<'_>) -> String {
             limits_table(sweep, &all)
         ));
     }
-    s.push_str("<h2>Heatmaps</h2><p>Each panel: one cell per pair of values with its rate and n; axes in numeric order; red line: the failure-rate boundary p_max. Panels share the colour scale.</p>\n");
+    s.push_str("<h2>Heatmaps</h2><p>Each panel: one cell per pair of values with its rate and n; axes in numeric order; red line: the failure-rate boundary p_max. Panels share the colour scale. Every failure-rate figure is shown; of the other quantities the figures of the first pair of axes, the rest are linked (<code>heatmaps/</code>, PNG and SVG).</p>\n");
+    let first_pair = r.figures.first().map(|f| (f.x, f.y));
     for (k, metric) in METRICS.iter().enumerate() {
         let figs: Vec<&Figure> = r.figures.iter().filter(|f| f.metric.key == metric.key).collect();
         let open = if k == 0 { " open" } else { "" };
@@ -279,10 +285,20 @@ pub fn report_html(r: &ReportInputs<'_>) -> String {
             escape(metric.title),
             figs.len()
         ));
+        let mut linked = Vec::new();
         for f in figs {
-            if let Some(png) = (r.figure_png)(&f.stem) {
-                s.push_str(&format!("<p>{}</p>{}\n", escape(&f.stem), img(&png, &f.stem)));
+            let inline = k == 0 || Some((f.x, f.y)) == first_pair;
+            match (inline, (r.figure_svg)(&f.stem)) {
+                (true, Some(svg)) => s.push_str(&format!(
+                    "<p>{}</p>{}\n",
+                    escape(&f.stem),
+                    img_data("image/svg+xml", &svg, &f.stem)
+                )),
+                _ => linked.push(format!("<a href=\"heatmaps/{0}.svg\">{0}</a>", escape(&f.stem))),
             }
+        }
+        if !linked.is_empty() {
+            s.push_str(&format!("<p>More figures: {}</p>\n", linked.join(", ")));
         }
         s.push_str("</details>\n");
     }

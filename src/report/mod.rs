@@ -7,6 +7,7 @@
 pub mod heatmap;
 pub mod html;
 pub mod limits;
+pub mod trend;
 
 pub use heatmap::{heatmaps, Figure};
 pub use limits::{fmt_limit, grid_limits, limits_json, GridLimit};

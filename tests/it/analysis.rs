@@ -34,16 +34,31 @@ fn the_smoke_sweep_leaves_heatmaps_limits_and_a_report() {
     }
     let limits = json(&run.join("limits.json"));
     let list = limits["limits"].as_array().expect("limits");
-    assert_eq!(list.len(), 4, "two swept axes × two scenes");
+    // Per slice: 4 yaw values × 2 scenes limits along speed_offset, 3 speed values × 2 along yaw.
+    assert_eq!(list.len(), 14);
+    assert_eq!(
+        list.iter().filter(|l| l["headline"] == true).count(),
+        4,
+        "two swept axes × two scenes"
+    );
     let yaw = list
         .iter()
-        .find(|l| l["scene"] == "two_lanes" && l["axis"] == "yaw_rate_offset")
+        .find(|l| l["scene"] == "two_lanes" && l["axis"] == "yaw_rate_offset" && l["headline"] == true)
         .expect("yaw limit");
     // At the paper's baseline speed offset (the first value) the traffic scene holds at zero yaw
     // bias and fails at 0.04 rad/s: the limit lies between.
     assert_eq!(yaw["below_grid"], false);
     let limit = yaw["limit_abs"].as_f64().expect("a limit on the grid");
     assert!(limit > 0.0 && limit < 0.04, "{limit}");
+    // The speed axis is drawn in numeric order (file order is -0.1, -0.5, -1).
+    let speed_ticks: Vec<usize> = ["-1", "-0.5", "-0.1"]
+        .iter()
+        .map(|t| svg.find(&format!(">\n{t}\n</text>")).expect("tick"))
+        .collect();
+    assert!(speed_ticks.windows(2).all(|w| w[0] < w[1]), "{speed_ticks:?}");
+    let html = std::fs::read_to_string(run.join("report.html")).expect("report.html");
+    assert!(html.contains("data:image/svg+xml;base64,") && html.contains("driftsweep replay"));
+    assert!(!html.contains("<script") && !html.contains("http://") && !html.contains("https://"));
     let report = std::fs::read_to_string(run.join("report.md")).expect("report.md");
     assert!(
         report.contains("# Sweep `smoke`")

@@ -6,6 +6,7 @@ mod cli;
 mod cluster;
 mod golden;
 mod paper;
+mod report;
 mod snapshot;
 mod support;
 mod sweep;
