@@ -29,13 +29,35 @@ fn err<E: std::fmt::Debug>(e: E) -> String {
     format!("drawing: {e:?}")
 }
 
-/// Tick labels with as many decimals as the axis span needs, so that neighbouring ticks never
-/// print the same text (plotters places at most ~10 ticks on a span, on multiples of 1, 2 or 5).
-pub fn tick_decimals(span: f64) -> usize {
-    if !(span.is_finite() && span > 0.0) {
+/// Tick labels per axis (plotters' default mesh count, set explicitly so that the ticks below
+/// are the ones drawn).
+pub const TICKS: usize = 10;
+
+/// The fewest decimals that print every tick of `lo..hi` (plotters' key points for `labels`
+/// ticks) as a distinct label within a tenth of the tick step of its value — so neighbouring
+/// ticks never print the same text (errors_box.png printed -0.1 for -0.12 and -0.08).
+pub fn tick_decimals(lo: f64, hi: f64, labels: usize) -> usize {
+    use plotters::coord::ranged1d::Ranged;
+    use plotters::coord::types::RangedCoordf64;
+    if !(lo.is_finite() && hi.is_finite() && hi > lo) {
         return 2;
     }
-    (-(span / 20.0).log10()).ceil().clamp(0.0, 9.0) as usize
+    let points = RangedCoordf64::from(lo..hi).key_points(labels);
+    let step = points
+        .windows(2)
+        .map(|w| (w[1] - w[0]).abs())
+        .fold(f64::INFINITY, f64::min);
+    let step = if step.is_finite() { step } else { hi - lo };
+    (0..10)
+        .find(|&d| {
+            let labels: Vec<String> = points.iter().map(|&v| tick_label(v, d)).collect();
+            labels.windows(2).all(|w| w[0] != w[1])
+                && points
+                    .iter()
+                    .zip(&labels)
+                    .all(|(v, l)| l.parse::<f64>().is_ok_and(|x| (x - v).abs() <= 0.1 * step))
+        })
+        .unwrap_or(9)
 }
 
 fn tick_label(v: f64, decimals: usize) -> String {
@@ -154,12 +176,14 @@ fn draw_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, v: &View<'_>) ->
         .build_cartesian_2d(v.x_range.0..v.x_range.1, v.y_range.0..v.y_range.1)
         .map_err(err)?;
     let (dx, dy) = (
-        tick_decimals(v.x_range.1 - v.x_range.0),
-        tick_decimals(v.y_range.1 - v.y_range.0),
+        tick_decimals(v.x_range.0, v.x_range.1, TICKS),
+        tick_decimals(v.y_range.0, v.y_range.1, TICKS),
     );
     chart
         .configure_mesh()
         .light_line_style(WHITE)
+        .x_labels(TICKS)
+        .y_labels(TICKS)
         .x_desc(v.x_desc)
         .y_desc(v.y_desc)
         .x_label_formatter(&|x| tick_label(*x, dx))
@@ -436,9 +460,11 @@ fn series_chart<DB: DrawingBackend>(
         .y_label_area_size(55)
         .build_cartesian_2d(0.0..t_max.max(0.1), lo..hi)
         .map_err(err)?;
-    let (dx, dy) = (tick_decimals(t_max.max(0.1)), tick_decimals(hi - lo));
+    let (dx, dy) = (tick_decimals(0.0, t_max.max(0.1), TICKS), tick_decimals(lo, hi, TICKS));
     chart
         .configure_mesh()
+        .x_labels(TICKS)
+        .y_labels(TICKS)
         .x_desc("time t [s]")
         .y_desc(y_label)
         .x_label_formatter(&|x| tick_label(*x, dx))
@@ -584,7 +610,9 @@ fn error_boxes(dir: &Path, ep: &Episode, name: &str) -> Result<PathBuf, String> 
             .y_label_area_size(72)
             .build_cartesian_2d(0.0..2.0, (lo - pad) as f32..(hi + pad) as f32)
             .map_err(err)?;
-        let decimals = tick_decimals(hi - lo + 2.0 * pad);
+        // The axis is f32: its key points are plotters' f32 ones, which the f64 ones match to
+        // well within a tenth of a step.
+        let decimals = tick_decimals((lo - pad) as f32 as f64, (hi + pad) as f32 as f64, 8);
         chart
             .configure_mesh()
             .disable_x_mesh()
@@ -659,10 +687,12 @@ pub fn episode_overview(png: &Path, ep: &Episode, road: &Road, _mode: PlanningMo
         .y_label_area_size(52)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(err)?;
-    let (dx, dy) = (tick_decimals(x1 - x0), tick_decimals(y1 - y0));
+    let (dx, dy) = (tick_decimals(x0, x1, TICKS), tick_decimals(y0, y1, TICKS));
     chart
         .configure_mesh()
         .light_line_style(WHITE)
+        .x_labels(TICKS)
+        .y_labels(TICKS)
         .x_desc("x [m] (scene frame G)")
         .y_desc("y [m] (scene frame G)")
         .x_label_formatter(&|x| tick_label(*x, dx))
@@ -745,13 +775,24 @@ mod tests {
     use super::*;
 
     #[test]
-    fn tick_labels_of_a_short_span_never_repeat() {
+    fn tick_labels_never_repeat() {
         // errors_box.png printed -0.1 twice: ticks -0.12 and -0.08 on a 0.23 span at 1 decimal.
-        let d = tick_decimals(0.23);
-        let labels: Vec<String> = (0..12).map(|k| tick_label(-0.12 + 0.02 * k as f64, d)).collect();
-        let mut unique = labels.clone();
-        unique.dedup();
-        assert_eq!(labels, unique);
+        for (lo, hi) in [
+            (-0.13, 0.1),
+            (-1.25, -0.69),
+            (-0.0042, 0.0061),
+            (0.0, 12.5),
+            (-5.5, 5.1),
+        ] {
+            let d = tick_decimals(lo, hi, 8);
+            use plotters::coord::ranged1d::Ranged;
+            let pts = plotters::coord::types::RangedCoordf64::from(lo..hi).key_points(8);
+            let labels: Vec<String> = pts.iter().map(|&v| tick_label(v, d)).collect();
+            let mut unique = labels.clone();
+            unique.dedup();
+            assert_eq!(labels, unique, "{lo}..{hi}");
+        }
+        assert_eq!(tick_decimals(-1.25, -0.69, 8), 1);
         assert_eq!(tick_label(-0.0001, 2), "0.00");
     }
 }

@@ -88,15 +88,22 @@ fn draw_chart<DB: DrawingBackend>(
     let x_range = -0.5..(n as f64 - 0.5);
     let (y_max, y_desc) = match &chart.kind {
         ChartKind::Limit(i) => {
-            let g = &trend.limits[*i].per_run[0];
+            let series = &trend.limits[*i].per_run;
+            let g = &series[0];
             let unit = g.axis.unit();
             let deg = if g.axis.is_yaw_rate() {
                 " (×57.3 for deg/s)"
             } else {
                 ""
             };
+            // Fitted to the limits and their bands; the grid's end when a run lies beyond it.
+            let top = series
+                .iter()
+                .flat_map(|l| [l.limit, l.limit_conservative, l.limit_optimistic])
+                .map(|v| v.unwrap_or(g.grid_max_abs))
+                .fold(0.0, f64::max);
             (
-                g.grid_max_abs * 1.08,
+                (top * 1.25).min(g.grid_max_abs * 1.08).max(1e-6),
                 format!("limit |{}| [{unit}]{deg}", g.axis.name()),
             )
         }
@@ -109,10 +116,12 @@ fn draw_chart<DB: DrawingBackend>(
         .y_label_area_size(70)
         .build_cartesian_2d(x_range, 0.0..y_max.max(1e-9))
         .map_err(err)?;
-    let decimals = crate::render::tick_decimals(y_max);
+    let decimals = crate::render::tick_decimals(0.0, y_max.max(1e-9), crate::render::TICKS);
     let fmt = x_axis_labels(trend);
     c.configure_mesh()
-        .x_labels(n.max(2) * 2 + 1)
+        .light_line_style(WHITE)
+        .y_labels(crate::render::TICKS)
+        .x_labels(n.clamp(2, 12))
         .x_label_formatter(&fmt)
         .y_label_formatter(&|v| format!("{v:.decimals$}"))
         .x_desc("run (commit and start date, UTC)")
@@ -160,7 +169,18 @@ fn draw_chart<DB: DrawingBackend>(
         }
         ChartKind::Cells => {
             for (j, cell) in trend.cells.iter().enumerate() {
-                let colour = Palette99::pick(j).to_rgba();
+                // matplotlib's cycle without its red, which marks flagged runs.
+                const CYCLE: [RGBColor; 8] = [
+                    RGBColor(31, 119, 180),
+                    RGBColor(255, 127, 14),
+                    RGBColor(44, 160, 44),
+                    RGBColor(148, 103, 189),
+                    RGBColor(140, 86, 75),
+                    RGBColor(227, 119, 194),
+                    RGBColor(127, 127, 127),
+                    RGBColor(23, 190, 207),
+                ];
+                let colour = CYCLE[j % CYCLE.len()];
                 let pts: Vec<(f64, f64)> = cell
                     .counts
                     .iter()
@@ -186,7 +206,7 @@ fn draw_chart<DB: DrawingBackend>(
         }
     }
     c.configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
+        .position(SeriesLabelPosition::UpperRight)
         .label_font((FONT, 11))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
