@@ -6,6 +6,7 @@
 use super::html::{escape, img_data, STYLE};
 use super::{fmt_limit, FONT};
 use crate::trend::Trend;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -132,78 +133,8 @@ fn draw_chart<DB: DrawingBackend>(
         .map_err(err)?;
     let flagged: Vec<bool> = trend.runs.iter().map(|r| r.flagged).collect();
     match &chart.kind {
-        ChartKind::Limit(i) => {
-            let series = &trend.limits[*i].per_run;
-            let top = series[0].grid_max_abs;
-            let band: Vec<(f64, f64, f64)> = series
-                .iter()
-                .enumerate()
-                .map(|(k, l)| {
-                    let lo = l.limit_conservative.unwrap_or(top);
-                    let hi = l.limit_optimistic.unwrap_or(top);
-                    (k as f64, lo.min(hi), hi.max(lo))
-                })
-                .collect();
-            let mut poly: Vec<(f64, f64)> = band.iter().map(|&(x, lo, _)| (x, lo)).collect();
-            poly.extend(band.iter().rev().map(|&(x, _, hi)| (x, hi)));
-            c.draw_series(std::iter::once(Polygon::new(poly, BLUE.mix(0.18).filled())))
-                .map_err(err)?
-                .label("Clopper–Pearson band (upper and lower bound crossings)")
-                .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 16, y + 5)], BLUE.mix(0.18).filled()));
-            let pts: Vec<(f64, f64)> = series
-                .iter()
-                .enumerate()
-                .map(|(k, l)| (k as f64, l.limit.unwrap_or(top)))
-                .collect();
-            c.draw_series(LineSeries::new(pts.clone(), BLUE.stroke_width(2)))
-                .map_err(err)?
-                .label("limit (failure rate crosses p_max; at the top: beyond the grid)")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLUE.stroke_width(2)));
-            c.draw_series(pts.iter().zip(&flagged).map(|(&p, &f)| {
-                let colour = if f { RED } else { BLUE };
-                Circle::new(p, if f { 7 } else { 4 }, colour.filled())
-            }))
-            .map_err(err)?
-            .label("red: this run moved a limit significantly")
-            .legend(|(x, y)| Circle::new((x + 8, y), 5, RED.filled()));
-        }
-        ChartKind::Cells => {
-            for (j, cell) in trend.cells.iter().enumerate() {
-                // matplotlib's cycle without its red, which marks flagged runs.
-                const CYCLE: [RGBColor; 8] = [
-                    RGBColor(31, 119, 180),
-                    RGBColor(255, 127, 14),
-                    RGBColor(44, 160, 44),
-                    RGBColor(148, 103, 189),
-                    RGBColor(140, 86, 75),
-                    RGBColor(227, 119, 194),
-                    RGBColor(127, 127, 127),
-                    RGBColor(23, 190, 207),
-                ];
-                let colour = CYCLE[j % CYCLE.len()];
-                let pts: Vec<(f64, f64)> = cell
-                    .counts
-                    .iter()
-                    .enumerate()
-                    .map(|(k, &(f, n))| (k as f64, f as f64 / n.max(1) as f64))
-                    .collect();
-                c.draw_series(LineSeries::new(pts.clone(), colour.stroke_width(2)))
-                    .map_err(err)?
-                    .label(format!("cell {} ({}: {})", cell.cell, cell.scene, cell.description))
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], colour.stroke_width(2)));
-                c.draw_series(cell.interval.iter().enumerate().map(|(k, &(lo, hi))| {
-                    let x = k as f64 + 0.04 * j as f64;
-                    PathElement::new(vec![(x, lo), (x, hi)], colour.stroke_width(1))
-                }))
-                .map_err(err)?;
-                c.draw_series(
-                    pts.iter()
-                        .zip(&flagged)
-                        .map(|(&p, &f)| Circle::new(p, 4, if f { RED.filled() } else { colour.filled() })),
-                )
-                .map_err(err)?;
-            }
-        }
+        ChartKind::Limit(i) => draw_limit(&mut c, &trend.limits[*i].per_run, &flagged)?,
+        ChartKind::Cells => draw_cells(&mut c, trend, &flagged)?,
     }
     c.configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)
@@ -213,6 +144,93 @@ fn draw_chart<DB: DrawingBackend>(
         .draw()
         .map_err(err)?;
     root.present().map_err(err)
+}
+
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The limit of every run (at the grid's end when beyond it), its band and the flagged runs.
+fn draw_limit<'a, DB: DrawingBackend + 'a>(
+    c: &mut Chart<'a, DB>,
+    series: &[crate::report::GridLimit],
+    flagged: &[bool],
+) -> Result<(), String> {
+    let top = series[0].grid_max_abs;
+    let band: Vec<(f64, f64, f64)> = series
+        .iter()
+        .enumerate()
+        .map(|(k, l)| {
+            let lo = l.limit_conservative.unwrap_or(top);
+            let hi = l.limit_optimistic.unwrap_or(top);
+            (k as f64, lo.min(hi), hi.max(lo))
+        })
+        .collect();
+    let mut poly: Vec<(f64, f64)> = band.iter().map(|&(x, lo, _)| (x, lo)).collect();
+    poly.extend(band.iter().rev().map(|&(x, _, hi)| (x, hi)));
+    c.draw_series(std::iter::once(Polygon::new(poly, BLUE.mix(0.18).filled())))
+        .map_err(err)?
+        .label("Clopper–Pearson band (upper and lower bound crossings)")
+        .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 16, y + 5)], BLUE.mix(0.18).filled()));
+    let pts: Vec<(f64, f64)> = series
+        .iter()
+        .enumerate()
+        .map(|(k, l)| (k as f64, l.limit.unwrap_or(top)))
+        .collect();
+    c.draw_series(LineSeries::new(pts.clone(), BLUE.stroke_width(2)))
+        .map_err(err)?
+        .label("limit (failure rate crosses p_max; at the top: beyond the grid)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLUE.stroke_width(2)));
+    c.draw_series(pts.iter().zip(flagged).map(|(&p, &f)| {
+        let colour = if f { RED } else { BLUE };
+        Circle::new(p, if f { 7 } else { 4 }, colour.filled())
+    }))
+    .map_err(err)?
+    .label("red: this run moved a limit significantly")
+    .legend(|(x, y)| Circle::new((x + 8, y), 5, RED.filled()));
+    Ok(())
+}
+
+/// The failure rate of every followed cell with its Clopper–Pearson interval.
+fn draw_cells<'a, DB: DrawingBackend + 'a>(
+    c: &mut Chart<'a, DB>,
+    trend: &Trend,
+    flagged: &[bool],
+) -> Result<(), String> {
+    for (j, cell) in trend.cells.iter().enumerate() {
+        // matplotlib's cycle without its red, which marks flagged runs.
+        const CYCLE: [RGBColor; 8] = [
+            RGBColor(31, 119, 180),
+            RGBColor(255, 127, 14),
+            RGBColor(44, 160, 44),
+            RGBColor(148, 103, 189),
+            RGBColor(140, 86, 75),
+            RGBColor(227, 119, 194),
+            RGBColor(127, 127, 127),
+            RGBColor(23, 190, 207),
+        ];
+        let colour = CYCLE[j % CYCLE.len()];
+        let pts: Vec<(f64, f64)> = cell
+            .counts
+            .iter()
+            .enumerate()
+            .map(|(k, &(f, n))| (k as f64, f as f64 / n.max(1) as f64))
+            .collect();
+        c.draw_series(LineSeries::new(pts.clone(), colour.stroke_width(2)))
+            .map_err(err)?
+            .label(format!("cell {} ({}: {})", cell.cell, cell.scene, cell.description))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], colour.stroke_width(2)));
+        c.draw_series(cell.interval.iter().enumerate().map(|(k, &(lo, hi))| {
+            let x = k as f64 + 0.04 * j as f64;
+            PathElement::new(vec![(x, lo), (x, hi)], colour.stroke_width(1))
+        }))
+        .map_err(err)?;
+        c.draw_series(
+            pts.iter()
+                .zip(flagged)
+                .map(|(&p, &f)| Circle::new(p, 4, if f { RED.filled() } else { colour.filled() })),
+        )
+        .map_err(err)?;
+    }
+    Ok(())
 }
 
 /// Draws every chart into `dir` (PNG and SVG); returns the charts and their SVG paths.
