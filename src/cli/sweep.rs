@@ -433,7 +433,7 @@ pub fn sweep(args: SweepArgs) -> Result<(), Failure> {
         None => timing,
     };
     crate::outln!(
-        "{}: {} units in {} cells, {} failures ({:.1}%), {} errors; {timing}. Wrote {}/episodes.{{csv,parquet}}, cells.{{csv,parquet}}, manifest.json, report.md, limits.json and {} heatmaps.",
+        "{}: {} units in {} cells, {} failures ({:.1}%), {} errors; {timing}. Wrote {}/episodes.{{csv,parquet}}, cells.{{csv,parquet}}, manifest.json, report.md, report.html, limits.json and {} heatmaps.",
         sweep.name,
         summary.units,
         summary.cells,
