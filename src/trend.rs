@@ -119,7 +119,7 @@ fn same_limit(a: &GridLimit, b: &GridLimit) -> bool {
 
 /// The trend of `runs` (already in date order; see [`date_order`]) at family-wise `alpha` per
 /// comparison. `chosen` cells (first run's numbering) are followed besides the default ones:
-/// each scene's baseline cell (every axis at its first value) and every cell that changed
+/// each scene's headline cell (every axis at its smallest |value|) and every cell that changed
 /// significantly in some run.
 pub fn trend(runs: &[TrendRun], alpha: f64, chosen: &[usize]) -> Result<Trend, TrendError> {
     let first = runs.first().ok_or(TrendError::Empty)?;
@@ -170,8 +170,9 @@ pub fn trend(runs: &[TrendRun], alpha: f64, chosen: &[usize]) -> Result<Trend, T
     if let Some(&cell) = chosen.iter().find(|&&c| c > last) {
         return Err(TrendError::Cell { cell, last });
     }
+    let best = crate::report::limits::headline_indices(sweep);
     let mut followed: Vec<usize> = (0..sweep.scenes.len())
-        .map(|s| crate::report::cell_index(sweep, s, &vec![0; sweep.axes.len()]))
+        .map(|s| crate::report::cell_index(sweep, s, &best))
         .collect();
     followed.extend(chosen.iter().copied());
     followed.extend(results.iter().flat_map(|r| r.changed.iter().map(|c| c.old_cell)));

@@ -23,7 +23,8 @@ pub struct TrendArgs {
     #[arg(long, default_value_t = 0.05)]
     alpha: f64,
     /// Also follow the failure rate of this cell (its index in cells.csv of the earliest run);
-    /// repeatable. Each scene's baseline cell and every significantly changed cell are followed.
+    /// repeatable. Each scene's headline cell (every axis at its smallest |value|) and every
+    /// significantly changed cell are followed.
     #[arg(long, value_name = "N")]
     cell: Vec<usize>,
 }

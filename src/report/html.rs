@@ -265,7 +265,7 @@ pub fn report_html(r: &ReportInputs<'_>) -> String {
     s.push_str(&run_section(r));
     s.push_str(&verdict_section(r));
     let headline: Vec<&GridLimit> = r.limits.iter().filter(|l| l.headline).collect();
-    s.push_str("<h2>Stability limits</h2><p>The smallest |value| along an axis at which the failure rate exceeds p_max (grid interpolation), in brackets the crossings of the Clopper–Pearson upper (conservative) and lower (optimistic) bounds. Headline: every other axis at its first value.</p>\n");
+    s.push_str("<h2>Stability limits</h2><p>The smallest |value| along an axis at which the failure rate exceeds p_max (grid interpolation), in brackets the crossings of the Clopper–Pearson upper (conservative) and lower (optimistic) bounds. Headline: every other axis at its smallest |value| (its best sensor).</p>\n");
     s.push_str(&limits_table(sweep, &headline));
     if r.limits.len() > headline.len() {
         let all: Vec<&GridLimit> = r.limits.iter().collect();

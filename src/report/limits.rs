@@ -2,7 +2,8 @@
 //! other axes (every combination of their values), the smallest |value| at which the failure
 //! rate exceeds p_max, by linear interpolation between grid values in order of |value|, with the
 //! crossings of the Clopper–Pearson bounds as its uncertainty. `limits.json` holds them all; the
-//! headline slice has every other axis at its first value (the sweep file's baseline).
+//! headline slice has every other axis at its smallest |value| (its best sensor; in the smoke
+//! sweep the paper's baseline).
 
 use super::cell_index;
 use crate::results::run_dir::TableData;
@@ -15,7 +16,7 @@ pub struct GridLimit {
     pub axis: AxisKind,
     /// The other axes' values in this slice (sweep axis order).
     pub fixed: Vec<(AxisKind, f64)>,
-    /// Every other axis at its first value.
+    /// Every other axis at its smallest |value| (see [`headline_indices`]).
     pub headline: bool,
     /// Interpolated crossing of the failure rate; None if the rate never exceeds p_max on the
     /// grid (then the limit is beyond `grid_max_abs`).
@@ -44,6 +45,20 @@ pub(crate) fn crossing(points: &[(f64, f64)], p: f64) -> (Option<f64>, bool) {
     }
 }
 
+/// The value index of the smallest |value| of every axis (the first such value on ties): the
+/// headline slice of the limits and the cell `trend` follows by default.
+pub fn headline_indices(sweep: &Sweep) -> Vec<usize> {
+    sweep
+        .axes
+        .iter()
+        .map(|a| {
+            (0..a.values.len())
+                .min_by(|&i, &j| a.values[i].abs().total_cmp(&a.values[j].abs()).then(i.cmp(&j)))
+                .unwrap_or(0)
+        })
+        .collect()
+}
+
 /// Every slice of the axes other than `a`: value indices of all axes (`a`'s entry is 0), the
 /// first slice has every axis at its first value; the last axis varies fastest.
 fn slices(sweep: &Sweep, a: usize) -> Vec<Vec<usize>> {
@@ -67,6 +82,7 @@ fn slices(sweep: &Sweep, a: usize) -> Vec<Vec<usize>> {
 /// Stability limits along every axis with at least two values, per scene and slice.
 pub fn grid_limits(sweep: &Sweep, cells: &TableData) -> Vec<GridLimit> {
     let mut out = Vec::new();
+    let best = headline_indices(sweep);
     for (a, axis) in sweep.axes.iter().enumerate() {
         if axis.values.len() < 2 {
             continue;
@@ -104,7 +120,7 @@ pub fn grid_limits(sweep: &Sweep, cells: &TableData) -> Vec<GridLimit> {
                         .filter(|(k, _)| *k != a)
                         .map(|(k, o)| (o.kind, o.values[slice[k]]))
                         .collect(),
-                    headline: slice.iter().all(|&i| i == 0),
+                    headline: (0..slice.len()).all(|k| k == a || slice[k] == best[k]),
                     limit,
                     limit_conservative: conservative,
                     limit_optimistic: optimistic,
@@ -124,7 +140,7 @@ pub fn limits_json(sweep: &Sweep, limits: &[GridLimit]) -> serde_json::Value {
     serde_json::json!({
         "p_max": sweep.stats.p_max,
         "confidence": 1.0 - sweep.stats.alpha,
-        "method": "grid interpolation of the failure rate along one axis in order of |value|, per slice of the other axes (headline: every other axis at its first value); uncertainty from the Clopper-Pearson bounds",
+        "method": "grid interpolation of the failure rate along one axis in order of |value|, per slice of the other axes (headline: every other axis at its smallest |value|); uncertainty from the Clopper-Pearson bounds",
         "limits": limits.iter().map(|l| serde_json::json!({
             "scene": l.scene,
             "axis": l.axis.name(),

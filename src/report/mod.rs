@@ -204,7 +204,7 @@ pub fn report_markdown(
         ));
     }
     s.push_str("\n## Stability limits (grid interpolation)\n\n");
-    s.push_str(&format!("The smallest |value| along the axis at which the failure rate exceeds p_max, with every other axis at its first value (the headline slice; `limits.json` holds all {} slices); in brackets the crossings of the Clopper–Pearson upper and lower bounds.\n\n| scene | axis | limit |\n|---|---|---|\n", limits.len()));
+    s.push_str(&format!("The smallest |value| along the axis at which the failure rate exceeds p_max, with every other axis at its smallest |value| (the headline slice; `limits.json` holds all {} slices); in brackets the crossings of the Clopper–Pearson upper and lower bounds.\n\n| scene | axis | limit |\n|---|---|---|\n", limits.len()));
     for l in limits.iter().filter(|l| l.headline) {
         s.push_str(&format!("| {} | {} | {} |\n", l.scene, l.axis.name(), fmt_limit(l)));
     }

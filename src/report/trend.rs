@@ -52,7 +52,7 @@ pub fn charts(trend: &Trend) -> Vec<TrendChart> {
             TrendChart {
                 stem: format!("limit__{}__{}", g.scene, g.axis.name()),
                 title: format!(
-                    "{}: stability limit along {} (other axes at their first value)",
+                    "{}: stability limit along {} (other axes at their smallest |value|)",
                     g.scene,
                     g.axis.name()
                 ),
