@@ -33,11 +33,11 @@ pub struct TrendRun {
 pub enum TrendError {
     #[error("no runs given")]
     Empty,
-    #[error("{run} is not the same grid as {first}: {source}")]
+    #[error("{run} against {first}: {mismatch}")]
     Grid {
         run: String,
         first: String,
-        source: GridMismatch,
+        mismatch: GridMismatch,
     },
     #[error("--cell {cell}: the grid has cells 0 to {last}")]
     Cell { cell: usize, last: usize },
@@ -102,10 +102,10 @@ pub fn date_order(runs: &mut [TrendRun]) {
 
 /// The table of `run` with its rows in the cell order of `first`.
 fn aligned(first: &TrendRun, run: &TrendRun) -> Result<TableData, TrendError> {
-    let map = match_cells(&first.sweep, &first.cells, &run.sweep, &run.cells).map_err(|source| TrendError::Grid {
+    let map = match_cells(&first.sweep, &first.cells, &run.sweep, &run.cells).map_err(|mismatch| TrendError::Grid {
         run: run.label.clone(),
         first: first.label.clone(),
-        source,
+        mismatch,
     })?;
     Ok(TableData {
         schema: run.cells.schema.clone(),
@@ -144,11 +144,11 @@ pub fn trend(runs: &[TrendRun], alpha: f64, chosen: &[usize]) -> Result<Trend, T
             flagged: false,
         };
         if k > 0 {
-            let changes = compare_failures(sweep, &tables[baseline], sweep, &tables[k], alpha).map_err(|source| {
+            let changes = compare_failures(sweep, &tables[baseline], sweep, &tables[k], alpha).map_err(|mismatch| {
                 TrendError::Grid {
                     run: run.label.clone(),
                     first: first.label.clone(),
-                    source,
+                    mismatch,
                 }
             })?;
             r.changed = changes.into_iter().filter(|c| c.significant).collect();

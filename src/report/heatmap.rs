@@ -39,6 +39,8 @@ pub struct Figure {
     pub panels: Vec<Panel>,
     /// What the whole figure holds fixed (axes beyond the fourth, one-valued axes).
     pub fixed: String,
+    /// The scene of a one-scene figure (named in its title).
+    pub scene_title: Option<String>,
 }
 
 /// Value indices of an axis in numeric order.
@@ -67,9 +69,19 @@ fn combinations(sweep: &Sweep, axes: &[usize]) -> Vec<Vec<(usize, usize)>> {
     out
 }
 
+/// `symbol = value unit` of axis `a` at value index `i` (yaw rates also in deg/s), short enough
+/// for a panel caption; the axis names in full are in the axis titles and the subtitle.
 fn setting(sweep: &Sweep, a: usize, i: usize) -> String {
     let k = sweep.axes[a].kind;
-    format!("{} = {}", k.name(), value_label(k, sweep.axes[a].values[i]))
+    let v = sweep.axes[a].values[i];
+    let number = value_label(k, v);
+    let number = number.split(' ').next().unwrap_or("");
+    let symbol = super::axis_symbol(k);
+    if k.is_yaw_rate() {
+        format!("{symbol} = {number} {} ({:.2}°/s)", k.unit(), v.to_degrees())
+    } else {
+        format!("{symbol} = {number} {}", k.unit())
+    }
 }
 
 /// The figures of one metric (layout only; `Panel::cells` is empty until drawn).
@@ -120,6 +132,7 @@ pub fn layout(sweep: &Sweep, metric: Metric) -> Vec<Figure> {
                     })
                     .collect();
                 figures.push(Figure {
+                    scene_title: None,
                     stem: stem.clone(),
                     metric,
                     x,
@@ -140,7 +153,7 @@ pub fn layout(sweep: &Sweep, metric: Metric) -> Vec<Figure> {
                     for &c in &cols {
                         let mut b = base.clone();
                         b[across] = c;
-                        let mut caption = format!("{}: {}", sc.scene.name, setting(sweep, across, c));
+                        let mut caption = setting(sweep, across, c);
                         if let Some(d) = down {
                             b[d] = r;
                             caption.push_str(&format!(", {}", setting(sweep, d, r)));
@@ -154,6 +167,7 @@ pub fn layout(sweep: &Sweep, metric: Metric) -> Vec<Figure> {
                     }
                 }
                 figures.push(Figure {
+                    scene_title: Some(sc.scene.name.clone()),
                     stem: format!("{stem}__{}", sc.scene.name),
                     metric,
                     x,
@@ -224,7 +238,7 @@ fn draw_panel<DB: DrawingBackend>(
         cell_index(sweep, panel.scene, &idx)
     };
     let mut chart = ChartBuilder::on(area)
-        .caption(&panel.caption, (FONT, 15))
+        .caption(&panel.caption, (FONT, 14))
         .margin(10)
         .x_label_area_size(52)
         .y_label_area_size(if ay.kind.is_yaw_rate() { 96 } else { 64 })
@@ -392,8 +406,13 @@ pub fn draw_figure<DB: DrawingBackend>(
 ) -> Result<Vec<Vec<usize>>, String> {
     root.fill(&WHITE).map_err(err)?;
     let title = format!(
-        "{}: {} — red: failure rate = {} (the stability limit)",
-        sweep.name, fig.metric.title, sweep.stats.p_max
+        "{}{}: {} — red: failure rate = {} (the stability limit)",
+        sweep.name,
+        fig.scene_title
+            .as_ref()
+            .map_or(String::new(), |s| format!(", scene {s}")),
+        fig.metric.title,
+        sweep.stats.p_max
     );
     let root = root.titled(&title, (FONT, 22)).map_err(err)?;
     let subtitle = format!(

@@ -104,6 +104,21 @@ pub fn axis_title(kind: AxisKind) -> String {
     }
 }
 
+/// The symbol of an axis in captions (μ offset, σ noise, q drift, s scale error; v speed, ω yaw
+/// rate).
+pub fn axis_symbol(kind: AxisKind) -> &'static str {
+    match kind {
+        AxisKind::SpeedOffset => "μ_v",
+        AxisKind::SpeedSigma => "σ_v",
+        AxisKind::YawRateOffset => "μ_ω",
+        AxisKind::YawRateSigma => "σ_ω",
+        AxisKind::SpeedDriftQ => "q_v",
+        AxisKind::YawRateDriftQ => "q_ω",
+        AxisKind::SpeedScaleError => "s_v",
+        AxisKind::YawRateScaleError => "s_ω",
+    }
+}
+
 /// Tick label of an axis value.
 pub fn value_label(kind: AxisKind, v: f64) -> String {
     let short = |x: f64| {
