@@ -40,12 +40,15 @@ enum Command {
     Merge(cli::sweep::MergeArgs),
     /// Rerun one unit of a sweep bit-exactly and write its trace.
     Replay(cli::sweep::ReplayArgs),
-    /// Draw the heatmaps and write limits.json and report.md of a results folder.
-    Report(cli::sweep::ReportArgs),
+    /// Draw the heatmaps and write limits.json, report.md and report.html of a results folder.
+    Report(cli::report::ReportArgs),
     /// Validate a sensor spec: PASS (exit 0), FAIL (1) or INCONCLUSIVE (3).
     Validate(cli::validate::ValidateArgs),
     /// List the cells whose failure rate changed significantly between two runs (exit 1 if any).
     Compare(cli::compare::CompareArgs),
+    /// Stability limits over nightly results folders in date order: charts, trend.html and
+    /// trend.json (exit 1 if the latest run moved a limit significantly).
+    Trend(cli::trend::TrendArgs),
     /// Refine one stability limit adaptively (bisection with sequential tests).
     Limit(cli::validate::LimitArgs),
     /// Measure the performance figures of the README: episode times, sweep throughput on 1 and
@@ -122,9 +125,10 @@ fn main() -> ExitCode {
         Command::Sweep(args) => cli::sweep::sweep(args),
         Command::Merge(args) => cli::sweep::merge(args),
         Command::Replay(args) => cli::sweep::replay(args),
-        Command::Report(args) => cli::sweep::report(args),
+        Command::Report(args) => cli::report::report(args),
         Command::Validate(args) => cli::validate::validate(args),
         Command::Compare(args) => cli::compare::compare(args),
+        Command::Trend(args) => cli::trend::run_trend(args),
         Command::Limit(args) => cli::validate::limit(args),
         Command::Bench(args) => cli::bench::bench(args),
     };

@@ -21,9 +21,11 @@ macro_rules! errln {
 
 pub mod bench;
 pub mod compare;
+pub mod report;
 pub mod run;
 pub mod status;
 pub mod sweep;
+pub mod trend;
 pub mod validate;
 
 use anyhow::{anyhow, Result};

@@ -8,6 +8,7 @@ mod fuzz;
 mod golden;
 mod paper;
 mod reliability;
+mod report;
 mod snapshot;
 mod support;
 mod sweep;

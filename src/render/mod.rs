@@ -11,6 +11,9 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
+mod overview;
+pub use overview::episode_overview;
+
 const FONT: &str = "sans-serif";
 /// matplotlib's default colour cycle, as the published plots use for the per-lane bests.
 const LANE_COLOURS: [RGBColor; 4] = [
@@ -20,9 +23,81 @@ const LANE_COLOURS: [RGBColor; 4] = [
     RGBColor(148, 103, 189),
 ];
 const PREDICTION_INDICES: [usize; 5] = [1, 11, 21, 31, 41];
+/// Pixel size of the per-frame views, and the height/width ratio of their plotting area (so
+/// that a metre is as long across as up).
+const VIEW_SIZE: (u32, u32) = (900, 480);
+const VIEW_ASPECT: f64 = 0.47;
 
 fn err<E: std::fmt::Debug>(e: E) -> String {
     format!("drawing: {e:?}")
+}
+
+/// Tick labels per axis (plotters' default mesh count, set explicitly so that the ticks below
+/// are the ones drawn).
+pub const TICKS: usize = 10;
+
+/// The fewest decimals that print every tick of `lo..hi` (plotters' key points for `labels`
+/// ticks) as a distinct label within a tenth of the tick step of its value — so neighbouring
+/// ticks never print the same text (errors_box.png printed -0.1 for -0.12 and -0.08).
+pub fn tick_decimals(lo: f64, hi: f64, labels: usize) -> usize {
+    use plotters::coord::ranged1d::Ranged;
+    use plotters::coord::types::RangedCoordf64;
+    if !(lo.is_finite() && hi.is_finite() && hi > lo) {
+        return 2;
+    }
+    let points = RangedCoordf64::from(lo..hi).key_points(labels);
+    let step = points
+        .windows(2)
+        .map(|w| (w[1] - w[0]).abs())
+        .fold(f64::INFINITY, f64::min);
+    let step = if step.is_finite() { step } else { hi - lo };
+    (0..10)
+        .find(|&d| {
+            let labels: Vec<String> = points.iter().map(|&v| tick_label(v, d)).collect();
+            labels.windows(2).all(|w| w[0] != w[1])
+                && points
+                    .iter()
+                    .zip(&labels)
+                    .all(|(v, l)| l.parse::<f64>().is_ok_and(|x| (x - v).abs() <= 0.1 * step))
+        })
+        .unwrap_or(9)
+}
+
+fn tick_label(v: f64, decimals: usize) -> String {
+    let s = format!("{v:.decimals$}");
+    if s.trim_start_matches('-').chars().all(|c| c == '0' || c == '.') {
+        format!("{:.decimals$}", 0.0)
+    } else {
+        s
+    }
+}
+
+/// A view window of `x_span` [m] from `x_from` ahead of `centre`, its height fitted to the road
+/// (every point of `road` inside the window, 2 m margin) but never below `aspect` × the width so
+/// that boxes keep their shape; a window taller than that grows wider to keep the aspect.
+fn fitted_window(
+    road: &[(f64, f64)],
+    centre: (f64, f64),
+    x_from: f64,
+    x_span: f64,
+    aspect: f64,
+) -> ((f64, f64), (f64, f64)) {
+    let (x0, x1) = (centre.0 + x_from, centre.0 + x_from + x_span);
+    let (mut lo, mut hi) = (centre.1, centre.1);
+    for &(x, y) in road {
+        if x >= x0 && x <= x1 {
+            lo = lo.min(y);
+            hi = hi.max(y);
+        }
+    }
+    let (lo, hi) = (lo - 2.0, hi + 2.0);
+    let span_y = (hi - lo).max(x_span * aspect);
+    let mid = 0.5 * (lo + hi);
+    let extra = span_y / aspect - x_span;
+    (
+        (x0 - 0.2 * extra, x1 + 0.8 * extra),
+        (mid - 0.5 * span_y, mid + 0.5 * span_y),
+    )
 }
 
 /// Boundary lines of the road sampled every metre, in G.
@@ -71,6 +146,9 @@ struct View<'a> {
     x_range: (f64, f64),
     y_range: (f64, f64),
     title: String,
+    /// Axis descriptions (quantity, unit and frame).
+    x_desc: &'static str,
+    y_desc: &'static str,
     /// Draw the planner's believed ego pose (the start state) and the candidates.
     ego_view: bool,
 }
@@ -94,16 +172,27 @@ fn clip(points: Vec<(f64, f64)>, x: (f64, f64), y: (f64, f64)) -> Vec<Vec<(f64, 
 fn draw_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, v: &View<'_>) -> Result<(), String> {
     area.fill(&WHITE).map_err(err)?;
     let mut chart = ChartBuilder::on(area)
-        .caption(&v.title, (FONT, 16))
+        .caption(&v.title, (FONT, 15))
         .margin(8)
-        .x_label_area_size(30)
-        .y_label_area_size(40)
+        .x_label_area_size(40)
+        .y_label_area_size(52)
         .build_cartesian_2d(v.x_range.0..v.x_range.1, v.y_range.0..v.y_range.1)
         .map_err(err)?;
+    let (dx, dy) = (
+        tick_decimals(v.x_range.0, v.x_range.1, TICKS),
+        tick_decimals(v.y_range.0, v.y_range.1, TICKS),
+    );
     chart
         .configure_mesh()
         .light_line_style(WHITE)
+        .x_labels(TICKS)
+        .y_labels(TICKS)
+        .x_desc(v.x_desc)
+        .y_desc(v.y_desc)
+        .x_label_formatter(&|x| tick_label(*x, dx))
+        .y_label_formatter(&|y| tick_label(*y, dy))
         .label_style((FONT, 11))
+        .axis_desc_style((FONT, 12))
         .draw()
         .map_err(err)?;
     let (xr, yr) = (v.x_range, v.y_range);
@@ -179,7 +268,54 @@ fn draw_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, v: &View<'_>) ->
             RGBColor(0, 100, 0).stroke_width(1),
         )?;
     }
-    Ok(())
+    let lanes = rec.lane_paths.len().max(1);
+    legend(&mut chart, v.ego_view, lanes)
+}
+
+/// The legend of an episode view: what each colour means.
+fn legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<
+        'a,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    ego_view: bool,
+    lanes: usize,
+) -> Result<(), String> {
+    let mut entries: Vec<(String, ShapeStyle)> = vec![
+        ("ego (true box)".into(), GREEN.stroke_width(2)),
+        ("obstacles".into(), BLUE.stroke_width(2)),
+        ("predicted obstacles".into(), BLUE.mix(0.35).stroke_width(1)),
+        ("chosen path".into(), RED.stroke_width(2)),
+    ];
+    for lane in 0..lanes {
+        entries.push((
+            format!("best path, lane {lane}"),
+            LANE_COLOURS[lane % LANE_COLOURS.len()].stroke_width(2),
+        ));
+    }
+    if ego_view {
+        entries.push(("candidates".into(), RGBColor(120, 150, 230).mix(0.6).stroke_width(1)));
+        entries.push((
+            "planner's start state (at ε)".into(),
+            RGBColor(0, 100, 0).stroke_width(1),
+        ));
+    }
+    for (label, style) in entries {
+        chart
+            .draw_series(std::iter::empty::<PathElement<(f64, f64)>>())
+            .map_err(err)?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], style));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font((FONT, 10))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)
 }
 
 /// What one rendering produced.
@@ -208,10 +344,11 @@ pub fn render_episode(
     let lines = boundary_lines(road);
     let world_gif = dir.join("world.gif");
     let ego_gif = dir.join("ego.gif");
-    let gif_world = BitMapBackend::gif(&world_gif, (640, 640), 100)
+    let road_points: Vec<(f64, f64)> = lines.iter().flatten().copied().collect();
+    let gif_world = BitMapBackend::gif(&world_gif, VIEW_SIZE, 100)
         .map_err(err)?
         .into_drawing_area();
-    let gif_ego = BitMapBackend::gif(&ego_gif, (800, 440), 100)
+    let gif_ego = BitMapBackend::gif(&ego_gif, VIEW_SIZE, 100)
         .map_err(err)?
         .into_drawing_area();
     for rec in &ep.records {
@@ -233,19 +370,22 @@ pub fn render_episode(
             rec.mode.label(),
             rec.lane_id
         );
+        let world_window = fitted_window(&road_points, (truth.x, truth.y), -10.0, 60.0, VIEW_ASPECT);
         let world = View {
             rec,
             lines: &lines,
             from_world: &world_id,
             from_plan: &plan_to_world,
-            x_range: (truth.x - 10.0, truth.x + 50.0),
-            y_range: (truth.y - 30.0, truth.y + 30.0),
+            x_range: world_window.0,
+            y_range: world_window.1,
             title: title.clone(),
+            x_desc: "x [m] (scene frame G)",
+            y_desc: "y [m] (scene frame G)",
             ego_view: false,
         };
         let png = world_dir.join(format!("{:04}.png", rec.frame));
         {
-            let area = BitMapBackend::new(&png, (640, 640)).into_drawing_area();
+            let area = BitMapBackend::new(&png, VIEW_SIZE).into_drawing_area();
             draw_view(&area, &world).map_err(|e| format!("{}: {e}", png.display()))?;
             area.present().map_err(err)?;
         }
@@ -270,19 +410,23 @@ pub fn render_episode(
         } else {
             (0.0, 0.0)
         };
+        let road_ego: Vec<(f64, f64)> = road_points.iter().map(|&(x, y)| world_to_ego(x, y)).collect();
+        let ego_window = fitted_window(&road_ego, (x0, y0), -10.0, 60.0, VIEW_ASPECT);
         let ego = View {
             rec,
             lines: &lines,
             from_world: &world_to_ego,
             from_plan: &plan_id,
-            x_range: (x0 - 10.0, x0 + 50.0),
-            y_range: (y0 - 10.0, y0 + 20.0),
-            title: format!("{title} (ego frame; dark green: the planner's start state, at ε)"),
+            x_range: ego_window.0,
+            y_range: ego_window.1,
+            title: format!("{title} (ego frame)"),
+            x_desc: "x [m] (ego frame, forward)",
+            y_desc: "y [m] (ego frame, left)",
             ego_view: true,
         };
         let png_e = ego_dir.join(format!("{:04}.png", rec.frame));
         {
-            let area = BitMapBackend::new(&png_e, (800, 440)).into_drawing_area();
+            let area = BitMapBackend::new(&png_e, VIEW_SIZE).into_drawing_area();
             draw_view(&area, &ego).map_err(|e| format!("{}: {e}", png_e.display()))?;
             area.present().map_err(err)?;
         }
@@ -319,10 +463,15 @@ fn series_chart<DB: DrawingBackend>(
         .y_label_area_size(55)
         .build_cartesian_2d(0.0..t_max.max(0.1), lo..hi)
         .map_err(err)?;
+    let (dx, dy) = (tick_decimals(0.0, t_max.max(0.1), TICKS), tick_decimals(lo, hi, TICKS));
     chart
         .configure_mesh()
-        .x_desc("t [s]")
+        .x_labels(TICKS)
+        .y_labels(TICKS)
+        .x_desc("time t [s]")
         .y_desc(y_label)
+        .x_label_formatter(&|x| tick_label(*x, dx))
+        .y_label_formatter(&|y| tick_label(*y, dy))
         .label_style((FONT, 11))
         .axis_desc_style((FONT, 12))
         .draw()
@@ -368,7 +517,7 @@ fn sensor_plot(dir: &Path, ep: &Episode, name: &str) -> Result<PathBuf, String> 
     series_chart(
         &panels[0],
         "speed",
-        "[m/s]",
+        "speed [m/s]",
         t_max,
         &[
             ("measured", pts(&|r| r.step.reading.speed_meas), BLUE, true),
@@ -378,7 +527,7 @@ fn sensor_plot(dir: &Path, ep: &Episode, name: &str) -> Result<PathBuf, String> 
     series_chart(
         &panels[1],
         "yaw rate",
-        "[deg/s]",
+        "yaw rate [deg/s]",
         t_max,
         &[
             (
@@ -393,14 +542,14 @@ fn sensor_plot(dir: &Path, ep: &Episode, name: &str) -> Result<PathBuf, String> 
     series_chart(
         &panels[2],
         "speed measurement error",
-        "[m/s]",
+        "speed error [m/s]",
         t_max,
         &[("error", pts(&|r| r.step.reading.speed_error), BLUE, true)],
     )?;
     series_chart(
         &panels[3],
         "yaw-rate measurement error",
-        "[deg/s]",
+        "yaw-rate error [deg/s]",
         t_max,
         &[(
             "error",
@@ -429,19 +578,23 @@ fn error_boxes(dir: &Path, ep: &Episode, name: &str) -> Result<PathBuf, String> 
     let series: [(&str, &str, Vec<f64>); 5] = [
         (
             "speed error",
-            "[m/s]",
+            "speed error [m/s]",
             recs.iter().map(|r| r.step.reading.speed_error).collect(),
         ),
         (
             "yaw-rate error",
-            "[deg/s]",
+            "yaw-rate error [deg/s]",
             recs.iter()
                 .map(|r| r.step.reading.yaw_rate_error.to_degrees())
                 .collect(),
         ),
-        ("ε Δx", "[m]", recs.iter().map(|r| r.eps.x).collect()),
-        ("ε Δy", "[m]", recs.iter().map(|r| r.eps.y).collect()),
-        ("ε Δθ", "[deg]", recs.iter().map(|r| r.eps.yaw.to_degrees()).collect()),
+        ("ε Δx", "ε Δx [m]", recs.iter().map(|r| r.eps.x).collect()),
+        ("ε Δy", "ε Δy [m]", recs.iter().map(|r| r.eps.y).collect()),
+        (
+            "ε Δθ",
+            "ε Δθ [deg]",
+            recs.iter().map(|r| r.eps.yaw.to_degrees()).collect(),
+        ),
     ];
     let panels = area.split_evenly((1, 5));
     for (panel, (title, unit, values)) in panels.iter().zip(series.iter()) {
@@ -457,15 +610,21 @@ fn error_boxes(dir: &Path, ep: &Episode, name: &str) -> Result<PathBuf, String> 
             .caption(*title, (FONT, 14))
             .margin(10)
             .x_label_area_size(20)
-            .y_label_area_size(60)
+            .y_label_area_size(72)
             .build_cartesian_2d(0.0..2.0, (lo - pad) as f32..(hi + pad) as f32)
             .map_err(err)?;
+        // The axis is f32: its key points are plotters' f32 ones, which the f64 ones match to
+        // well within a tenth of a step.
+        let decimals = tick_decimals((lo - pad) as f32 as f64, (hi + pad) as f32 as f64, 8);
         chart
             .configure_mesh()
             .disable_x_mesh()
             .disable_x_axis()
             .y_desc(*unit)
+            .y_labels(8)
+            .y_label_formatter(&|y| tick_label(*y as f64, decimals))
             .label_style((FONT, 11))
+            .axis_desc_style((FONT, 12))
             .draw()
             .map_err(err)?;
         let q = Quartiles::new(&values);
@@ -483,4 +642,31 @@ fn error_boxes(dir: &Path, ep: &Episode, name: &str) -> Result<PathBuf, String> 
     area.present().map_err(err)?;
     // The drawing areas borrow the path until the end of the function.
     Ok(path.clone())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tick_labels_never_repeat() {
+        // errors_box.png printed -0.1 twice: ticks -0.12 and -0.08 on a 0.23 span at 1 decimal.
+        for (lo, hi) in [
+            (-0.13, 0.1),
+            (-1.25, -0.69),
+            (-0.0042, 0.0061),
+            (0.0, 12.5),
+            (-5.5, 5.1),
+        ] {
+            let d = tick_decimals(lo, hi, 8);
+            use plotters::coord::ranged1d::Ranged;
+            let pts = plotters::coord::types::RangedCoordf64::from(lo..hi).key_points(8);
+            let labels: Vec<String> = pts.iter().map(|&v| tick_label(v, d)).collect();
+            let mut unique = labels.clone();
+            unique.dedup();
+            assert_eq!(labels, unique, "{lo}..{hi}");
+        }
+        assert_eq!(tick_decimals(-1.25, -0.69, 8), 1);
+        assert_eq!(tick_label(-0.0001, 2), "0.00");
+    }
 }
