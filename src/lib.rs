@@ -18,3 +18,4 @@ pub mod scene;
 pub mod sensors;
 pub mod stats;
 pub mod sweep;
+pub mod validation;

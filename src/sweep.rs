@@ -666,6 +666,12 @@ pub fn run_units(sweep: &Sweep, units: &[u64], pool: &rayon::ThreadPool) -> Vec<
     pool.install(|| units.par_iter().map(|&u| run_unit(sweep, u)).collect())
 }
 
+/// Runs unit `u` of each `(sweep, u)` pair in parallel on `pool` (points of a validation that
+/// differ in their sensor values); results come back in the order of `jobs`.
+pub fn run_jobs(jobs: &[(&Sweep, u64)], pool: &rayon::ThreadPool) -> Vec<UnitResult> {
+    pool.install(|| jobs.par_iter().map(|&(s, u)| run_unit(s, u)).collect())
+}
+
 /// A thread pool with `threads` workers (0 = one per core).
 pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, String> {
     rayon::ThreadPoolBuilder::new()
