@@ -1,14 +1,16 @@
 //! `driftsweep validate` (sensor-spec validation) and `driftsweep limit` (adaptive limit
-//! search), on top of the sweep runner and its seeding.
+//! search): flags, files, progress and exit codes. The statistics and the verdict live in the
+//! library (`driftsweep::validation`, `driftsweep::stats`).
 
 use super::sweep::{write_json, LoadedSweep};
 use super::{bad, runtime, Failure};
 use anyhow::{anyhow, Context};
 use driftsweep::results::run_dir::{create_run_dir_guard, MANIFEST};
-use driftsweep::stats::{halton, sequential_point_test, zero_failure_sample_size, PointVerdict};
-use driftsweep::sweep::{run_units, thread_pool, AxisKind, Sweep};
+use driftsweep::sweep::{run_units, thread_pool, AxisKind};
+use driftsweep::validation::{self, Overrides, PointStatus, Spec, SpecMode, Validation, Verdict};
 use serde_json::json;
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 #[derive(clap::Args, Debug)]
 pub struct ValidateArgs {
@@ -21,233 +23,63 @@ pub struct ValidateArgs {
     /// Output folder (default results/validate-<name>).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
-    /// Override the requirement's p_max.
-    #[arg(long)]
+    /// Override requirement.p_max, in (0, 0.5).
+    #[arg(long, allow_negative_numbers = true)]
     p_max: Option<f64>,
-    /// Override the requirement's confidence.
-    #[arg(long)]
+    /// Override requirement.confidence, in (0.5, 1).
+    #[arg(long, allow_negative_numbers = true)]
     confidence: Option<f64>,
-    /// Override the number of quasi-random interior points.
-    #[arg(long)]
-    interior_points: Option<u64>,
+    /// Override requirement.indifference (the rate the PASS test must tell from p_max), in (0, p_max).
+    #[arg(long, allow_negative_numbers = true)]
+    indifference: Option<f64>,
+    /// Override budget.interior_points (quasi-random interior points), in [0, 1000].
+    #[arg(long, allow_negative_numbers = true)]
+    interior_points: Option<i64>,
+    /// Override budget.batch (episodes per point per look), in [1, 100000].
+    #[arg(long, allow_negative_numbers = true)]
+    batch: Option<i64>,
+    /// Override budget.max_episodes (all episodes, search included), in [1, 100000000].
+    #[arg(long, allow_negative_numbers = true)]
+    max_episodes: Option<i64>,
+    /// Override budget.max_minutes (wall-clock budget), in (0, 100000].
+    #[arg(long, allow_negative_numbers = true)]
+    max_minutes: Option<f64>,
+    /// Override search.generations (0: no worst-point search), in [0, 100].
+    #[arg(long, allow_negative_numbers = true)]
+    search_generations: Option<i64>,
     /// Test only this scene of the spec (its file name without .json).
     #[arg(long)]
     scene: Option<String>,
 }
 
-const SPEC_KEYS: &[&str] = &[
-    "name",
-    "scenes",
-    "profile",
-    "estimator",
-    "mode",
-    "master_seed",
-    "frame_limit",
-    "box",
-    "requirement",
-    "budget",
-];
-
-struct Spec {
-    name: String,
-    scenes: Vec<String>,
-    header: String,
-    bounds: Vec<(AxisKind, f64)>,
-    p_max: f64,
-    alpha: f64,
-    interior_points: u64,
-    batch: u64,
-    cap: Option<u64>,
+impl ValidateArgs {
+    /// The flags that override spec keys, as (key, flag, value).
+    fn overrides(&self) -> Overrides {
+        let mut o = Vec::new();
+        let mut f = |key: &str, flag: &str, v: Option<toml::Value>| {
+            if let Some(v) = v {
+                o.push((key.to_string(), flag.to_string(), v));
+            }
+        };
+        f("requirement.p_max", "p-max", self.p_max.map(toml::Value::Float));
+        f("requirement.confidence", "confidence", self.confidence.map(toml::Value::Float));
+        f("requirement.indifference", "indifference", self.indifference.map(toml::Value::Float));
+        f("budget.interior_points", "interior-points", self.interior_points.map(toml::Value::Integer));
+        f("budget.batch", "batch", self.batch.map(toml::Value::Integer));
+        f("budget.max_episodes", "max-episodes", self.max_episodes.map(toml::Value::Integer));
+        f("budget.max_minutes", "max-minutes", self.max_minutes.map(toml::Value::Float));
+        f("search.generations", "search-generations", self.search_generations.map(toml::Value::Integer));
+        Overrides(o)
+    }
 }
 
-fn key_err(file: &str, key: &str, problem: impl std::fmt::Display) -> Failure {
-    bad(anyhow!("spec file {file}: key `{key}`: {problem}"))
-}
-
-fn parse_spec(text: &str, file: &str) -> Result<Spec, Failure> {
-    let t: toml::Table = toml::from_str(text).map_err(|e| bad(anyhow!("spec file {file}: {e}")))?;
-    for k in t.keys() {
-        if !SPEC_KEYS.contains(&k.as_str()) {
-            return Err(key_err(
-                file,
-                k,
-                format!("unknown key; accepted: {}", SPEC_KEYS.join(", ")),
-            ));
-        }
-    }
-    let name = t
-        .get("name")
-        .and_then(|v| v.as_str())
-        .ok_or_else(|| key_err(file, "name", "missing or not a string"))?
-        .to_string();
-    let scenes: Vec<String> = t
-        .get("scenes")
-        .and_then(|v| v.as_array())
-        .ok_or_else(|| key_err(file, "scenes", "missing or not a list of scene files"))?
-        .iter()
-        .map(|v| {
-            v.as_str()
-                .map(str::to_string)
-                .ok_or_else(|| key_err(file, "scenes", "entries must be strings"))
-        })
-        .collect::<Result<_, _>>()?;
-    if scenes.is_empty() {
-        return Err(key_err(file, "scenes", "give at least one scene"));
-    }
-    // The sweep-file header shared by every test point (validated by the sweep parser).
-    let mut header = String::new();
-    for k in ["profile", "estimator", "mode"] {
-        if let Some(v) = t.get(k) {
-            header.push_str(&format!("{k} = {v}\n"));
-        }
-    }
-    for k in ["master_seed", "frame_limit"] {
-        if let Some(v) = t.get(k) {
-            header.push_str(&format!("{k} = {v}\n"));
-        }
-    }
-    let num = |v: &toml::Value, key: &str| -> Result<f64, Failure> {
-        v.as_float()
-            .or_else(|| v.as_integer().map(|i| i as f64))
-            .filter(|x| x.is_finite())
-            .ok_or_else(|| key_err(file, key, "must be a finite number"))
-    };
-    let bx = t
-        .get("box")
-        .and_then(|v| v.as_table())
-        .ok_or_else(|| key_err(file, "box", "missing table of bounds"))?;
-    let mut bounds = Vec::new();
-    for (k, v) in bx {
-        let key = format!("box.{k}");
-        let kind = AxisKind::ALL.into_iter().find(|a| a.name() == k).ok_or_else(|| {
-            key_err(
-                file,
-                &key,
-                format!(
-                    "unknown parameter; accepted: {}",
-                    AxisKind::ALL.map(|a| a.name()).join(", ")
-                ),
-            )
-        })?;
-        let b = num(v, &key)?;
-        if !(0.0..=10.0).contains(&b) {
-            return Err(key_err(file, &key, format!("the bound must be in [0, 10], got {b}")));
-        }
-        bounds.push((kind, b));
-    }
-    let req = t
-        .get("requirement")
-        .and_then(|v| v.as_table())
-        .ok_or_else(|| key_err(file, "requirement", "missing table"))?;
-    let p_max = num(
-        req.get("p_max")
-            .ok_or_else(|| key_err(file, "requirement.p_max", "missing"))?,
-        "requirement.p_max",
-    )?;
-    if !(p_max > 0.0 && p_max < 1.0) {
-        return Err(key_err(
-            file,
-            "requirement.p_max",
-            format!("must be in (0, 1), got {p_max}"),
-        ));
-    }
-    let confidence = match req.get("confidence") {
-        Some(v) => num(v, "requirement.confidence")?,
-        None => 0.95,
-    };
-    if !(confidence > 0.5 && confidence < 1.0) {
-        return Err(key_err(
-            file,
-            "requirement.confidence",
-            format!("must be in (0.5, 1), got {confidence}"),
-        ));
-    }
-    let budget = t.get("budget").and_then(|v| v.as_table()).cloned().unwrap_or_default();
-    let int = |k: &str, default: i64, lo: i64, hi: i64| -> Result<i64, Failure> {
-        match budget.get(k) {
-            None => Ok(default),
-            Some(v) => v.as_integer().filter(|i| (lo..=hi).contains(i)).ok_or_else(|| {
-                key_err(
-                    file,
-                    &format!("budget.{k}"),
-                    format!("must be an integer in [{lo}, {hi}]"),
-                )
-            }),
-        }
-    };
-    let interior_points = int("interior_points", 4, 0, 1000)? as u64;
-    let batch = int("batch", 20, 1, 100_000)? as u64;
-    let cap = int("max_episodes_per_point", 0, 0, 10_000_000)? as u64;
-    Ok(Spec {
-        name,
-        scenes,
-        header,
-        bounds,
-        p_max,
-        alpha: 1.0 - confidence,
-        interior_points,
-        batch,
-        cap: (cap > 0).then_some(cap),
+/// Loads the sweep of one point (its texts recorded for a manifest).
+fn load_point(spec: &Spec, scene: &str, values: &[f64], replicates: u64) -> Result<LoadedSweep, Failure> {
+    let text = spec.point_sweep_text(scene, values, replicates, spec.master_seed);
+    super::sweep::load_sweep_text(&text, &format!("{} (point sweep)", spec.file), Path::new("")).map_err(|e| match e {
+        Failure::BadInput(e) => bad(anyhow!("spec file {}: {e:#}", spec.file)),
+        other => other,
     })
-}
-
-/// Test points of a spec box: every corner, the centre, and Halton interior points.
-fn box_points(bounds: &[(AxisKind, f64)], interior: u64) -> Vec<(String, Vec<f64>)> {
-    let is_signed = |k: AxisKind| {
-        matches!(
-            k,
-            AxisKind::SpeedOffset | AxisKind::YawRateOffset | AxisKind::SpeedScaleError | AxisKind::YawRateScaleError
-        )
-    };
-    let range = |k: AxisKind, b: f64| if is_signed(k) { (-b, b) } else { (0.0, b) };
-    let d = bounds.len();
-    let mut points = Vec::new();
-    for mask in 0..(1u64 << d) {
-        let v: Vec<f64> = bounds
-            .iter()
-            .enumerate()
-            .map(|(i, &(k, b))| {
-                if mask >> i & 1 == 1 {
-                    range(k, b).1
-                } else {
-                    range(k, b).0
-                }
-            })
-            .collect();
-        points.push(("corner".to_string(), v));
-    }
-    points.push((
-        "centre".to_string(),
-        bounds
-            .iter()
-            .map(|&(k, b)| {
-                let (lo, hi) = range(k, b);
-                0.5 * (lo + hi)
-            })
-            .collect(),
-    ));
-    const PRIMES: [u64; 8] = [2, 3, 5, 7, 11, 13, 17, 19];
-    for i in 1..=interior {
-        points.push((
-            "interior".to_string(),
-            bounds
-                .iter()
-                .enumerate()
-                .map(|(j, &(k, b))| {
-                    let (lo, hi) = range(k, b);
-                    lo + (hi - lo) * halton(i, PRIMES[j % 8])
-                })
-                .collect(),
-        ));
-    }
-    // Corners that coincide (a bound of 0) are tested once.
-    let mut unique: Vec<(String, Vec<f64>)> = Vec::new();
-    for p in points {
-        if !unique.iter().any(|q| q.1 == p.1) {
-            unique.push(p);
-        }
-    }
-    unique
 }
 
 pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
@@ -255,22 +87,8 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
         .with_context(|| format!("reading spec file {}", args.spec.display()))
         .map_err(bad)?;
     let file = args.spec.display().to_string();
-    let mut spec = parse_spec(&text, &file)?;
-    if let Some(p) = args.p_max {
-        if !(p > 0.0 && p < 1.0) {
-            return Err(bad(anyhow!("--p-max: must be in (0, 1), got {p}")));
-        }
-        spec.p_max = p;
-    }
-    if let Some(c) = args.confidence {
-        if !(c > 0.5 && c < 1.0) {
-            return Err(bad(anyhow!("--confidence: must be in (0.5, 1), got {c}")));
-        }
-        spec.alpha = 1.0 - c;
-    }
-    if let Some(n) = args.interior_points {
-        spec.interior_points = n;
-    }
+    let base = args.spec.parent().map(Path::to_path_buf).unwrap_or_default();
+    let mut spec = validation::parse(&text, &file, &base, &args.overrides()).map_err(bad)?;
     if let Some(only) = &args.scene {
         spec.scenes
             .retain(|s| Path::new(s).file_stem().is_some_and(|f| f == only.as_str()));
@@ -278,129 +96,243 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
             return Err(bad(anyhow!("--scene: `{only}` is not one of the spec's scenes")));
         }
     }
-    let base = args.spec.parent().map(Path::to_path_buf).unwrap_or_default();
-    let points = box_points(&spec.bounds, spec.interior_points);
-    let tests = (points.len() * spec.scenes.len()) as f64;
-    let alpha = spec.alpha / tests; // Bonferroni over every (scene, point)
-    let cap = spec.cap.unwrap_or_else(|| zero_failure_sample_size(spec.p_max, alpha));
+    if args.threads > 1024 {
+        return Err(bad(anyhow!("--threads: must be in [0, 1024], got {}", args.threads)));
+    }
+    let zeros = vec![0.0; spec.bounds.len()];
+    let scene_sweeps = spec
+        .scenes
+        .iter()
+        .map(|s| load_point(&spec, s, &zeros, 1).map(|l| l.sweep))
+        .collect::<Result<Vec<_>, _>>()?;
     let out = args
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("results").join(format!("validate-{}", spec.name)));
     create_run_dir_guard(&out).map_err(|e| bad(anyhow!(e)))?;
     let pool = thread_pool(args.threads).map_err(|e| runtime(anyhow!(e)))?;
-    crate::errln!(
-        "{}: {} points × {} scenes, Bonferroni α = {:.2e}, up to {cap} episodes per point in batches of {}",
-        spec.name,
-        points.len(),
-        spec.scenes.len(),
-        alpha,
-        spec.batch
-    );
-    let mut results = Vec::new();
-    let mut worst: Option<(f64, LoadedSweep, u64, usize)> = None;
-    let mut episodes = 0;
-    for scene in &spec.scenes {
-        for (kind, values) in &points {
-            let mut sweep_text = format!(
-                "name = \"{}_point\"\nscenes = [\"{scene}\"]\nreplicates = {cap}\nchunk_units = {}\n{}",
-                spec.name, spec.batch, spec.header
-            );
-            sweep_text.push_str("[axes]\n");
-            for ((k, _), v) in spec.bounds.iter().zip(values) {
-                sweep_text.push_str(&format!("{} = [{v:?}]\n", k.name()));
-            }
-            let loaded =
-                super::sweep::load_sweep_text(&sweep_text, &format!("{file} (point)"), &base).map_err(|e| match e {
-                    Failure::BadInput(e) => bad(anyhow!("spec file {file}: {e:#}")),
-                    other => other,
-                })?;
-            let sweep: &Sweep = &loaded.sweep;
-            let result = sequential_point_test(
-                |k| {
-                    let first = k * spec.batch;
-                    let units: Vec<u64> = (first..(first + spec.batch).min(cap)).collect();
-                    run_units(sweep, &units, &pool)
-                        .iter()
-                        .map(|r| r.metrics.outcome.is_failure())
-                        .collect()
-                },
-                spec.p_max,
-                alpha,
-                cap,
-            );
-            episodes += result.n;
-            let rate = result.failures as f64 / result.n.max(1) as f64;
-            let params: Vec<serde_json::Value> = spec
-                .bounds
-                .iter()
-                .zip(values)
-                .map(|((k, _), v)| json!({"axis": k.name(), "value": v}))
-                .collect();
-            crate::errln!(
-                "  {scene} {kind} {:?}: {:?} after {} episodes ({} failures, one-sided CP [{:.3}, {:.3}])",
-                values,
-                result.verdict,
-                result.n,
-                result.failures,
-                result.lower,
-                result.upper
-            );
-            results.push(json!({
-                "scene": scene, "kind": kind, "parameters": params, "verdict": format!("{:?}", result.verdict).to_uppercase(),
-                "episodes": result.n, "failures": result.failures, "failure_rate": rate,
-                "cp_lower": result.lower, "cp_upper": result.upper, "first_failing_unit": result.first_failure,
-            }));
-            if result.verdict == PointVerdict::Fail && worst.as_ref().is_none_or(|w| rate > w.0) {
-                let index = results.len() - 1;
-                worst = Some((rate, loaded, result.first_failure.unwrap_or(0), index));
-            }
-        }
-    }
-    let verdicts: Vec<&str> = results.iter().filter_map(|r| r["verdict"].as_str()).collect();
-    let verdict = if verdicts.contains(&"FAIL") {
-        "FAIL"
-    } else if verdicts.iter().all(|v| *v == "PASS") {
-        "PASS"
-    } else {
-        "INCONCLUSIVE"
+    let mode = match &spec.mode {
+        SpecMode::WorstCase => "worst case".to_string(),
+        SpecMode::Fleet(d) => format!("fleet ({d:?})"),
     };
-    let mut report = json!({
-        "spec": spec.name, "spec_file": file, "verdict": verdict, "p_max": spec.p_max, "confidence": 1.0 - spec.alpha,
-        "bonferroni_alpha": alpha, "episodes_per_point_cap": cap, "episodes": episodes, "points": results,
-    });
-    if let Some((rate, loaded, unit, index)) = &worst {
-        let dir = out.join("worst");
-        create_run_dir_guard(&dir).map_err(|e| runtime(anyhow!(e)))?;
-        let m = super::sweep::manifest(
-            loaded,
-            driftsweep::results::run_dir::Shard::WHOLE,
-            pool.current_num_threads(),
-            &super::now_rfc3339(),
-            "validate",
-            0,
-        );
-        write_json(&dir.join(MANIFEST), &m)?;
-        report["worst"] = json!({
-            "point": report["points"][*index].clone(), "failure_rate": rate, "replay_unit": unit,
-            "replay": format!("driftsweep replay {} --unit {unit} --out {}", dir.display(), out.join("replay").display()),
-        });
-    }
-    write_json(&out.join("validate.json"), &report)?;
-    crate::outln!(
-        "{}: {verdict} ({} points, {episodes} episodes; failure rate <= {} at {:.0} % confidence, Bonferroni-corrected). Wrote {}.{}",
+    crate::errln!(
+        "{}: {mode}, {} scene(s), p_max {} at {:.1} % confidence, indifference zone [{}, {}], batches of {}",
         spec.name,
-        results.len(),
+        spec.scenes.len(),
         spec.p_max,
         100.0 * (1.0 - spec.alpha),
-        out.join("validate.json").display(),
-        report["worst"]["replay"].as_str().map(|r| format!(" Worst point: replay with `{r}`.")).unwrap_or_default()
+        spec.p_indifferent,
+        spec.p_max,
+        spec.budget.batch
     );
-    match verdict {
-        "PASS" => Ok(()),
-        "FAIL" => Err(Failure::Verdict(1)),
-        _ => Err(Failure::Verdict(3)),
+    let started = Instant::now();
+    let mut last = Instant::now();
+    let deadline_s = spec.budget.max_minutes.map(|m| m * 60.0);
+    let v = validation::validate(&spec, &scene_sweeps, &pool, |episodes| {
+        let elapsed = started.elapsed().as_secs_f64();
+        if last.elapsed().as_secs_f64() >= 5.0 {
+            last = Instant::now();
+            crate::errln!(
+                "progress: {episodes} episodes in {elapsed:.0} s ({:.1} episodes/s)",
+                episodes as f64 / elapsed.max(1e-9)
+            );
+        }
+        deadline_s.is_none_or(|d| elapsed < d)
+    });
+    let wall_s = started.elapsed().as_secs_f64();
+    let worst = &v.points[v.worst];
+    let (unit, values) = worst
+        .first_failure
+        .clone()
+        .unwrap_or_else(|| (0, worst.values.clone()));
+    let loaded = load_point(&spec, &spec.scenes[worst.scene], &values, unit + 1)?;
+    let dir = out.join("worst");
+    create_run_dir_guard(&dir).map_err(|e| runtime(anyhow!(e)))?;
+    let m = super::sweep::manifest(
+        &loaded,
+        driftsweep::results::run_dir::Shard::WHOLE,
+        pool.current_num_threads(),
+        &super::now_rfc3339(),
+        "validate",
+        0,
+    );
+    write_json(&dir.join(MANIFEST), &m)?;
+    let replay = format!(
+        "driftsweep replay {} --unit {unit} --render --out {}",
+        dir.display(),
+        out.join("replay").display()
+    );
+    let report = report_json(&spec, &mode, &v, &replay, unit, &values, wall_s);
+    write_json(&out.join("validate.json"), &report)?;
+    super::write_atomic(&out.join("validate.md"), report_md(&spec, &mode, &v, &replay, wall_s).as_bytes())
+        .map_err(Failure::Runtime)?;
+    crate::outln!(
+        "{}: {} ({mode}; {} points, {} episodes of which {} in the search, {wall_s:.0} s). {} Wrote {} and validate.md. Worst point: replay with `{replay}`.",
+        spec.name,
+        v.verdict.name(),
+        v.points.len(),
+        v.search_episodes + v.confirm_episodes,
+        v.search_episodes,
+        why(&spec, &v),
+        out.join("validate.json").display(),
+    );
+    match v.verdict {
+        Verdict::Pass => Ok(()),
+        Verdict::Fail => Err(Failure::Verdict(1)),
+        Verdict::Inconclusive => Err(Failure::Verdict(3)),
     }
+}
+
+/// Why the verdict is what it is, in one sentence.
+fn why(spec: &Spec, v: &Validation) -> String {
+    let conf = 100.0 * (1.0 - spec.alpha);
+    match v.verdict {
+        Verdict::Pass => format!(
+            "Every tested point's own anytime-valid test shows its failure rate below {} at {conf:.1} % confidence (intersection–union test: no multiplicity correction needed).",
+            spec.p_max
+        ),
+        Verdict::Fail => format!(
+            "{} point(s) exceed p_max = {} with family-wise error ≤ {:.3} (Holm over {} points).",
+            v.points.iter().filter(|p| p.status == PointStatus::Fail).count(),
+            spec.p_max,
+            spec.alpha,
+            v.points.len()
+        ),
+        Verdict::Inconclusive => {
+            let open: Vec<&validation::PointOutcome> =
+                v.points.iter().filter(|p| p.status == PointStatus::Undecided).collect();
+            let need: u64 = open.iter().filter_map(|p| p.still_needed).sum();
+            format!(
+                "The budget ({}) ran out with {} point(s) undecided; they need about {need} more episodes in all (see validate.md).",
+                if v.stopped_by_caller {
+                    format!("{} minutes", spec.budget.max_minutes.unwrap_or(0.0))
+                } else {
+                    format!("{} episodes", v.max_episodes)
+                },
+                open.len()
+            )
+        }
+    }
+}
+
+fn point_label(spec: &Spec, p: &validation::PointOutcome) -> String {
+    let scene = Path::new(&spec.scenes[p.scene])
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_default();
+    if p.values.is_empty() {
+        return format!("{scene} fleet");
+    }
+    let v: Vec<String> = spec
+        .bounds
+        .iter()
+        .zip(&p.values)
+        .map(|((k, _), v)| format!("{}={v:.4}", k.name()))
+        .collect();
+    format!("{scene} {} [{}]", p.kind, v.join(", "))
+}
+
+fn report_json(
+    spec: &Spec,
+    mode: &str,
+    v: &Validation,
+    replay: &str,
+    unit: u64,
+    values: &[f64],
+    wall_s: f64,
+) -> serde_json::Value {
+    let axes = |vals: &[f64]| -> Vec<serde_json::Value> {
+        spec.bounds
+            .iter()
+            .zip(vals)
+            .map(|((k, _), x)| json!({"axis": k.name(), "unit": k.unit(), "value": x}))
+            .collect()
+    };
+    let points: Vec<serde_json::Value> = v
+        .points
+        .iter()
+        .map(|p| {
+            json!({
+                "scene": spec.scenes[p.scene], "kind": p.kind, "parameters": axes(&p.values),
+                "verdict": p.status.name(), "episodes": p.test.n, "failures": p.test.failures,
+                "failure_rate": p.test.failures as f64 / p.test.n.max(1) as f64,
+                "interval": [p.interval.0, p.interval.1], "fail_p_value": p.test.fail_p_value(),
+                "episodes_still_needed": p.still_needed, "first_failing_unit": p.first_failure.as_ref().map(|f| f.0),
+            })
+        })
+        .collect();
+    let searches: Vec<serde_json::Value> = v
+        .searches
+        .iter()
+        .map(|s| json!({"scene": spec.scenes[s.scene], "worst": axes(&s.worst), "score": s.score, "points_scored": s.points_scored, "episodes": s.episodes}))
+        .collect();
+    json!({
+        "spec": spec.name, "spec_file": spec.file, "mode": mode, "verdict": v.verdict.name(), "why": why(spec, v),
+        "p_max": spec.p_max, "confidence": 1.0 - spec.alpha, "indifference": [spec.p_indifferent, spec.p_max],
+        "box": spec.bounds.iter().map(|(k, b)| { let (lo, hi) = validation::spec::axis_range(*k, *b); json!({"axis": k.name(), "unit": k.unit(), "lo": lo, "hi": hi}) }).collect::<Vec<_>>(),
+        "method": "per point: Robbins' beta-binomial mixture martingales, one-sided (prior Beta(1, 1/indifference - 1) truncated to each side of p_max), anytime-valid; PASS: every point's own level-alpha test (intersection-union); FAIL: Holm over the points' anytime-valid p-values",
+        "episodes": v.search_episodes + v.confirm_episodes, "search_episodes": v.search_episodes,
+        "max_episodes": v.max_episodes, "wall_s": wall_s, "search": searches, "points": points,
+        "worst": {"point": label_json(spec, v), "replay_unit": unit, "parameters": axes(values), "replay": replay},
+    })
+}
+
+fn label_json(spec: &Spec, v: &Validation) -> String {
+    point_label(spec, &v.points[v.worst])
+}
+
+fn report_md(spec: &Spec, mode: &str, v: &Validation, replay: &str, wall_s: f64) -> String {
+    let mut md = format!(
+        "# Validation of `{}`: {}\n\n{}\n\n- Spec file: `{}`; mode: {mode}.\n- Requirement: failure rate ≤ {} at {:.1} % confidence; indifference zone [{}, {}].\n- Episodes: {} ({} in the worst-point search), budget {} episodes{}; {wall_s:.0} s.\n\n## Box\n\n| parameter | from | to |\n|---|---|---|\n",
+        spec.name,
+        v.verdict.name(),
+        why(spec, v),
+        spec.file,
+        spec.p_max,
+        100.0 * (1.0 - spec.alpha),
+        spec.p_indifferent,
+        spec.p_max,
+        v.search_episodes + v.confirm_episodes,
+        v.search_episodes,
+        v.max_episodes,
+        spec.budget.max_minutes.map(|m| format!(" or {m} minutes")).unwrap_or_default(),
+    );
+    for (k, b) in &spec.bounds {
+        let (lo, hi) = validation::spec::axis_range(*k, *b);
+        md.push_str(&format!("| {} | {lo} {u} | {hi} {u} |\n", k.name(), u = k.unit()));
+    }
+    if !v.searches.is_empty() {
+        md.push_str("\n## Worst-point search\n\nCross-entropy search on common-random-number replicates (severity: 1 per failure, else 0.5·exp(−gap/0.5 m)).\n\n| scene | worst point found | score | points | episodes |\n|---|---|---|---|---|\n");
+        for s in &v.searches {
+            let vals: Vec<String> = s.worst.iter().map(|x| format!("{x:.4}")).collect();
+            md.push_str(&format!(
+                "| {} | [{}] | {:.3} | {} | {} |\n",
+                spec.scenes[s.scene],
+                vals.join(", "),
+                s.score,
+                s.points_scored,
+                s.episodes
+            ));
+        }
+    }
+    md.push_str("\n## Points\n\nIntervals are anytime-valid one-sided bounds at level α each.\n\n| point | verdict | episodes | failures | interval | still needed |\n|---|---|---|---|---|---|\n");
+    for p in &v.points {
+        md.push_str(&format!(
+            "| {} | {} | {} | {} | [{:.4}, {:.4}] | {} |\n",
+            point_label(spec, p),
+            p.status.name(),
+            p.test.n,
+            p.test.failures,
+            p.interval.0,
+            p.interval.1,
+            p.still_needed.map(|n| format!("≈ {n}")).unwrap_or_default()
+        ));
+    }
+    md.push_str(&format!(
+        "\n## Worst point\n\n{}\n\nReplay it (and draw it) with\n\n    {replay}\n",
+        label_json(spec, v)
+    ));
+    md
 }
 
 #[derive(clap::Args, Debug)]
@@ -460,19 +392,38 @@ pub fn limit(args: LimitArgs) -> Result<(), Failure> {
                 AxisKind::ALL.map(|a| a.name()).join(", ")
             ))
         })?;
-    let valid = args.p_max > 0.0
-        && args.p_max < 0.5
-        && args.alpha > 0.0
-        && args.alpha < 0.5
-        && args.lo < args.hi
-        && args.tolerance > 0.0
-        && args.lo.is_finite()
-        && args.hi.is_finite();
-    if !valid {
+    // Every flag is range-checked before any work, naming the flag and its range.
+    let open_unit = |flag: &str, x: f64, hi: f64| -> Result<f64, Failure> {
+        if x.is_finite() && x > 0.0 && x < hi {
+            Ok(x)
+        } else {
+            Err(bad(anyhow!("--{flag}: must be a number in (0, {hi}), got {x}")))
+        }
+    };
+    open_unit("p-max", args.p_max, 0.5)?;
+    open_unit("alpha", args.alpha, 0.5)?;
+    super::check_flag("lo", args.lo, -50.0, 50.0, "(the axis unit)")?;
+    super::check_flag("hi", args.hi, -50.0, 50.0, "(the axis unit)")?;
+    if args.lo >= args.hi {
+        return Err(bad(anyhow!("--lo must be below --hi, got [{}, {}]", args.lo, args.hi)));
+    }
+    if !(args.tolerance.is_finite() && args.tolerance > 0.0 && args.tolerance <= args.hi - args.lo) {
         return Err(bad(anyhow!(
-            "need 0 < --p-max < 0.5, 0 < --alpha < 0.5, --lo < --hi and --tolerance > 0"
+            "--tolerance: must be in (0, hi - lo] = (0, {}], got {}",
+            args.hi - args.lo,
+            args.tolerance
         )));
     }
+    let int_flag = |flag: &str, x: u64, lo: u64, hi: u64| -> Result<u64, Failure> {
+        if (lo..=hi).contains(&x) {
+            Ok(x)
+        } else {
+            Err(bad(anyhow!("--{flag}: must be an integer in [{lo}, {hi}], got {x}")))
+        }
+    };
+    int_flag("batch", args.batch, 1, 100_000)?;
+    int_flag("max-episodes", args.max_episodes, 1, 1_000_000)?;
+    int_flag("threads", args.threads as u64, 0, 1024)?;
     let scene_abs = std::fs::canonicalize(&args.scene)
         .with_context(|| format!("reading scene file {}", args.scene.display()))
         .map_err(bad)?;

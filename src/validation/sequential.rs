@@ -159,9 +159,9 @@ impl PointTest {
     /// remaining log-evidence over the expected gain per episode (a Kullback–Leibler divergence).
     pub fn episodes_still_needed(&self, alpha_pass: f64, alpha_fail: f64, p_indifferent: f64) -> u64 {
         let p0 = self.p_max;
-        let rate = (self.failures as f64 + 0.5) / (self.n as f64 + 1.0);
+        let rate = self.failures as f64 / self.n.max(1) as f64;
         let kl = |p: f64, q: f64| p * (p / q).ln() + (1.0 - p) * ((1.0 - p) / (1.0 - q)).ln();
-        let (need, gain) = if rate < p0 {
+        let (need, gain) = if rate < p0 || self.n == 0 {
             let p = rate.min(p_indifferent);
             ((1.0 / alpha_pass).ln() - self.ln_pass_evidence, kl(p, p0))
         } else {
