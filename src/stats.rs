@@ -400,85 +400,6 @@ impl Sprt {
     }
 }
 
-/// The outcome of testing one parameter point against "failure rate ≤ p_max".
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum PointVerdict {
-    Pass,
-    Fail,
-    Inconclusive,
-}
-
-/// Sampling record of one point.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PointResult {
-    pub verdict: PointVerdict,
-    pub n: u64,
-    pub failures: u64,
-    /// One-sided Clopper–Pearson bounds at the point's (corrected) α.
-    pub upper: f64,
-    pub lower: f64,
-    /// Index of the first failing episode in sampling order.
-    pub first_failure: Option<u64>,
-}
-
-/// Tests one point sequentially: batches of episodes (`next_batch(k)` returns the outcomes of
-/// batch k) until (a) the one-sided Clopper–Pearson lower bound at `alpha` exceeds `p_max`, or
-/// Wald's SPRT of p = p_max against p = min(2·p_max, (1 + p_max)/2) accepts the latter (FAIL:
-/// at p = p_max this happens with probability at most `alpha`); (b) the one-sided upper bound
-/// at `alpha` falls to p_max or below (PASS); or (c) `cap` episodes are spent (INCONCLUSIVE).
-pub fn sequential_point_test(
-    mut next_batch: impl FnMut(u64) -> Vec<bool>,
-    p_max: f64,
-    alpha: f64,
-    cap: u64,
-) -> PointResult {
-    let mut sprt = Sprt::new(p_max, (2.0 * p_max).min(0.5 * (1.0 + p_max)), alpha, alpha);
-    let mut first_failure = None;
-    let mut k = 0;
-    loop {
-        let batch = next_batch(k);
-        k += 1;
-        if batch.is_empty() {
-            break;
-        }
-        for failed in batch {
-            if failed && first_failure.is_none() {
-                first_failure = Some(sprt.n);
-            }
-            sprt.update(failed);
-        }
-        let upper = clopper_pearson_upper(sprt.failures, sprt.n, alpha);
-        let lower = clopper_pearson_lower(sprt.failures, sprt.n, alpha);
-        let verdict = if lower > p_max || sprt.decision() == Some(SprtDecision::High) {
-            Some(PointVerdict::Fail)
-        } else if upper <= p_max {
-            Some(PointVerdict::Pass)
-        } else if sprt.n >= cap {
-            Some(PointVerdict::Inconclusive)
-        } else {
-            None
-        };
-        if let Some(verdict) = verdict {
-            return PointResult {
-                verdict,
-                n: sprt.n,
-                failures: sprt.failures,
-                upper,
-                lower,
-                first_failure,
-            };
-        }
-    }
-    PointResult {
-        verdict: PointVerdict::Inconclusive,
-        n: sprt.n,
-        failures: sprt.failures,
-        upper: clopper_pearson_upper(sprt.failures, sprt.n, alpha),
-        lower: clopper_pearson_lower(sprt.failures, sprt.n, alpha),
-        first_failure,
-    }
-}
-
 /// One-sided Clopper–Pearson lower bound at confidence `1 − alpha`.
 pub fn clopper_pearson_lower(successes: u64, n: u64, alpha: f64) -> f64 {
     if n == 0 || successes == 0 {
@@ -626,25 +547,6 @@ mod sequential_tests {
         }
         // Both error rates are 5 % at the hypotheses; far from them they are much smaller.
         assert!(wrong <= 8, "{wrong} wrong decisions in 400");
-    }
-
-    #[test]
-    fn point_test_passes_safe_points_and_fails_bad_ones() {
-        let cap = zero_failure_sample_size(0.05, 0.01);
-        let safe = sequential_point_test(|_| vec![false; 20], 0.05, 0.01, cap);
-        assert_eq!(safe.verdict, PointVerdict::Pass);
-        assert!(safe.n >= cap && safe.upper <= 0.05);
-        let bad = sequential_point_test(bernoulli_batches(0.5, 1), 0.05, 0.01, cap);
-        assert_eq!(bad.verdict, PointVerdict::Fail);
-        assert!(bad.n <= 40, "stops early: {}", bad.n);
-        // Exactly at p_max the requirement holds: FAIL must be rare (SPRT level 1 %), and 100
-        // episodes cannot prove PASS either.
-        let verdicts: Vec<PointVerdict> = (0..40)
-            .map(|seed| sequential_point_test(bernoulli_batches(0.05, seed), 0.05, 0.01, 100).verdict)
-            .collect();
-        let fails = verdicts.iter().filter(|v| **v == PointVerdict::Fail).count();
-        assert!(fails <= 2, "{fails} of 40 borderline points failed");
-        assert!(verdicts.iter().all(|v| *v != PointVerdict::Pass));
     }
 
     #[test]

@@ -1,5 +1,5 @@
-//! Reports, sensor-spec validation, nightly comparison and the adaptive limit search, through
-//! the real binary.
+//! Reports, nightly comparison and the adaptive limit search, through the real binary
+//! (sensor-spec validation is in `validation.rs`).
 
 use crate::support::{root, smoke_run};
 use crate::sweep::{bin, ok, scratch};
@@ -50,87 +50,6 @@ fn the_smoke_sweep_leaves_heatmaps_limits_and_a_report() {
             && report.contains("Stability limits")
             && report.contains("heatmaps/failure_rate")
     );
-}
-
-#[test]
-fn validate_passes_the_paper_baseline_and_fails_a_large_yaw_bias() {
-    let out = scratch("validate-pass");
-    let o = bin()
-        .args([
-            "validate",
-            "sweeps/specs/paper_baseline.toml",
-            "--p-max",
-            "0.3",
-            "--confidence",
-            "0.8",
-            "--interior-points",
-            "0",
-            "--scene",
-            "two_lanes",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .expect("runs");
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
-    let v = json(&out.join("validate.json"));
-    assert_eq!(v["verdict"], "PASS");
-    assert_eq!(
-        v["points"].as_array().expect("points").len(),
-        17,
-        "16 corners and the centre"
-    );
-    assert!(v["bonferroni_alpha"].as_f64().expect("alpha") < 0.2 / 16.0);
-
-    let out = scratch("validate-fail");
-    let o = bin()
-        .args(["validate", "sweeps/specs/yaw_bias_0p10.toml", "--out"])
-        .arg(&out)
-        .output()
-        .expect("runs");
-    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
-    let v = json(&out.join("validate.json"));
-    assert_eq!(v["verdict"], "FAIL");
-    let worst = &v["worst"];
-    assert!(worst["failure_rate"].as_f64().expect("rate") > 0.5);
-    let unit = worst["replay_unit"].as_u64().expect("unit").to_string();
-    let replay = out.join("replay");
-    ok(
-        bin()
-            .args(["replay"])
-            .arg(out.join("worst"))
-            .args(["--unit", &unit, "--out"])
-            .arg(&replay)
-            .output()
-            .expect("runs"),
-        "replay of the worst point",
-    );
-    let summary = json(&replay.join("summary.json"));
-    assert!(summary["failure"].as_bool().expect("bool"), "the replayed unit fails");
-}
-
-#[test]
-fn validate_reports_inconclusive_with_exit_code_3() {
-    let out = scratch("validate-inconclusive");
-    // Too small a budget to show a 1 % failure rate with confidence, and no failure either.
-    let spec = out.join("tiny.toml");
-    let text = std::fs::read_to_string(root().join("sweeps/specs/paper_baseline.toml"))
-        .expect("spec")
-        .replace("\"../scenes/", &format!("\"{}/sweeps/scenes/", root().display()))
-        .replace("p_max = 0.05", "p_max = 0.01")
-        .replace("max_episodes_per_point = 0", "max_episodes_per_point = 10")
-        .replace("speed_sigma = 0.1 ", "")
-        .replace("yaw_rate_sigma = 0.03", "");
-    std::fs::write(&spec, text).expect("write");
-    let o = bin()
-        .args(["validate"])
-        .arg(&spec)
-        .args(["--interior-points", "0", "--scene", "two_lanes", "--out"])
-        .arg(out.join("o"))
-        .output()
-        .expect("runs");
-    assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(json(&out.join("o/validate.json"))["verdict"], "INCONCLUSIVE");
 }
 
 fn small_sweep(dir: &Path, name: &str, seed: u64, yaw: &str) -> std::path::PathBuf {

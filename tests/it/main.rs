@@ -9,3 +9,4 @@ mod paper;
 mod snapshot;
 mod support;
 mod sweep;
+mod validation;
