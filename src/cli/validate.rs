@@ -62,13 +62,37 @@ impl ValidateArgs {
             }
         };
         f("requirement.p_max", "p-max", self.p_max.map(toml::Value::Float));
-        f("requirement.confidence", "confidence", self.confidence.map(toml::Value::Float));
-        f("requirement.indifference", "indifference", self.indifference.map(toml::Value::Float));
-        f("budget.interior_points", "interior-points", self.interior_points.map(toml::Value::Integer));
+        f(
+            "requirement.confidence",
+            "confidence",
+            self.confidence.map(toml::Value::Float),
+        );
+        f(
+            "requirement.indifference",
+            "indifference",
+            self.indifference.map(toml::Value::Float),
+        );
+        f(
+            "budget.interior_points",
+            "interior-points",
+            self.interior_points.map(toml::Value::Integer),
+        );
         f("budget.batch", "batch", self.batch.map(toml::Value::Integer));
-        f("budget.max_episodes", "max-episodes", self.max_episodes.map(toml::Value::Integer));
-        f("budget.max_minutes", "max-minutes", self.max_minutes.map(toml::Value::Float));
-        f("search.generations", "search-generations", self.search_generations.map(toml::Value::Integer));
+        f(
+            "budget.max_episodes",
+            "max-episodes",
+            self.max_episodes.map(toml::Value::Integer),
+        );
+        f(
+            "budget.max_minutes",
+            "max-minutes",
+            self.max_minutes.map(toml::Value::Float),
+        );
+        f(
+            "search.generations",
+            "search-generations",
+            self.search_generations.map(toml::Value::Integer),
+        );
         Overrides(o)
     }
 }
@@ -113,7 +137,7 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
     let pool = thread_pool(args.threads).map_err(|e| runtime(anyhow!(e)))?;
     let mode = match &spec.mode {
         SpecMode::WorstCase => "worst case".to_string(),
-        SpecMode::Fleet(d) => format!("fleet ({d:?})"),
+        SpecMode::Fleet(d) => format!("fleet ({})", d.describe()),
     };
     crate::errln!(
         "{}: {mode}, {} scene(s), p_max {} at {:.1} % confidence, indifference zone [{}, {}], batches of {}",
@@ -141,10 +165,7 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
     });
     let wall_s = started.elapsed().as_secs_f64();
     let worst = &v.points[v.worst];
-    let (unit, values) = worst
-        .first_failure
-        .clone()
-        .unwrap_or_else(|| (0, worst.values.clone()));
+    let (unit, values) = worst.first_failure.clone().unwrap_or_else(|| (0, worst.values.clone()));
     let loaded = load_point(&spec, &spec.scenes[worst.scene], &values, unit + 1)?;
     let dir = out.join("worst");
     create_run_dir_guard(&dir).map_err(|e| runtime(anyhow!(e)))?;
@@ -164,8 +185,11 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
     );
     let report = report_json(&spec, &mode, &v, &replay, unit, &values, wall_s);
     write_json(&out.join("validate.json"), &report)?;
-    super::write_atomic(&out.join("validate.md"), report_md(&spec, &mode, &v, &replay, wall_s).as_bytes())
-        .map_err(Failure::Runtime)?;
+    super::write_atomic(
+        &out.join("validate.md"),
+        report_md(&spec, &mode, &v, &replay, wall_s).as_bytes(),
+    )
+    .map_err(Failure::Runtime)?;
     crate::outln!(
         "{}: {} ({mode}; {} points, {} episodes of which {} in the search, {wall_s:.0} s). {} Wrote {} and validate.md. Worst point: replay with `{replay}`.",
         spec.name,

@@ -18,7 +18,8 @@ const CAR_STREAM_SALT: u64 = 0xf1ee_7ca5_0000_0000;
 
 /// The sensor errors of car `car` (in the box's axis order).
 pub fn car_errors(spec: &Spec, dist: &FleetDistribution, car: u64) -> Vec<f64> {
-    let mut rng = ChaCha8Rng::seed_from_u64(spec.master_seed ^ CAR_STREAM_SALT ^ car.wrapping_mul(0x9e37_79b9_7f4a_7c15));
+    let mut rng =
+        ChaCha8Rng::seed_from_u64(spec.master_seed ^ CAR_STREAM_SALT ^ car.wrapping_mul(0x9e37_79b9_7f4a_7c15));
     spec.bounds
         .iter()
         .enumerate()

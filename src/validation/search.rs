@@ -128,10 +128,25 @@ mod tests {
                 .collect()
         });
         let worst_corner = r.scored[..9].iter().map(|s| rate(&s.unit, &peak)).fold(0.0, f64::max);
-        let dist: f64 = r.worst.unit.iter().zip(&peak).map(|(x, p)| (x - p).powi(2)).sum::<f64>().sqrt();
+        let dist: f64 = r
+            .worst
+            .unit
+            .iter()
+            .zip(&peak)
+            .map(|(x, p)| (x - p).powi(2))
+            .sum::<f64>()
+            .sqrt();
         assert!(dist < 0.12, "worst found at {:?}, {dist} from the peak", r.worst.unit);
-        assert!(r.worst.unit.iter().all(|x| *x > 0.05 && *x < 0.95), "inside: {:?}", r.worst.unit);
-        eprintln!("worst found at {:?} (rate {:.3}; peak 0.6 at {peak:?}, best corner or centre {worst_corner:.3})", r.worst.unit, rate(&r.worst.unit, &peak));
+        assert!(
+            r.worst.unit.iter().all(|x| *x > 0.05 && *x < 0.95),
+            "inside: {:?}",
+            r.worst.unit
+        );
+        eprintln!(
+            "worst found at {:?} (rate {:.3}; peak 0.6 at {peak:?}, best corner or centre {worst_corner:.3})",
+            r.worst.unit,
+            rate(&r.worst.unit, &peak)
+        );
         assert!(rate(&r.worst.unit, &peak) > 0.4 && worst_corner < 0.05);
         assert_eq!(r.scored.len(), 9 + 8 * 12);
     }

@@ -43,6 +43,19 @@ pub enum FleetDistribution {
     Normal { three_sigma: Vec<f64> },
 }
 
+impl FleetDistribution {
+    /// A short description for reports.
+    pub fn describe(&self) -> String {
+        match self {
+            FleetDistribution::Uniform => "uniform in the box".to_string(),
+            FleetDistribution::Normal { three_sigma } => {
+                let s: Vec<String> = three_sigma.iter().map(|x| format!("{x}")).collect();
+                format!("normal, 3σ = [{}], clipped to the box", s.join(", "))
+            }
+        }
+    }
+}
+
 /// Search settings of the worst-point search (see `search.rs`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SearchSettings {
@@ -189,7 +202,12 @@ impl Ctx<'_> {
         }
     }
 
-    fn table<'t>(&self, top: &'t toml::Table, key: &str, accepted: &[&str]) -> Result<Option<&'t toml::Table>, SpecError> {
+    fn table<'t>(
+        &self,
+        top: &'t toml::Table,
+        key: &str,
+        accepted: &[&str],
+    ) -> Result<Option<&'t toml::Table>, SpecError> {
         let Some(v) = top.get(key) else { return Ok(None) };
         let t = v.as_table().ok_or_else(|| self.key_err(key, "must be a table"))?;
         for k in t.keys() {
@@ -377,10 +395,7 @@ fn parse_box(ctx: &Ctx<'_>, top: &toml::Table) -> Result<Vec<(AxisKind, f64)>, S
         return Err(ctx.key_err("box", "at most 8 parameters"));
     }
     if bounds.iter().all(|(_, b)| *b == 0.0) {
-        return Err(ctx.key_err(
-            "box",
-            "the box is empty: give at least one parameter with a bound > 0",
-        ));
+        return Err(ctx.key_err("box", "the box is empty: give at least one parameter with a bound > 0"));
     }
     Ok(bounds)
 }
@@ -403,7 +418,9 @@ fn parse_mode(ctx: &Ctx<'_>, top: &toml::Table, bounds: &[(AxisKind, f64)]) -> R
         "fleet" => {
             let dist = match fleet.and_then(|t| t.get("distribution")) {
                 None => "uniform",
-                Some(v) => v.as_str().ok_or_else(|| ctx.key_err("fleet.distribution", "must be a string"))?,
+                Some(v) => v
+                    .as_str()
+                    .ok_or_else(|| ctx.key_err("fleet.distribution", "must be a string"))?,
             };
             let sigma_t = match fleet.and_then(|t| t.get("three_sigma")) {
                 None => None,
@@ -413,20 +430,16 @@ fn parse_mode(ctx: &Ctx<'_>, top: &toml::Table, bounds: &[(AxisKind, f64)]) -> R
                 ),
             };
             match dist {
-                "uniform" if sigma_t.is_some() => Err(ctx.key_err(
-                    "fleet.three_sigma",
-                    "only with distribution = \"normal\"",
-                )),
+                "uniform" if sigma_t.is_some() => {
+                    Err(ctx.key_err("fleet.three_sigma", "only with distribution = \"normal\""))
+                }
                 "uniform" => Ok(SpecMode::Fleet(FleetDistribution::Uniform)),
                 "normal" => {
                     let empty = toml::Table::new();
                     let sigma_t = sigma_t.unwrap_or(&empty);
                     for k in sigma_t.keys() {
                         if !bounds.iter().any(|(a, _)| a.name() == k) {
-                            return Err(ctx.key_err(
-                                &format!("fleet.three_sigma.{k}"),
-                                "not a parameter of the box",
-                            ));
+                            return Err(ctx.key_err(&format!("fleet.three_sigma.{k}"), "not a parameter of the box"));
                         }
                     }
                     let mut three_sigma = Vec::new();
@@ -460,7 +473,10 @@ fn parse_mode(ctx: &Ctx<'_>, top: &toml::Table, bounds: &[(AxisKind, f64)]) -> R
             } else {
                 ""
             };
-            Err(ctx.key_err("mode", format!("unknown \"{other}\"; accepted: worst_case, fleet{hint}")))
+            Err(ctx.key_err(
+                "mode",
+                format!("unknown \"{other}\"; accepted: worst_case, fleet{hint}"),
+            ))
         }
     }
 }

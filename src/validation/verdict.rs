@@ -227,7 +227,9 @@ mod tests {
         let wrong_pass = pass as f64 / STREAMS as f64;
         let (pass, fail, _) = verdicts(&[P_MAX / 2.0], 2);
         let power = pass as f64 / STREAMS as f64;
-        eprintln!("per point: wrong PASS at p_max {wrong_pass:.4}, power at p_max/2 {power:.4}, FAIL at p_max/2 {fail}");
+        eprintln!(
+            "per point: wrong PASS at p_max {wrong_pass:.4}, power at p_max/2 {power:.4}, FAIL at p_max/2 {fail}"
+        );
         assert!(wrong_pass <= ALPHA, "wrong PASS rate {wrong_pass}");
         assert!(power >= 0.9, "power {power}");
     }
@@ -248,7 +250,7 @@ mod tests {
 
     #[test]
     fn a_clearly_bad_point_fails_the_box_fast_and_holm_holds_the_fail_rate_at_p_max() {
-        let mut rates = vec![0.0; 20];
+        let mut rates = [0.0; 20];
         rates[3] = 0.5;
         let s = settings(20);
         let mut rng = ChaCha8Rng::seed_from_u64(5);
@@ -291,7 +293,12 @@ mod tests {
     fn a_spent_budget_is_inconclusive_and_names_the_open_points() {
         let mut s = settings(2);
         s.max_episodes = 40;
-        let c = confirm(2, &s, |reqs| reqs.iter().map(|r| vec![false; r.count as usize]).collect(), |_| true);
+        let c = confirm(
+            2,
+            &s,
+            |reqs| reqs.iter().map(|r| vec![false; r.count as usize]).collect(),
+            |_| true,
+        );
         assert_eq!(c.verdict, Verdict::Inconclusive);
         assert_eq!(c.episodes, 40);
         assert!(c.status.iter().all(|s| *s == PointStatus::Undecided));

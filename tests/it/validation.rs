@@ -33,7 +33,15 @@ fn validate_passes_a_relaxed_paper_baseline_and_writes_validate_md() {
     let o = bin()
         .args(["validate", "sweeps/specs/paper_baseline.toml"])
         .args(["--p-max", "0.3", "--confidence", "0.8", "--interior-points", "0"])
-        .args(["--search-generations", "0", "--batch", "10", "--scene", "two_lanes", "--out"])
+        .args([
+            "--search-generations",
+            "0",
+            "--batch",
+            "10",
+            "--scene",
+            "two_lanes",
+            "--out",
+        ])
         .arg(&out)
         .output()
         .expect("runs");
@@ -46,7 +54,9 @@ fn validate_passes_a_relaxed_paper_baseline_and_writes_validate_md() {
     // Intersection–union: each point at its own α, so the intervals' upper ends are below p_max.
     assert!(points.iter().all(|p| p["interval"][1].as_f64().expect("upper") <= 0.3));
     let md = std::fs::read_to_string(out.join("validate.md")).expect("validate.md");
-    assert!(md.contains("# Validation of `paper_baseline`: PASS") && md.contains("| speed_offset | -0.1 m/s | 0.1 m/s |"));
+    assert!(
+        md.contains("# Validation of `paper_baseline`: PASS") && md.contains("| speed_offset | -0.1 m/s | 0.1 m/s |")
+    );
     assert!(md.contains("driftsweep replay") && md.contains("## Points"));
 }
 
@@ -61,8 +71,15 @@ fn validate_fails_a_large_yaw_bias_and_the_worst_unit_replays_as_a_failure() {
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let v = json(&out.join("validate.json"));
     assert_eq!(v["verdict"], "FAIL");
-    assert!(v["points"].as_array().expect("points").iter().any(|p| p["verdict"] == "FAIL"));
-    assert!(v["episodes"].as_u64().expect("episodes") < 400, "stops at the first Holm rejection");
+    assert!(v["points"]
+        .as_array()
+        .expect("points")
+        .iter()
+        .any(|p| p["verdict"] == "FAIL"));
+    assert!(
+        v["episodes"].as_u64().expect("episodes") < 400,
+        "stops at the first Holm rejection"
+    );
     let unit = v["worst"]["replay_unit"].as_u64().expect("unit").to_string();
     let replay = out.join("replay");
     ok(
@@ -102,7 +119,16 @@ fn validate_reports_inconclusive_with_exit_code_3_and_what_each_open_point_still
     // Too small a budget to show a 1 % failure rate, and no failure either.
     let o = bin()
         .args(["validate", "sweeps/specs/paper_baseline.toml"])
-        .args(["--p-max", "0.01", "--indifference", "0.005", "--max-episodes", "60", "--interior-points", "0"])
+        .args([
+            "--p-max",
+            "0.01",
+            "--indifference",
+            "0.005",
+            "--max-episodes",
+            "60",
+            "--interior-points",
+            "0",
+        ])
         .args(["--search-generations", "0", "--scene", "two_lanes", "--out"])
         .arg(&out)
         .output()
@@ -118,9 +144,13 @@ fn validate_reports_inconclusive_with_exit_code_3_and_what_each_open_point_still
         .filter(|p| p["verdict"] == "UNDECIDED")
         .collect();
     assert!(!open.is_empty());
-    assert!(open.iter().all(|p| p["episodes_still_needed"].as_u64().expect("estimate") > 0));
+    assert!(open
+        .iter()
+        .all(|p| p["episodes_still_needed"].as_u64().expect("estimate") > 0));
     assert!(String::from_utf8_lossy(&o.stdout).contains("undecided"));
-    assert!(std::fs::read_to_string(out.join("validate.md")).expect("md").contains("UNDECIDED"));
+    assert!(std::fs::read_to_string(out.join("validate.md"))
+        .expect("md")
+        .contains("UNDECIDED"));
 }
 
 #[test]
@@ -128,7 +158,17 @@ fn the_fleet_spec_gives_a_pooled_verdict() {
     let out = scratch("validate-fleet");
     let o = bin()
         .args(["validate", "sweeps/specs/paper_baseline_fleet.toml"])
-        .args(["--p-max", "0.3", "--confidence", "0.8", "--batch", "10", "--scene", "two_lanes", "--out"])
+        .args([
+            "--p-max",
+            "0.3",
+            "--confidence",
+            "0.8",
+            "--batch",
+            "10",
+            "--scene",
+            "two_lanes",
+            "--out",
+        ])
         .arg(&out)
         .output()
         .expect("runs");
@@ -168,7 +208,10 @@ fn bad_specs_exit_2_naming_the_file_and_the_key() {
     expect_bad_spec(
         "empty-box",
         "yaw_bias_0p10.toml",
-        |t| t.replace("yaw_rate_offset = 0.10", "yaw_rate_offset = 0.0").replace("speed_offset = 0.1 ", "speed_offset = 0 "),
+        |t| {
+            t.replace("yaw_rate_offset = 0.10", "yaw_rate_offset = 0.0")
+                .replace("speed_offset = 0.1 ", "speed_offset = 0 ")
+        },
         &[],
         &[spec, "yaw_bias_0p10.toml", "`box`", "empty"],
     );
@@ -196,9 +239,19 @@ fn bad_specs_exit_2_naming_the_file_and_the_key() {
     expect_bad_spec(
         "wider-than-box",
         "paper_baseline_fleet.toml",
-        |t| t.replace("yaw_rate_offset = 0.01, yaw_rate_sigma", "yaw_rate_offset = 0.02, yaw_rate_sigma"),
+        |t| {
+            t.replace(
+                "yaw_rate_offset = 0.01, yaw_rate_sigma",
+                "yaw_rate_offset = 0.02, yaw_rate_sigma",
+            )
+        },
         &[],
-        &[spec, "`fleet.three_sigma.yaw_rate_offset`", "wider than the box", "[0, 0.01]"],
+        &[
+            spec,
+            "`fleet.three_sigma.yaw_rate_offset`",
+            "wider than the box",
+            "[0, 0.01]",
+        ],
     );
     expect_bad_spec(
         "unknown-key",
@@ -213,7 +266,10 @@ fn bad_specs_exit_2_naming_the_file_and_the_key() {
 fn validate_flags_go_through_the_range_checks_of_the_keys_they_override() {
     // Regression (issue 10 item 6): --interior-points 100000000 used to be accepted unchecked.
     let cases: [(&[&str], &[&str]); 6] = [
-        (&["--interior-points", "100000000"], &["--interior-points", "budget.interior_points", "[0, 1000]"]),
+        (
+            &["--interior-points", "100000000"],
+            &["--interior-points", "budget.interior_points", "[0, 1000]"],
+        ),
         (&["--batch", "0"], &["--batch", "budget.batch", "[1, 100000]"]),
         (&["--max-episodes", "0"], &["--max-episodes", "[1, 100000000]"]),
         (&["--max-minutes", "0"], &["--max-minutes", "(0, 100000]"]),
@@ -250,8 +306,14 @@ fn limit_rejects_a_zero_batch_and_out_of_range_flags_with_exit_2() {
         "0.1",
     ];
     for (flags, needle) in [
-        (&["--batch", "0"][..], "--batch: must be an integer in [1, 100000], got 0"),
-        (&["--max-episodes", "0"][..], "--max-episodes: must be an integer in [1, 1000000]"),
+        (
+            &["--batch", "0"][..],
+            "--batch: must be an integer in [1, 100000], got 0",
+        ),
+        (
+            &["--max-episodes", "0"][..],
+            "--max-episodes: must be an integer in [1, 1000000]",
+        ),
         (&["--tolerance", "0"][..], "--tolerance"),
         (&["--p-max", "0.9"][..], "--p-max: must be a number in (0, 0.5)"),
     ] {
@@ -277,7 +339,13 @@ fn mutate(text: &str, rng: &mut ChaCha8Rng) -> String {
         }
         1 => {
             let i = rng.random_range(0..lines.len());
-            lines.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, l)| *l).collect::<Vec<_>>().join("\n")
+            lines
+                .iter()
+                .enumerate()
+                .filter(|(j, _)| *j != i)
+                .map(|(_, l)| *l)
+                .collect::<Vec<_>>()
+                .join("\n")
         }
         2 => {
             let i = rng.random_range(0..lines.len());
@@ -287,11 +355,26 @@ fn mutate(text: &str, rng: &mut ChaCha8Rng) -> String {
         }
         _ => {
             const EXTREMES: [&str; 10] = [
-                "0", "-1", "1e308", "-1e308", "nan", "inf", "9223372036854775807", "-9223372036854775808", "1e-320", "0.5",
+                "0",
+                "-1",
+                "1e308",
+                "-1e308",
+                "nan",
+                "inf",
+                "9223372036854775807",
+                "-9223372036854775808",
+                "1e-320",
+                "0.5",
             ];
             let extreme = EXTREMES[rng.random_range(0..EXTREMES.len())];
             let numbered: Vec<usize> = (0..lines.len())
-                .filter(|&i| lines[i].contains('=') && lines[i].split('=').nth(1).is_some_and(|v| v.trim_start().starts_with(|c: char| c.is_ascii_digit() || c == '-')))
+                .filter(|&i| {
+                    lines[i].contains('=')
+                        && lines[i]
+                            .split('=')
+                            .nth(1)
+                            .is_some_and(|v| v.trim_start().starts_with(|c: char| c.is_ascii_digit() || c == '-'))
+                })
                 .collect();
             if numbered.is_empty() {
                 return text.to_string();
