@@ -164,6 +164,17 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
         deadline_s.is_none_or(|d| elapsed < d)
     });
     let wall_s = started.elapsed().as_secs_f64();
+    for p in v.points.iter().filter(|p| p.status == PointStatus::Undecided) {
+        crate::errln!(
+            "  undecided: {} after {} episodes ({} failures, interval [{:.4}, {:.4}]); needs about {} more",
+            point_label(&spec, p),
+            p.test.n,
+            p.test.failures,
+            p.interval.0,
+            p.interval.1,
+            p.still_needed.unwrap_or(0)
+        );
+    }
     let worst = &v.points[v.worst];
     let (unit, values) = worst.first_failure.clone().unwrap_or_else(|| (0, worst.values.clone()));
     let loaded = load_point(&spec, &spec.scenes[worst.scene], &values, unit + 1)?;

@@ -148,6 +148,7 @@ fn validate_reports_inconclusive_with_exit_code_3_and_what_each_open_point_still
         .iter()
         .all(|p| p["episodes_still_needed"].as_u64().expect("estimate") > 0));
     assert!(String::from_utf8_lossy(&o.stdout).contains("undecided"));
+    assert!(stderr(&o).contains("undecided: two_lanes corner ["), "{}", stderr(&o));
     assert!(std::fs::read_to_string(out.join("validate.md"))
         .expect("md")
         .contains("UNDECIDED"));
