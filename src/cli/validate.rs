@@ -308,11 +308,11 @@ fn report_json(
         "method": "per point: Robbins' beta-binomial mixture martingales, one-sided (prior Beta(1, 1/indifference - 1) truncated to each side of p_max), anytime-valid; PASS: every point's own level-alpha test (intersection-union); FAIL: Holm over the points' anytime-valid p-values",
         "episodes": v.search_episodes + v.confirm_episodes, "search_episodes": v.search_episodes,
         "max_episodes": v.max_episodes, "wall_s": wall_s, "search": searches, "points": points,
-        "worst": {"point": label_json(spec, v), "replay_unit": unit, "parameters": axes(values), "replay": replay},
+        "worst": {"point": worst_label(spec, v), "replay_unit": unit, "parameters": axes(values), "replay": replay},
     })
 }
 
-fn label_json(spec: &Spec, v: &Validation) -> String {
+fn worst_label(spec: &Spec, v: &Validation) -> String {
     point_label(spec, &v.points[v.worst])
 }
 
@@ -365,7 +365,7 @@ fn report_md(spec: &Spec, mode: &str, v: &Validation, replay: &str, wall_s: f64)
     }
     md.push_str(&format!(
         "\n## Worst point\n\n{}\n\nReplay it (and draw it) with\n\n    {replay}\n",
-        label_json(spec, v)
+        worst_label(spec, v)
     ));
     md
 }

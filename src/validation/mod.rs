@@ -214,15 +214,13 @@ fn finish(
     max_episodes: u64,
     c: verdict::Confirmation,
 ) -> Validation {
+    // The worst point: a failed one before any other, then the highest estimated rate, then
+    // the search's find; the first listed among equals.
     let rate = |p: &PointOutcome| (p.test.failures as f64 + 0.5) / (p.test.n as f64 + 1.0);
-    // The worst point: a failed one with the highest rate; else the highest estimated rate,
-    // ties to the search's find (listed last per scene) and then to the first listed.
+    let rank = |p: &PointOutcome| (p.status == PointStatus::Fail, rate(p), p.kind == "worst found");
     let mut worst = 0;
     for (i, p) in points.iter().enumerate() {
-        let w = &points[worst];
-        let key = |p: &PointOutcome| (p.status == PointStatus::Fail, rate(p), p.kind == "worst found");
-        let (a, b) = (key(p), key(w));
-        if (a.0, a.1) > (b.0, b.1) || ((a.0, a.1) == (b.0, b.1) && a.2 && !b.2) {
+        if rank(p).partial_cmp(&rank(&points[worst])) == Some(std::cmp::Ordering::Greater) {
             worst = i;
         }
     }

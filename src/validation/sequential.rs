@@ -160,7 +160,8 @@ impl PointTest {
     pub fn episodes_still_needed(&self, alpha_pass: f64, alpha_fail: f64, p_indifferent: f64) -> u64 {
         let p0 = self.p_max;
         let rate = self.failures as f64 / self.n.max(1) as f64;
-        let kl = |p: f64, q: f64| p * (p / q).ln() + (1.0 - p) * ((1.0 - p) / (1.0 - q)).ln();
+        let xlog = |x: f64, y: f64| if x > 0.0 { x * (x / y).ln() } else { 0.0 };
+        let kl = |p: f64, q: f64| xlog(p, q) + xlog(1.0 - p, 1.0 - q);
         let (need, gain) = if rate < p0 || self.n == 0 {
             let p = rate.min(p_indifferent);
             ((1.0 / alpha_pass).ln() - self.ln_pass_evidence, kl(p, p0))
@@ -208,6 +209,15 @@ mod tests {
         let (lo, hi) = t.interval(0.05);
         assert_eq!(lo, 0.0);
         assert!(hi <= 0.05 && hi > 0.03, "{hi}");
+    }
+
+    #[test]
+    fn the_estimate_of_episodes_still_needed_is_finite_and_close_for_a_failure_free_point() {
+        let mut t = PointTest::new(0.05, 0.025);
+        t.observe(&[false; 3]);
+        let need = t.episodes_still_needed(0.05, 0.05, 0.025);
+        // 77 failure-free episodes pass (see above): about 74 more, within the estimate's slack.
+        assert!((40..=150).contains(&need), "{need}");
     }
 
     #[test]
