@@ -307,7 +307,7 @@ fn report_json(
         "box": spec.bounds.iter().map(|(k, b)| { let (lo, hi) = validation::spec::axis_range(*k, *b); json!({"axis": k.name(), "unit": k.unit(), "lo": lo, "hi": hi}) }).collect::<Vec<_>>(),
         "method": "per point: Robbins' beta-binomial mixture martingales, one-sided (prior Beta(1, 1/indifference - 1) truncated to each side of p_max), anytime-valid; PASS: every point's own level-alpha test (intersection-union); FAIL: Holm over the points' anytime-valid p-values",
         "episodes": v.search_episodes + v.confirm_episodes, "search_episodes": v.search_episodes,
-        "max_episodes": v.max_episodes, "wall_s": wall_s, "search": searches, "points": points,
+        "max_episodes": v.max_episodes, "wall_s": wall_s, "search": searches, "search_skipped": v.search_skipped, "points": points,
         "worst": {"point": worst_label(spec, v), "replay_unit": unit, "parameters": axes(values), "replay": replay},
     })
 }
@@ -335,6 +335,9 @@ fn report_md(spec: &Spec, mode: &str, v: &Validation, replay: &str, wall_s: f64)
     for (k, b) in &spec.bounds {
         let (lo, hi) = validation::spec::axis_range(*k, *b);
         md.push_str(&format!("| {} | {lo} {u} | {hi} {u} |\n", k.name(), u = k.unit()));
+    }
+    if let Some(why) = &v.search_skipped {
+        md.push_str(&format!("\n## Worst-point search\n\nSkipped: {why}.\n"));
     }
     if !v.searches.is_empty() {
         md.push_str("\n## Worst-point search\n\nCross-entropy search on common-random-number replicates (severity: 1 per failure, else 0.5·exp(−gap/0.5 m)).\n\n| scene | worst point found | score | points | episodes |\n|---|---|---|---|---|\n");

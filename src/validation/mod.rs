@@ -102,6 +102,8 @@ pub struct Validation {
     pub stopped_by_caller: bool,
     /// Index into `points` of the worst point (the basis of the replay command).
     pub worst: usize,
+    /// Why there was no worst-point search, if there was none.
+    pub search_skipped: Option<String>,
 }
 
 /// The default total budget: the search plus `default_episodes_per_point` per tested point.
@@ -123,19 +125,27 @@ pub fn validate(
             let mut searches = Vec::new();
             let mut points: Vec<(usize, String, Vec<f64>)> = Vec::new();
             let mut search_episodes = 0;
+            // The search may take at most half of an explicit episode budget.
+            let planned = planned_search_episodes(spec) * scene_sweeps.len() as u64;
+            let search_skipped = match spec.budget.max_episodes {
+                Some(m) if planned > 0 && 2 * planned > m => Some(format!(
+                    "the search would take {planned} episodes, more than half the budget of {m}"
+                )),
+                _ if planned == 0 => Some("search.generations = 0".to_string()),
+                _ => None,
+            };
             for (i, s) in scene_sweeps.iter().enumerate() {
-                let found = search_scene(spec, s, i, pool);
-                search_episodes += found.episodes;
                 let mut scene_points: Vec<(usize, String, Vec<f64>)> =
                     spec.box_points().into_iter().map(|p| (i, p.kind, p.values)).collect();
-                if !scene_points.iter().any(|p| p.2 == found.worst) {
-                    scene_points.push((i, "worst found".into(), found.worst.clone()));
+                if search_skipped.is_none() && keep_going(search_episodes) {
+                    let found = search_scene(spec, s, i, pool);
+                    search_episodes += found.episodes;
+                    if !scene_points.iter().any(|p| p.2 == found.worst) {
+                        scene_points.push((i, "worst found".into(), found.worst.clone()));
+                    }
+                    searches.push(found);
                 }
                 points.extend(scene_points);
-                searches.push(found);
-                if !keep_going(search_episodes) {
-                    break;
-                }
             }
             let max_episodes = spec
                 .budget
@@ -177,7 +187,9 @@ pub fn validate(
                     outcome(spec, scene, kind, values, &c, j, first)
                 })
                 .collect();
-            finish(outcomes, searches, search_episodes, max_episodes, c)
+            let mut v = finish(outcomes, searches, search_episodes, max_episodes, c);
+            v.search_skipped = search_skipped;
+            v
         }
     }
 }
@@ -233,7 +245,18 @@ fn finish(
         max_episodes,
         stopped_by_caller: c.stopped_by_caller,
         worst,
+        search_skipped: None,
     }
+}
+
+/// Episodes of one scene's search: the corners and the centre, then every generation, each
+/// point on `search.replicates` replicates.
+pub fn planned_search_episodes(spec: &Spec) -> u64 {
+    let s = &spec.search;
+    if s.generations == 0 {
+        return 0;
+    }
+    ((1u64 << spec.bounds.len()) + 1 + s.generations * s.population) * s.replicates
 }
 
 /// The worst-point search of one scene on `spec.search.replicates` common replicates.
@@ -242,15 +265,6 @@ fn search_scene(spec: &Spec, scene_sweep: &Sweep, scene: usize, pool: &rayon::Th
     let reps = spec.search.replicates;
     let mut episodes = 0;
     let generations = spec.search.generations;
-    if generations == 0 {
-        return SceneSearch {
-            scene,
-            worst: spec.from_unit(&vec![0.5; spec.bounds.len()]),
-            score: 0.0,
-            points_scored: 0,
-            episodes: 0,
-        };
-    }
     let r = search::worst_point_search(spec.bounds.len(), generations, spec.search.population, seed, |units| {
         let sweeps: Vec<Sweep> = units
             .iter()

@@ -317,10 +317,16 @@ pub fn parse(text: &str, file: &str, base: &Path, overrides: &Overrides) -> Resu
         None => None,
     };
     let max_minutes = match ctx.get(budget_t, "max_minutes", "budget.max_minutes") {
-        Some(v) => Some(ctx.number("budget.max_minutes", v, 0.0, 100_000.0, false)?)
-            .filter(|m| *m > 0.0)
-            .map(Some)
-            .ok_or_else(|| ctx.key_err("budget.max_minutes", "must be a number in (0, 100000], got 0"))?,
+        Some(v) => {
+            let range = "must be a number in (0, 100000]";
+            let m = ctx
+                .number("budget.max_minutes", v, 0.0, 100_000.0, false)
+                .map_err(|_| ctx.key_err("budget.max_minutes", format!("{range}, got {v}")))?;
+            if m == 0.0 {
+                return Err(ctx.key_err("budget.max_minutes", format!("{range}, got 0")));
+            }
+            Some(m)
+        }
         None => None,
     };
     let search_t = ctx.table(&top, "search", SEARCH_KEYS)?;

@@ -137,6 +137,7 @@ fn validate_reports_inconclusive_with_exit_code_3_and_what_each_open_point_still
     let v = json(&out.join("validate.json"));
     assert_eq!(v["verdict"], "INCONCLUSIVE");
     assert!(v["episodes"].as_u64().expect("episodes") <= 60);
+    assert_eq!(v["search_skipped"], "search.generations = 0");
     let open: Vec<&serde_json::Value> = v["points"]
         .as_array()
         .expect("points")
