@@ -50,6 +50,9 @@ pub struct ValidateArgs {
     /// Test only this scene of the spec (its file name without .json).
     #[arg(long)]
     scene: Option<String>,
+    /// Also draw the worst point's replayed episode into OUT/worst-episode (views, GIFs, plots).
+    #[arg(long)]
+    render_worst: bool,
 }
 
 impl ValidateArgs {
@@ -194,11 +197,19 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
         dir.display(),
         out.join("replay").display()
     );
+    if args.render_worst {
+        let sweep = &loaded.sweep;
+        let ep = driftsweep::sweep::run_episode(sweep, unit, true)
+            .map_err(|e| runtime(anyhow!("worst point, unit {unit}: {e}")))?;
+        let pictures = out.join("worst-episode");
+        super::prepare_out_dir(&pictures)?;
+        super::render(&pictures, &ep, sweep.road(0), sweep.mode, &sweep.scenes[0].scene.name)?;
+    }
     let report = report_json(&spec, &mode, &v, &replay, unit, &values, wall_s);
     write_json(&out.join("validate.json"), &report)?;
     super::write_atomic(
         &out.join("validate.md"),
-        report_md(&spec, &mode, &v, &replay, wall_s).as_bytes(),
+        report_md(&spec, &mode, &v, &replay, wall_s, args.render_worst).as_bytes(),
     )
     .map_err(Failure::Runtime)?;
     crate::outln!(
@@ -316,7 +327,7 @@ fn worst_label(spec: &Spec, v: &Validation) -> String {
     point_label(spec, &v.points[v.worst])
 }
 
-fn report_md(spec: &Spec, mode: &str, v: &Validation, replay: &str, wall_s: f64) -> String {
+fn report_md(spec: &Spec, mode: &str, v: &Validation, replay: &str, wall_s: f64, rendered: bool) -> String {
     let mut md = format!(
         "# Validation of `{}`: {}\n\n{}\n\n- Spec file: `{}`; mode: {mode}.\n- Requirement: failure rate ≤ {} at {:.1} % confidence; indifference zone [{}, {}].\n- Episodes: {} ({} in the worst-point search), budget {} episodes{}; {wall_s:.0} s.\n\n## Box\n\n| parameter | from | to |\n|---|---|---|\n",
         spec.name,
@@ -370,6 +381,9 @@ fn report_md(spec: &Spec, mode: &str, v: &Validation, replay: &str, wall_s: f64)
         "\n## Worst point\n\n{}\n\nReplay it (and draw it) with\n\n    {replay}\n",
         worst_label(spec, v)
     ));
+    if rendered {
+        md.push_str("\n![the worst point's episode](worst-episode/world.gif)\n\nIn the ego frame: [ego.gif](worst-episode/ego.gif); sensors: [sensors.png](worst-episode/sensors.png).\n");
+    }
     md
 }
 

@@ -97,11 +97,23 @@ fn validate_fails_a_large_yaw_bias_and_the_worst_unit_replays_as_a_failure() {
     // Byte-identical verdicts, points and search for one thread.
     let one = scratch("validate-fail-1");
     let o = bin()
-        .args(["validate", "sweeps/specs/yaw_bias_0p10.toml", "--threads", "1", "--out"])
+        .args([
+            "validate",
+            "sweeps/specs/yaw_bias_0p10.toml",
+            "--threads",
+            "1",
+            "--render-worst",
+            "--out",
+        ])
         .arg(&one)
         .output()
         .expect("runs");
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let gif = std::fs::read(one.join("worst-episode/world.gif")).expect("the worst episode's picture");
+    assert_eq!(&gif[..6], b"GIF89a");
+    assert!(std::fs::read_to_string(one.join("validate.md"))
+        .expect("md")
+        .contains("worst-episode/world.gif"));
     let w = json(&one.join("validate.json"));
     for key in ["points", "search", "worst", "episodes"] {
         let strip = |x: &serde_json::Value| {
