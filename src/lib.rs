@@ -20,3 +20,4 @@ pub mod sensors;
 pub mod stats;
 pub mod sweep;
 pub mod trend;
+pub mod validation;

@@ -688,6 +688,12 @@ pub fn run_units(sweep: &Sweep, units: &[u64], pool: &rayon::ThreadPool) -> Vec<
     pool.install(|| units.par_iter().map(|&u| run_unit(sweep, u)).collect())
 }
 
+/// Runs unit `u` of each `(sweep, u)` pair in parallel on `pool` (points of a validation that
+/// differ in their sensor values); results come back in the order of `jobs`.
+pub fn run_jobs(jobs: &[(&Sweep, u64)], pool: &rayon::ThreadPool) -> Vec<UnitResult> {
+    pool.install(|| jobs.par_iter().map(|&(s, u)| run_unit(s, u)).collect())
+}
+
 /// Most worker threads a run may ask for (issue 10: `--threads 100000` sat for a minute
 /// starting threads).
 pub const MAX_THREADS: usize = 256;

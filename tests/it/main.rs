@@ -12,3 +12,4 @@ mod report;
 mod snapshot;
 mod support;
 mod sweep;
+mod validation;
