@@ -196,7 +196,7 @@ fn check_polyline(wp: &[[f64; 2]]) -> Result<f64, (String, String)> {
         .windows(2)
         .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
         .sum();
-    if !(length <= MAX_ROAD_LENGTH_M) {
+    if length.is_nan() || length > MAX_ROAD_LENGTH_M {
         return Err((
             "wp".into(),
             format!("the road is {length:.6e} m long; at most {MAX_ROAD_LENGTH_M} m is accepted"),
@@ -263,9 +263,8 @@ fn segments_cross(p: ([f64; 2], [f64; 2]), q: ([f64; 2], [f64; 2])) -> bool {
     if o1 != o2 && o3 != o4 {
         return true;
     }
-    // Collinear overlaps (the bounding boxes already overlap).
-    (o1 == 0 && o2 == 0)
-        || (o1 == 0 && on_box(q.0, p))
+    // Collinear touching or overlap: an end point of one lies on the other.
+    (o1 == 0 && on_box(q.0, p))
         || (o2 == 0 && on_box(q.1, p))
         || (o3 == 0 && on_box(p.0, q))
         || (o4 == 0 && on_box(p.1, q))

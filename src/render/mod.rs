@@ -272,6 +272,17 @@ fn draw_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, v: &View<'_>) ->
     legend(&mut chart, v.ego_view, lanes)
 }
 
+/// Draws one view as its own PNG and as the next frame of its GIF.
+fn draw_frame<DB: DrawingBackend>(view: &View<'_>, png: &Path, gif: &DrawingArea<DB, Shift>) -> Result<(), String> {
+    {
+        let area = BitMapBackend::new(png, VIEW_SIZE).into_drawing_area();
+        draw_view(&area, view).map_err(|e| format!("{}: {e}", png.display()))?;
+        area.present().map_err(err)?;
+    }
+    draw_view(gif, view)?;
+    gif.present().map_err(err)
+}
+
 /// The legend of an episode view: what each colour means.
 fn legend<'a, DB: DrawingBackend + 'a>(
     chart: &mut ChartContext<
@@ -301,6 +312,20 @@ fn legend<'a, DB: DrawingBackend + 'a>(
             RGBColor(0, 100, 0).stroke_width(1),
         ));
     }
+    draw_legend(chart, entries, SeriesLabelPosition::UpperRight, 10)
+}
+
+/// A legend box of line samples, one per (label, style), for charts in metres.
+fn draw_legend<'a, DB: DrawingBackend + 'a, S: Into<String>>(
+    chart: &mut ChartContext<
+        'a,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    entries: impl IntoIterator<Item = (S, ShapeStyle)>,
+    position: SeriesLabelPosition,
+    font_size: u32,
+) -> Result<(), String> {
     for (label, style) in entries {
         chart
             .draw_series(std::iter::empty::<PathElement<(f64, f64)>>())
@@ -310,8 +335,8 @@ fn legend<'a, DB: DrawingBackend + 'a>(
     }
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font((FONT, 10))
+        .position(position)
+        .label_font((FONT, font_size))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .draw()
@@ -383,14 +408,7 @@ pub fn render_episode(
             y_desc: "y [m] (scene frame G)",
             ego_view: false,
         };
-        let png = world_dir.join(format!("{:04}.png", rec.frame));
-        {
-            let area = BitMapBackend::new(&png, VIEW_SIZE).into_drawing_area();
-            draw_view(&area, &world).map_err(|e| format!("{}: {e}", png.display()))?;
-            area.present().map_err(err)?;
-        }
-        draw_view(&gif_world, &world)?;
-        gif_world.present().map_err(err)?;
+        draw_frame(&world, &world_dir.join(format!("{:04}.png", rec.frame)), &gif_world)?;
         let world_to_ego = move |x: f64, y: f64| {
             if local {
                 Pose2::point_to_local(x, y, &truth)
@@ -424,14 +442,7 @@ pub fn render_episode(
             y_desc: "y [m] (ego frame, left)",
             ego_view: true,
         };
-        let png_e = ego_dir.join(format!("{:04}.png", rec.frame));
-        {
-            let area = BitMapBackend::new(&png_e, VIEW_SIZE).into_drawing_area();
-            draw_view(&area, &ego).map_err(|e| format!("{}: {e}", png_e.display()))?;
-            area.present().map_err(err)?;
-        }
-        draw_view(&gif_ego, &ego)?;
-        gif_ego.present().map_err(err)?;
+        draw_frame(&ego, &ego_dir.join(format!("{:04}.png", rec.frame)), &gif_ego)?;
     }
     out.files.extend([world_gif, ego_gif]);
     out.files.push(sensor_plot(dir, ep, name)?);

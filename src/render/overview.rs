@@ -1,6 +1,6 @@
 //! One picture of a whole episode (the worst cells of `report.html`).
 
-use super::{boundary_lines, clip, err, polygon, tick_decimals, tick_label, FONT, TICKS};
+use super::{boundary_lines, clip, draw_legend, err, polygon, tick_decimals, tick_label, FONT, TICKS};
 use crate::episode::{Episode, PlanningMode};
 use crate::geometry::{BoxSize, OrientedBox};
 use crate::report::register_font;
@@ -119,20 +119,6 @@ pub fn episode_overview(png: &Path, ep: &Episode, road: &Road, _mode: PlanningMo
         ("obstacle paths", BLUE.mix(0.4).stroke_width(1)),
         ("where the episode ended", RED.stroke_width(3)),
     ];
-    for (label, style) in entries {
-        chart
-            .draw_series(std::iter::empty::<PathElement<(f64, f64)>>())
-            .map_err(err)?
-            .label(label)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], style));
-    }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .label_font((FONT, 11))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(err)?;
+    draw_legend(&mut chart, entries, SeriesLabelPosition::UpperLeft, 11)?;
     area.present().map_err(err)
 }

@@ -338,7 +338,8 @@ fn scene_error(v: &serde_json::Value) -> String {
 
 #[test]
 fn scenes_that_make_no_sense_are_rejected_issue10() {
-    let cases: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>, &str)> = vec![
+    type Edit = Box<dyn Fn(&mut serde_json::Value)>;
+    let cases: Vec<(&str, Edit, &str)> = vec![
         (
             "waypoints that fold back",
             Box::new(|v| v["wp"] = serde_json::json!([[0, 0], [50, 20], [10, 4]])),
@@ -371,7 +372,12 @@ fn scenes_that_make_no_sense_are_rejected_issue10() {
         (
             "a road of 1e9 m",
             Box::new(|v| v["wp"] = serde_json::json!([[0, 0], [1e9, 0]])),
-            "the road is 1.000000e9 m long; at most 20000 m is accepted",
+            "field `wp[1][0]`: must be in [-1000000, 1000000] m, got 1000000000",
+        ),
+        (
+            "a road of 30 km",
+            Box::new(|v| v["wp"] = serde_json::json!([[0, 0], [15000, 0], [30000, 10]])),
+            "the road is 3.000000e4 m long; at most 20000 m is accepted",
         ),
         (
             "10^4 obstacles",
