@@ -507,13 +507,33 @@ impl<'a> Builder<'a> {
                 first[n_in..].fill(end_speed);
             }
         }
-        let mut ok_speed = !first.iter().fold(false, |x, &v| x | self.max_speed.exceeded_by(v));
-        let mut ok_accel = !second.iter().fold(false, |x, &v| x | self.max_accel.exceeded_by(v));
+        // `exceeded_by` grows with |v|, so testing the largest |v| decides as testing each does.
+        // (A NaN never exceeds a limit and never becomes the maximum here: the same answer.)
+        let abs_max = |values: &[f64]| {
+            values
+                .iter()
+                .fold(0.0f64, |m, &v| if v.abs() > m { v.abs() } else { m })
+        };
+        let (v_abs_max, a_abs_max) = (abs_max(first), abs_max(second));
+        let mut ok_speed = !self.max_speed.exceeded_by(v_abs_max);
+        let mut ok_accel = !self.max_accel.exceeded_by(a_abs_max);
         if self.profile.switches.guard_short_horizons && (ok_speed || ok_accel) {
-            // Between samples too: the polynomial's own extremes inside the horizon.
-            let (v_max, a_max) = poly_raw.abs_max_first_second(horizon_s);
-            ok_speed &= !self.max_speed.exceeded_by(v_max);
-            ok_accel &= !self.max_accel.exceeded_by(a_max);
+            // Between samples too. The sampled maxima (and the value at the horizon) plus the
+            // interpolation error bound decide most candidates; only when that bound reaches a
+            // limit are the polynomial's own extremes found.
+            let end = poly_raw.eval(horizon_s);
+            let v_sampled = v_abs_max.max(end.first.abs());
+            let a_sampled = a_abs_max.max(end.second.abs());
+            let (jerk, snap) = poly_raw.abs_max_third_fourth(horizon_s);
+            let slack = h.dt * h.dt / 8.0;
+            let margin = |x: f64| x * (1.0 + 1e-9) + 1e-9;
+            if self.max_speed.exceeded_by(margin(v_sampled + jerk * slack))
+                || self.max_accel.exceeded_by(margin(a_sampled + snap * slack))
+            {
+                let (v_max, a_max) = poly_raw.abs_max_first_second(horizon_s);
+                ok_speed &= !self.max_speed.exceeded_by(v_max);
+                ok_accel &= !self.max_accel.exceeded_by(a_max);
+            }
         }
         let (c_sdd, c_sddd) = (abs_sum(&second[..n_in]), abs_sum(&third[..n_in]));
         let c_eff = 100.0 / (value[n - 1] - value[0]).max(10.0);

@@ -74,21 +74,49 @@ impl Poly5 {
         let a = [2.0 * c2, 6.0 * c3, 12.0 * c4, 20.0 * c5];
         let j = [6.0 * c3, 24.0 * c4, 60.0 * c5];
         let horizon = horizon_s.max(0.0);
-        // Stationary points of a: roots of the quadratic j.
-        let mut a_points = vec![0.0, horizon];
-        a_points.extend(quadratic_roots(j).into_iter().filter(|&t| t > 0.0 && t < horizon));
-        let a_max = a_points.iter().map(|&t| horner(&a, t).abs()).fold(0.0, f64::max);
-        // Stationary points of v: roots of the cubic a, bracketed between the stationary
-        // points of a (a is monotone between them) and refined by bisection.
-        a_points.sort_by(f64::total_cmp);
-        let mut v_points = a_points.clone();
-        for w in a_points.windows(2) {
-            if let Some(t) = bisect_root(&a, w[0], w[1]) {
-                v_points.push(t);
+        // Stationary points of a: roots of the quadratic j, in (0, horizon), sorted.
+        let mut a_points = [0.0, horizon, horizon, horizon];
+        let mut n = 1;
+        let (roots, count) = quadratic_roots(j);
+        for &t in &roots[..count] {
+            if t > 0.0 && t < horizon {
+                a_points[n] = t;
+                n += 1;
             }
         }
-        let v_max = v_points.iter().map(|&t| horner(&v, t).abs()).fold(0.0, f64::max);
+        a_points[n] = horizon;
+        n += 1;
+        a_points[..n].sort_by(f64::total_cmp);
+        let a_max = a_points[..n].iter().map(|&t| horner(&a, t).abs()).fold(0.0, f64::max);
+        // Stationary points of v: roots of the cubic a, bracketed between the stationary
+        // points of a (a is monotone between them) and refined by bisection.
+        let mut v_max = a_points[..n].iter().map(|&t| horner(&v, t).abs()).fold(0.0, f64::max);
+        for w in a_points[..n].windows(2) {
+            if let Some(t) = bisect_root(&a, w[0], w[1]) {
+                v_max = v_max.max(horner(&v, t).abs());
+            }
+        }
         (v_max, a_max)
+    }
+
+    /// The largest |third derivative| (jerk, a quadratic) and |fourth derivative| (snap, a line)
+    /// over [0, `horizon_s`], in closed form. With them, the largest |first| and |second|
+    /// derivative between samples h apart exceeds the largest sampled one by at most
+    /// jerk·h²/8 and snap·h²/8 (the interpolation error bound), a cheap test of whether
+    /// [`Poly5::abs_max_first_second`] is needed at all.
+    pub fn abs_max_third_fourth(&self, horizon_s: f64) -> (f64, f64) {
+        let [_, _, _, c3, c4, c5] = self.c;
+        let horizon = horizon_s.max(0.0);
+        let j = [6.0 * c3, 24.0 * c4, 60.0 * c5];
+        let snap = |t: f64| 24.0 * c4 + 120.0 * c5 * t;
+        let mut jerk_max = horner(&j, 0.0).abs().max(horner(&j, horizon).abs());
+        if c5 != 0.0 {
+            let vertex = -c4 / (5.0 * c5);
+            if vertex > 0.0 && vertex < horizon {
+                jerk_max = jerk_max.max(horner(&j, vertex).abs());
+            }
+        }
+        (jerk_max, snap(0.0).abs().max(snap(horizon).abs()))
     }
 }
 
@@ -97,21 +125,21 @@ fn horner(c: &[f64], t: f64) -> f64 {
     c.iter().rev().fold(0.0, |acc, &ci| acc * t + ci)
 }
 
-/// Real roots of c0 + c1 t + c2 t² (none when degenerate and constant).
-fn quadratic_roots([c0, c1, c2]: [f64; 3]) -> Vec<f64> {
+/// Real roots of c0 + c1 t + c2 t² (none when degenerate and constant), and how many.
+fn quadratic_roots([c0, c1, c2]: [f64; 3]) -> ([f64; 2], usize) {
     if c2 == 0.0 {
-        return if c1 == 0.0 { Vec::new() } else { vec![-c0 / c1] };
+        return if c1 == 0.0 { ([0.0; 2], 0) } else { ([-c0 / c1, 0.0], 1) };
     }
     let disc = c1 * c1 - 4.0 * c2 * c0;
     if disc < 0.0 {
-        return Vec::new();
+        return ([0.0; 2], 0);
     }
     let q = -0.5 * (c1 + c1.signum() * disc.sqrt());
-    let mut roots = vec![q / c2];
-    if q != 0.0 {
-        roots.push(c0 / q);
+    if q == 0.0 {
+        ([0.0, 0.0], 1)
+    } else {
+        ([q / c2, c0 / q], 2)
     }
-    roots
 }
 
 /// A root of the polynomial `c` in [lo, hi] when it changes sign there (c is monotone on the
@@ -244,6 +272,28 @@ mod tests {
             prop_assert!(a_max >= a_scan * (1.0 - 1e-12), "a {a_max} < scan {a_scan}");
             prop_assert!(v_max <= v_scan * (1.0 + 1e-4) + 1e-9, "v {v_max} >> scan {v_scan}");
             prop_assert!(a_max <= a_scan * (1.0 + 1e-3) + 1e-9, "a {a_max} >> scan {a_scan}");
+        }
+
+        #[test]
+        fn the_interpolation_bound_covers_the_exact_maximum(
+            x0 in -50.0..50.0f64, v0 in -5.0..25.0f64, a0 in -5.0..5.0f64,
+            x1 in -50.0..50.0f64, v1 in -5.0..25.0f64, a1 in -5.0..5.0f64, t in 0.2..8.0f64,
+        ) {
+            let p = Poly5::quintic(x0, v0, a0, x1, v1, a1, t);
+            let h = 0.1;
+            let (mut v_s, mut a_s) = (p.eval(t).first.abs(), p.eval(t).second.abs());
+            let mut k = 0.0;
+            while k * h <= t {
+                let d = p.eval(k * h);
+                v_s = v_s.max(d.first.abs());
+                a_s = a_s.max(d.second.abs());
+                k += 1.0;
+            }
+            let (jerk, snap) = p.abs_max_third_fourth(t);
+            let (v_max, a_max) = p.abs_max_first_second(t);
+            let tol = 1e-9 * (1.0 + v_max + a_max);
+            prop_assert!(v_max <= v_s + jerk * h * h / 8.0 + tol, "v {v_max} > bound");
+            prop_assert!(a_max <= a_s + snap * h * h / 8.0 + tol, "a {a_max} > bound");
         }
 
         #[test]
