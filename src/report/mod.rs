@@ -49,7 +49,7 @@ pub const METRICS: [Metric; 6] = [
     Metric {
         key: "failure_rate",
         column: "failure_rate",
-        title: "failure rate (collision, off road or no feasible path)",
+        title: "failure rate (collision, off road, no feasible path or degenerate plan)",
         bar_label: "failure rate [1]",
         is_rate: true,
     },
@@ -172,7 +172,7 @@ pub fn report_markdown(
     let m = |k: &str| manifest[k].to_string().trim_matches('"').to_string();
     s.push_str(&format!("# Sweep `{}`\n\n", sweep.name));
     s.push_str(&format!(
-        "- sweep file `{}` (hash `{}`), driftsweep {} at commit `{}`\n- {} scenes × {} axis cells × {} replicates = {} episodes; profile `{}`, estimator `{}`, {} planning, master seed {}\n- run on `{}` with {} threads, {} → {}\n- failure = collision, off road or no feasible path; p_max = {}, intervals at {:.0} %\n\n",
+        "- sweep file `{}` (hash `{}`), driftsweep {} at commit `{}`\n- {} scenes × {} axis cells × {} replicates = {} episodes; profile `{}`, estimator `{}`, {} planning, master seed {}\n- run on `{}` with {} threads, {} → {}\n- failure = collision, off road, no feasible path or a degenerate plan; p_max = {}, intervals at {:.0} %\n\n",
         m("sweep_file"), sweep.hash, m("driftsweep_version"), m("git_commit"),
         sweep.scenes.len(), sweep.cells() / sweep.scenes.len() as u64, sweep.replicates, sweep.units(),
         sweep.profile.name, sweep.estimator.name(), sweep.mode.name(), sweep.master_seed,
