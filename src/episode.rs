@@ -5,14 +5,14 @@
 //! clock, environment or global RNG. The planner only ever receives the perceived lanes and
 //! obstacles (exact relative to the truth) and the *estimated* start state.
 
-use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Pose2};
+use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Pose2, EGO_SIZE};
 use crate::planner::{
     next_planned_state, plan_lane_with, select_across_lanes, CandidateCounts, Costs, LanePlan, LaneView, Mode, Path,
     PerceivedObstacle, PlanRequest, PlanScratch, TimeSamples,
 };
 use crate::profile::{InitialHeading, LeaderSpeed, ObstaclePrediction, PoseUpdate, Profile};
 use crate::road::{first_chord_heading, points_to_local, CartesianState, Road, RoadError, Spline2d};
-use crate::scene::{Obstacle, PredictionSettings, Scene, EGO_SIZE};
+use crate::scene::{Obstacle, PredictionSettings, Scene};
 use crate::sensors::{estimate_pose_change, Estimator, SensorModel, SensorParamError, Sensors, StepEstimate};
 
 /// Goal radius around a lane's last waypoint [m] (planner-spec 1.4).

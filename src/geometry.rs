@@ -96,6 +96,12 @@ pub struct BoxSize {
     pub width: f64,
 }
 
+/// Ego vehicle size (Lincoln MKZ, planner-spec 1.4), full extents [m].
+pub const EGO_SIZE: BoxSize = BoxSize {
+    length: 4.93,
+    width: 1.86,
+};
+
 /// An oriented rectangle given by its 4 corners in order (front-left, front-right, rear-right,
 /// rear-left), with its axis-aligned bounds and bounding circle for quick rejection. Always a
 /// rectangle: only [`BoxShape::place`] makes one.

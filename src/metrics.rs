@@ -242,7 +242,7 @@ fn start_in_world(r: &crate::episode::FrameRecord, local: bool) -> Pose2 {
 pub fn lyapunov(
     ep: &Episode,
     road: &crate::road::Road,
-    stop_target: Option<crate::scene::StopTarget>,
+    stop_target: Option<crate::road::StopTarget>,
     local: bool,
     settings: &LyapunovSettings,
 ) -> Lyapunov {

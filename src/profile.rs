@@ -2,8 +2,7 @@
 //! planner hyperparameters (planner-spec 1.3). `reference` copies the published implementation,
 //! quirks included; `clean` fixes them. Both ship as TOML files under `sweeps/planners/`.
 
-use crate::road::{LaneMembership, Projection, WaypointFilter};
-use crate::scene::RoadEnd;
+use crate::road::{LaneMembership, Projection, RoadEnd, WaypointFilter};
 
 /// How the 51 trajectory sample times are built (planner-spec 4.1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

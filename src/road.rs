@@ -7,6 +7,23 @@
 use crate::geometry::Pose2;
 use std::f64::consts::FRAC_PI_2;
 
+/// What happens to an obstacle predicted past the end of its lane (planner-spec 5.7, Q19).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RoadEnd {
+    /// The published behaviour: poses become NaN and are silently ignored.
+    NanIgnored,
+    /// Predicted poses past the end are dropped; an obstacle whose pose runs past it is removed.
+    Drop,
+}
+
+/// A fixed following/stopping target: in lane `lane_id`, stop with the rear point at arc
+/// length `s_m` of that lane (the paper's stop scene, planner-spec Q2 and 6.2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StopTarget {
+    pub lane_id: usize,
+    pub s_m: f64,
+}
+
 /// A planar point [m].
 pub type Point = [f64; 2];
 

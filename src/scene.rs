@@ -5,13 +5,9 @@
 //! The serde structs (`file` module) mirror the file exactly; [`Scene::from_json`] validates them
 //! once into [`Scene`], which knows nothing of serde.
 
-use crate::geometry::{BoxShape, BoxSize, OrientedBox, Pose2};
-use crate::road::{pose_at, to_cartesian, to_frenet, CartesianState, FrenetState, Point, Projection, Road, Twist};
-
-/// Ego vehicle size (Lincoln MKZ, planner-spec 1.4), full extents [m].
-pub const EGO_SIZE: BoxSize = BoxSize {
-    length: 4.93,
-    width: 1.86,
+use crate::geometry::{BoxShape, BoxSize, OrientedBox, Pose2, EGO_SIZE};
+use crate::road::{
+    pose_at, to_cartesian, to_frenet, CartesianState, FrenetState, Point, Projection, Road, RoadEnd, StopTarget, Twist,
 };
 
 /// Errors in a scene file. Every variant names the file and the field.
@@ -67,14 +63,6 @@ mod file {
         pub lane: i64,
         pub s: f64,
     }
-}
-
-/// A fixed following/stopping target: in lane `lane_id`, stop with the rear point at arc
-/// length `s_m` of that lane (the paper's stop scene, planner-spec Q2 and 6.2).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StopTarget {
-    pub lane_id: usize,
-    pub s_m: f64,
 }
 
 /// Speed along the lane versus absolute simulation time (planner-spec 5.3).
@@ -502,15 +490,6 @@ impl Scene {
 fn file_stem(file: &str) -> String {
     let base = file.rsplit(['/', '\\']).next().unwrap_or(file);
     base.strip_suffix(".json").unwrap_or(base).to_string()
-}
-
-/// What happens to an obstacle predicted past the end of its lane (planner-spec 5.7, Q19).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum RoadEnd {
-    /// The published behaviour: poses become NaN and are silently ignored.
-    NanIgnored,
-    /// Predicted poses past the end are dropped; an obstacle whose pose runs past it is removed.
-    Drop,
 }
 
 /// How obstacles are predicted (planner-spec 5.4).

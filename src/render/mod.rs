@@ -248,8 +248,8 @@ fn draw_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, v: &View<'_>) ->
     }
     // The true ego box, and in the ego view the planner's belief (the start state, at ε).
     let ego = BoxSize {
-        length: crate::scene::EGO_SIZE.length,
-        width: crate::scene::EGO_SIZE.width,
+        length: crate::geometry::EGO_SIZE.length,
+        width: crate::geometry::EGO_SIZE.width,
     };
     let truth_box = OrientedBox::from_rear_pose(&rec.truth.pose, ego, 0.0);
     line(

@@ -70,8 +70,8 @@ pub fn episode_overview(png: &Path, ep: &Episode, road: &Road, _mode: PlanningMo
         .map_err(err)?;
     let (xr, yr) = ((x0, x1), (y0, y1));
     let ego_size = BoxSize {
-        length: crate::scene::EGO_SIZE.length,
-        width: crate::scene::EGO_SIZE.width,
+        length: crate::geometry::EGO_SIZE.length,
+        width: crate::geometry::EGO_SIZE.width,
     };
     {
         let plot = chart.plotting_area();

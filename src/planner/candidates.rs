@@ -1,0 +1,612 @@
+//! Candidate sampling (planner-spec 4.1–4.5, 6): the time grid, the sampled lateral and
+//! longitudinal profiles with their cheap costs and kinematic limits, the velocity-keeping and
+//! following/stopping candidates of one lane, and their order by cheap cost.
+
+use super::{CandidateCounts, Mode, PlanRequest, TRAJECTORY_LENGTH_S};
+use crate::geometry::EGO_SIZE;
+use crate::poly::{time_powers, Poly5, Prepared, TimePowers};
+use crate::profile::{Hyper, LateralOffsets, LeaderSelection, LimitCompare, Profile, TimeGrid};
+use crate::road::{to_frenet, CartesianState, FrenetState, Projection, Twist};
+
+/// Following time gaps [s] and the one the end-s cost aims at (planner-spec 6.2).
+const FOLLOW_GAPS_S: [f64; 5] = [2.0, 2.5, 3.0, 3.5, 4.0];
+const FOLLOW_TARGET_GAP_S: f64 = 3.0;
+/// Smallest leader speed used in the gap formula [m/s].
+const MIN_LEADER_SPEED: f64 = 3.0;
+/// Leader search window [s] (times max(v_lead, v_ego, 1 m/s)).
+const LEADER_WINDOW_S: f64 = 20.0;
+/// Following horizon sampling step and half window [s].
+const FOLLOW_T_STEP_S: f64 = 0.1;
+const FOLLOW_T_HALF_WINDOW_S: f64 = 1.0;
+
+/// A one-dimensional sampled profile (lateral d(t) or longitudinal s(t)), borrowed from its
+/// [`Profiles`] store.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Profile1d<'a> {
+    pub(super) value: &'a [f64],
+    pub(super) first: &'a [f64],
+    pub(super) second: &'a [f64],
+    pub(super) third: &'a [f64],
+    /// Weighted lateral or longitudinal cost (c_lat or c_lon).
+    pub(super) cost: f64,
+    pub(super) raw: [f64; 5],
+    /// Kinematic limits respected (longitudinal only; always true for lateral).
+    pub(super) ok_speed: bool,
+    pub(super) ok_accel: bool,
+}
+
+/// The scalar part of a stored profile.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct ProfileCosts {
+    pub(super) cost: f64,
+    pub(super) raw: [f64; 5],
+    pub(super) ok_speed: bool,
+    pub(super) ok_accel: bool,
+}
+
+/// The sampled profiles of one lane, stored back to back (value, first, second and third
+/// derivative, n samples each), so that building hundreds of them allocates a few times, not
+/// four times each.
+#[derive(Debug, Default)]
+pub(super) struct Profiles {
+    pub(super) n: usize,
+    pub(super) data: Vec<f64>,
+    pub(super) costs: Vec<ProfileCosts>,
+}
+
+impl Profiles {
+    /// Empties the store for profiles of `n` samples (keeping its memory).
+    pub(super) fn reset(&mut self, n: usize) {
+        self.n = n;
+        self.data.clear();
+        self.costs.clear();
+    }
+
+    pub(super) fn len(&self) -> usize {
+        self.costs.len()
+    }
+
+    #[inline]
+    pub(super) fn get(&self, i: usize) -> Profile1d<'_> {
+        let n = self.n;
+        let block = &self.data[4 * n * i..4 * n * (i + 1)];
+        let (value, rest) = block.split_at(n);
+        let (first, rest) = rest.split_at(n);
+        let (second, third) = rest.split_at(n);
+        let c = self.costs[i];
+        Profile1d {
+            value,
+            first,
+            second,
+            third,
+            cost: c.cost,
+            raw: c.raw,
+            ok_speed: c.ok_speed,
+            ok_accel: c.ok_accel,
+        }
+    }
+
+    /// Appends a zeroed profile and returns its four sample rows.
+    pub(super) fn push_zeroed(&mut self) -> [&mut [f64]; 4] {
+        let n = self.n;
+        let base = self.data.len();
+        self.data.resize(base + 4 * n, 0.0);
+        let (value, rest) = self.data[base..].split_at_mut(n);
+        let (first, rest) = rest.split_at_mut(n);
+        let (second, third) = rest.split_at_mut(n);
+        [value, first, second, third]
+    }
+}
+
+/// An integer key that orders floats as [`f64::total_cmp`] does.
+#[inline]
+pub(super) fn total_order_key(x: f64) -> i64 {
+    let bits = x.to_bits() as i64;
+    bits ^ ((((bits >> 63) as u64) >> 1) as i64)
+}
+
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Candidate {
+    pub(super) lat: usize,
+    pub(super) lon: usize,
+    pub(super) mode: Mode,
+    pub(super) d_end: f64,
+    pub(super) end_value: f64,
+    pub(super) horizon_s: f64,
+    /// Stop point s_f of a following candidate [m] (NaN for velocity keeping).
+    pub(super) stop_point: f64,
+    pub(super) cheap: f64,
+}
+
+/// The 51 sample times (planner-spec 4.1) and the "inside the polynomial" rule.
+#[derive(Debug, Clone)]
+pub struct TimeSamples {
+    pub t: Vec<f64>,
+    /// Powers of every sample time, shared by every polynomial evaluated on the grid.
+    pub(super) powers: Vec<TimePowers>,
+    pub(super) grid: TimeGrid,
+    pub(super) dt: f64,
+}
+
+impl TimeSamples {
+    pub fn new(grid: TimeGrid, dt: f64) -> Self {
+        let mut t = Vec::with_capacity(64);
+        match grid {
+            TimeGrid::Accumulated => {
+                let mut ti = 0.0;
+                while ti <= TRAJECTORY_LENGTH_S {
+                    t.push(ti);
+                    ti += dt;
+                }
+            }
+            TimeGrid::IntegerIndex => {
+                let n = (TRAJECTORY_LENGTH_S / dt).round() as usize;
+                t.extend((0..=n).map(|k| k as f64 * dt));
+            }
+        }
+        let powers = t.iter().map(|&ti| time_powers(ti)).collect();
+        TimeSamples { t, powers, grid, dt }
+    }
+
+    /// Number of leading samples inside a polynomial segment of horizon `horizon_s`.
+    pub fn inside(&self, horizon_s: f64) -> usize {
+        match self.grid {
+            TimeGrid::Accumulated => self.t.partition_point(|&tk| tk <= horizon_s),
+            TimeGrid::IntegerIndex => {
+                let k = (horizon_s / self.dt).round();
+                if k < 0.0 {
+                    0
+                } else {
+                    ((k as usize) + 1).min(self.t.len())
+                }
+            }
+        }
+    }
+}
+
+/// Lateral end offsets of velocity keeping for a lane of width `lane_width` (planner-spec 4.3).
+pub fn lateral_offsets(kind: LateralOffsets, lane_width: f64, step: f64) -> Vec<f64> {
+    let half = (lane_width - EGO_SIZE.width) / 2.0;
+    let mut out = Vec::new();
+    match kind {
+        LateralOffsets::FromRightEdge => {
+            let max_count = (lane_width / step) as usize + 1;
+            let mut d = -half;
+            while d <= half && out.len() < max_count {
+                out.push(d);
+                d += step;
+            }
+        }
+        LateralOffsets::SymmetricWithZero => {
+            let k_max = (half / step + 1e-9).floor() as i64;
+            out.extend((-k_max..=k_max).map(|k| k as f64 * step));
+        }
+    }
+    out
+}
+
+pub(super) fn inclusive_range(start: f64, stop: f64, step: f64, tolerance: f64) -> Vec<f64> {
+    let mut out = Vec::new();
+    let mut v = start;
+    while v <= stop + tolerance {
+        out.push(v);
+        v += step;
+        if out.len() > 10_000 {
+            break;
+        }
+    }
+    out
+}
+
+#[inline]
+pub(super) fn exceeds(value: f64, limit: f64, compare: LimitCompare) -> bool {
+    match compare {
+        LimitCompare::IntegerTruncated => value.trunc().abs() > limit,
+        LimitCompare::Real => value.abs() > limit,
+    }
+}
+
+/// A kinematic limit prepared for [`exceeds`] without `trunc`: |trunc(v)| = ⌊|v|⌋ is an integer,
+/// so ⌊|v|⌋ > L exactly when |v| ≥ ⌊L⌋ + 1 (and never when L = +∞; NaN compares false both ways).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Limit {
+    /// Exceeded when |v| > this (real comparison) or |v| >= this (integer-truncated comparison).
+    pub(super) bound: f64,
+    pub(super) inclusive: bool,
+}
+
+impl Limit {
+    pub(super) fn new(limit: f64, compare: LimitCompare) -> Self {
+        match compare {
+            LimitCompare::Real => Limit {
+                bound: limit,
+                inclusive: false,
+            },
+            LimitCompare::IntegerTruncated => Limit {
+                bound: if limit == f64::INFINITY {
+                    f64::NAN
+                } else {
+                    limit.floor() + 1.0
+                },
+                inclusive: true,
+            },
+        }
+    }
+
+    /// The same answer as [`exceeds`] with the limit and comparison this was made from.
+    #[inline]
+    pub(super) fn exceeded_by(&self, value: f64) -> bool {
+        if self.inclusive {
+            value.abs() >= self.bound
+        } else {
+            value.abs() > self.bound
+        }
+    }
+}
+
+/// Σ|v| in order from −0, as `Iterator::sum` adds.
+#[inline]
+pub(super) fn abs_sum(values: &[f64]) -> f64 {
+    values.iter().fold(-0.0, |acc, v| acc + v.abs())
+}
+
+/// Evaluates `poly` at the leading samples whose time powers are `powers`.
+#[inline]
+pub(super) fn fill_inside(poly: &Prepared, powers: &[TimePowers], rows: [&mut [f64]; 4]) {
+    let [value, first, second, third] = rows;
+    let n = powers.len();
+    for ((((p, v), f), s), j) in powers
+        .iter()
+        .zip(&mut value[..n])
+        .zip(&mut first[..n])
+        .zip(&mut second[..n])
+        .zip(&mut third[..n])
+    {
+        let e = poly.eval(p);
+        *v = e.value;
+        *f = e.first;
+        *s = e.second;
+        *j = e.third;
+    }
+}
+
+pub(super) struct Builder<'a> {
+    pub(super) profile: &'a Profile,
+    pub(super) times: &'a TimeSamples,
+    pub(super) max_speed: Limit,
+    pub(super) max_accel: Limit,
+}
+
+impl<'a> Builder<'a> {
+    pub(super) fn new(profile: &'a Profile, times: &'a TimeSamples) -> Self {
+        let (h, compare) = (&profile.hyper, profile.switches.limit_compare);
+        Builder {
+            profile,
+            times,
+            max_speed: Limit::new(h.max_speed, compare),
+            max_accel: Limit::new(h.max_accel, compare),
+        }
+    }
+
+    /// Lateral profile: polynomial inside, then hold `d_end` (planner-spec 4.4, 4.5). Returns
+    /// its index in `out`. Every sum runs in sample order from −0, as `Iterator::sum` does.
+    pub(super) fn lateral(&self, poly: &Poly5, horizon_s: f64, d_end: f64, out: &mut Profiles) -> usize {
+        let h = &self.profile.hyper;
+        let n = self.times.t.len();
+        let n_in = self.times.inside(horizon_s);
+        let poly = poly.prepared();
+        let [value, first, second, third] = out.push_zeroed();
+        fill_inside(&poly, &self.times.powers[..n_in], [value, first, second, third]);
+        value[n_in..].fill(d_end);
+        let c_d = abs_sum(value);
+        let (c_dd, c_ddd, c_dddd) = (
+            abs_sum(&first[..n_in]),
+            abs_sum(&second[..n_in]),
+            abs_sum(&third[..n_in]),
+        );
+        let c_ed = value[n - 1].abs();
+        out.costs.push(ProfileCosts {
+            raw: [c_d, c_ed, c_dd, c_ddd, c_dddd],
+            cost: h.kd * c_d + h.k_ed * c_ed + h.kv * c_dd + h.ka * c_ddd + h.kj * c_dddd,
+            ok_speed: true,
+            ok_accel: true,
+        });
+        out.len() - 1
+    }
+
+    /// Longitudinal profile. `hold` is `Some(s_f)` for stopping (hold s_f after the horizon),
+    /// `None` for velocity keeping (constant-speed extension at `end_speed`). Returns its index
+    /// in `out`.
+    pub(super) fn longitudinal(
+        &self,
+        poly: &Poly5,
+        horizon_s: f64,
+        hold: Option<f64>,
+        end_speed: f64,
+        end_term: f64,
+        out: &mut Profiles,
+    ) -> usize {
+        let h = &self.profile.hyper;
+        let n = self.times.t.len();
+        let n_in = self.times.inside(horizon_s);
+        let poly_raw = poly;
+        let poly = poly.prepared();
+        let [value, first, second, third] = out.push_zeroed();
+        fill_inside(&poly, &self.times.powers[..n_in], [value, first, second, third]);
+        match hold {
+            Some(s_f) => value[n_in..].fill(s_f),
+            None => {
+                for k in n_in.max(1)..n {
+                    value[k] = value[k - 1] + end_speed * h.dt;
+                }
+                first[n_in..].fill(end_speed);
+            }
+        }
+        let mut ok_speed = !first.iter().fold(false, |x, &v| x | self.max_speed.exceeded_by(v));
+        let mut ok_accel = !second.iter().fold(false, |x, &v| x | self.max_accel.exceeded_by(v));
+        if self.profile.switches.guard_short_horizons && (ok_speed || ok_accel) {
+            // Between samples too: the polynomial's own extremes inside the horizon.
+            let (v_max, a_max) = poly_raw.abs_max_first_second(horizon_s);
+            ok_speed &= !self.max_speed.exceeded_by(v_max);
+            ok_accel &= !self.max_accel.exceeded_by(a_max);
+        }
+        let (c_sdd, c_sddd) = (abs_sum(&second[..n_in]), abs_sum(&third[..n_in]));
+        let c_eff = 100.0 / (value[n - 1] - value[0]).max(10.0);
+        let end_error = match hold {
+            None => (end_term - first[n - 1]).abs(),
+            Some(_) => (end_term - value[n - 1]).abs(),
+        };
+        let end_weight = if hold.is_none() { h.k_ev } else { h.k_es };
+        out.costs.push(ProfileCosts {
+            raw: [c_sdd, c_sddd, c_eff, end_error, 0.0],
+            cost: h.ka * c_sdd + h.kj * c_sddd + h.kt * horizon_s + end_weight * end_error + h.k_ef * c_eff,
+            ok_speed,
+            ok_accel,
+        });
+        out.len() - 1
+    }
+}
+
+/// The velocity-keeping candidates of one lane (planner-spec 4.4): every end offset, horizon and
+/// end speed, from the start state `f0` in the lane's Frenet frame.
+pub(super) fn velocity_keeping(
+    b: &Builder<'_>,
+    req: &PlanRequest<'_>,
+    f0: &FrenetState,
+    lats: &mut Profiles,
+    lons: &mut Profiles,
+    cands: &mut Vec<Candidate>,
+) {
+    let h = &b.profile.hyper;
+    let sw = &b.profile.switches;
+    let (s0, s0d, s0dd) = (f0.s, f0.s_d, f0.s_dd);
+    let (d0, d0d, d0dd) = (f0.d, f0.d_d, f0.d_dd);
+    let offsets = lateral_offsets(sw.lateral_offsets, req.lane.width, h.d_road_w);
+    let horizons = inclusive_range(h.mint, h.maxt, h.t_sample_step, 1e-9);
+    let spread = h.v_sample_step * h.n_s_sample;
+    let speeds = inclusive_range(
+        req.target_speed - spread,
+        req.target_speed + spread,
+        h.v_sample_step,
+        1e-9,
+    );
+    let lon_base = lons.len();
+    for &horizon in &horizons {
+        for &v in &speeds {
+            let poly = Poly5::quartic(s0, s0d, s0dd, v, 0.0, horizon);
+            b.longitudinal(&poly, horizon, None, v, req.target_speed, lons);
+        }
+    }
+    for &d_end in &offsets {
+        for (ti, &horizon) in horizons.iter().enumerate() {
+            let poly = Poly5::quintic(d0, d0d, d0dd, d_end, 0.0, 0.0, horizon);
+            let lat = b.lateral(&poly, horizon, d_end, lats);
+            for (vi, &v) in speeds.iter().enumerate() {
+                let lon = lon_base + ti * speeds.len() + vi;
+                cands.push(Candidate {
+                    lat,
+                    lon,
+                    mode: Mode::VelocityKeeping,
+                    d_end,
+                    end_value: v,
+                    horizon_s: horizon,
+                    stop_point: f64::NAN,
+                    cheap: 0.0,
+                });
+            }
+        }
+    }
+}
+
+/// The lane's leader (planner-spec 6.1): the arc length [m] and following speed [m/s] of an
+/// obstacle assigned to the lane ahead of the start `f0` within the leader window, chosen by
+/// `selection`; None if there is none.
+pub(super) fn find_leader(
+    req: &PlanRequest<'_>,
+    f0: &FrenetState,
+    projection: Projection,
+    selection: LeaderSelection,
+) -> Option<(f64, f64)> {
+    let (s0, s0d) = (f0.s, f0.s_d);
+    let mut leader: Option<(f64, f64)> = None;
+    for ob in req.obstacles {
+        if !ob.lane_ids.contains(&req.lane.id) {
+            continue;
+        }
+        let state = CartesianState {
+            pose: ob.pose,
+            twist: Twist {
+                vx: ob.following_speed,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let f = to_frenet(req.lane.spline, &state, projection);
+        if f.s < s0 {
+            continue;
+        }
+        if f.s - s0 < LEADER_WINDOW_S * f.s_d.max(s0d).max(1.0) {
+            match (selection, leader) {
+                (LeaderSelection::Nearest, Some((s_prev, _))) if s_prev <= f.s => {}
+                _ => leader = Some((f.s, ob.following_speed)),
+            }
+        }
+    }
+    leader
+}
+
+/// The following / stopping candidates behind the leader `(s_leader, v_leader_raw)`, or at the
+/// scene's stop target in its lane (planner-spec 4.5, 6.2).
+pub(super) fn following(
+    b: &Builder<'_>,
+    req: &PlanRequest<'_>,
+    f0: &FrenetState,
+    (s_leader, v_leader_raw): (f64, f64),
+    lats: &mut Profiles,
+    lons: &mut Profiles,
+    cands: &mut Vec<Candidate>,
+) {
+    let profile = b.profile;
+    let (s0, s0d, s0dd) = (f0.s, f0.s_d, f0.s_dd);
+    let (d0, d0d, d0dd) = (f0.d, f0.d_d, f0.d_dd);
+    let v_leader = v_leader_raw.max(MIN_LEADER_SPEED);
+    let s_target = s_leader - FOLLOW_TARGET_GAP_S * v_leader;
+    let mut stops: Vec<f64> = FOLLOW_GAPS_S
+        .iter()
+        .map(|tau| s_leader - tau * v_leader)
+        .filter(|&s| s > s0)
+        .collect();
+    if stops.is_empty() || s_target < s0 {
+        stops.push(s0 + 1e-6);
+    }
+    if let Some(target) = req.stop_target {
+        if target.lane_id == req.lane.id {
+            stops = vec![target.s_m];
+        }
+    }
+    let mut flw_lats: Vec<(f64, usize)> = Vec::new();
+    for &s_f in &stops {
+        let t_mid = 2.0 * (s_f - s0).abs() / s0d.abs().max(1.0);
+        let t_lo = (t_mid - FOLLOW_T_HALF_WINDOW_S).max(FOLLOW_T_STEP_S);
+        let t_hi = t_mid + FOLLOW_T_HALF_WINDOW_S;
+        for t_f in inclusive_range(t_lo, t_hi, FOLLOW_T_STEP_S, 1e-6) {
+            if profile.switches.guard_short_horizons && t_f < 2.0 * profile.hyper.dt - 1e-9 {
+                // At least two samples after the start (issue 10).
+                continue;
+            }
+            // Every following candidate ends at d = 0, so its lateral profile depends on T_lat
+            // alone; horizons beyond 5 s all share T_lat = 5 s.
+            let t_lat = t_f.min(TRAJECTORY_LENGTH_S);
+            let lat = match flw_lats.iter().find(|(t, _)| *t == t_lat) {
+                Some(&(_, index)) => index,
+                None => {
+                    let lat_poly = Poly5::quintic(d0, d0d, d0dd, 0.0, 0.0, 0.0, t_lat);
+                    let index = b.lateral(&lat_poly, t_lat, 0.0, lats);
+                    flw_lats.push((t_lat, index));
+                    index
+                }
+            };
+            let lon_poly = Poly5::quintic(s0, s0d, s0dd, s_f, 0.0, 0.0, t_f);
+            let lon = b.longitudinal(&lon_poly, t_f, Some(s_f), 0.0, s_target, lons);
+            cands.push(Candidate {
+                lat,
+                lon,
+                mode: Mode::Following,
+                d_end: 0.0,
+                end_value: s_f,
+                horizon_s: t_f,
+                stop_point: s_f,
+                cheap: 0.0,
+            });
+        }
+    }
+}
+
+/// Kinematic feasibility (Frenet only) and cheap costs: sets every feasible candidate's cheap
+/// cost and fills `order` with (cheap cost as a total-order key, index), ascending. Returns the
+/// counts so far (generated, too fast, too much acceleration).
+pub(super) fn order_by_cheap_cost(
+    cands: &mut [Candidate],
+    lats: &Profiles,
+    lons: &Profiles,
+    h: &Hyper,
+    order: &mut Vec<(i64, u32)>,
+) -> CandidateCounts {
+    let mut counts = CandidateCounts {
+        generated: cands.len() as u32,
+        ..Default::default()
+    };
+    for (i, c) in cands.iter_mut().enumerate() {
+        let lon = lons.get(c.lon);
+        if !lon.ok_speed {
+            counts.too_fast += 1;
+            continue;
+        }
+        if !lon.ok_accel {
+            counts.too_much_accel += 1;
+            continue;
+        }
+        c.cheap = h.klat * lats.get(c.lat).cost + h.klon * lon.cost;
+        order.push((total_order_key(c.cheap), i as u32));
+    }
+    // Keys are unique (the index breaks ties), so an unstable sort gives the order of a stable
+    // sort by `f64::total_cmp`.
+    order.sort_unstable();
+    counts
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sort_keys_order_floats_as_total_cmp() {
+        let values = [
+            f64::NEG_INFINITY,
+            -1.5,
+            -0.0,
+            0.0,
+            1e-300,
+            2.5,
+            f64::INFINITY,
+            f64::NAN,
+            -f64::NAN,
+        ];
+        for a in values {
+            for b in values {
+                assert_eq!(
+                    total_order_key(a).cmp(&total_order_key(b)),
+                    a.total_cmp(&b),
+                    "{a} vs {b}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn accumulated_time_grid_has_the_published_quirks() {
+        let g = TimeSamples::new(TimeGrid::Accumulated, 0.1);
+        assert_eq!(g.t.len(), 51);
+        assert_eq!(g.t[20], 2.0000000000000004);
+        assert_eq!(g.t[50], 4.999999999999998);
+        assert_eq!(g.inside(2.0), 20, "the sample at nominal 2.0 s is after the segment");
+        assert_eq!(g.inside(4.5), 46, "t_45 = 4.5 exactly is inside");
+        let c = TimeSamples::new(TimeGrid::IntegerIndex, 0.1);
+        assert_eq!(c.t.len(), 51);
+        assert_eq!(c.inside(2.0), 21);
+    }
+
+    #[test]
+    fn lateral_offsets_match_the_spec() {
+        let rc = lateral_offsets(LateralOffsets::FromRightEdge, 4.0, 0.5);
+        let expect = [-1.07, -0.57, -0.07, 0.43, 0.93];
+        assert_eq!(rc.len(), 5);
+        for (a, b) in rc.iter().zip(expect) {
+            assert!((a - b).abs() < 1e-12);
+        }
+        assert_eq!(
+            lateral_offsets(LateralOffsets::SymmetricWithZero, 4.0, 0.5),
+            vec![-1.0, -0.5, 0.0, 0.5, 1.0]
+        );
+    }
+}

@@ -1,0 +1,385 @@
+//! Branch-and-bound selection within a lane (planner-spec 4.8–4.12) and across lanes (4.10).
+//!
+//! Candidates are visited in ascending cheap cost; each is traced (collision test first, then
+//! the obstacle-cost lower bounds of [`super::bounds`]), checked for curvature and yaw rate, and
+//! its exact obstacle cost summed until it provably cannot beat the best. The search stops once
+//! the next cheap cost exceeds the best full cost.
+
+use super::bounds::Ends;
+use super::candidates::{exceeds, Candidate, Profile1d, Profiles, TimeSamples};
+use super::trace::{trace_candidate, Geometry, HeadingFix, RefCache, TraceScratch, TraceStop};
+use super::{CandidateCounts, Costs, LanePlan, Mode, Path, PlanRequest, SHORT_PATH_M};
+use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Rect, EGO_SIZE};
+use crate::profile::Profile;
+
+/// One lane's sampled candidates and what the search reads.
+pub(super) struct Lane<'a> {
+    pub(super) req: &'a PlanRequest<'a>,
+    pub(super) profile: &'a Profile,
+    pub(super) times: &'a TimeSamples,
+    pub(super) lats: &'a Profiles,
+    pub(super) lons: &'a Profiles,
+    pub(super) cands: &'a [Candidate],
+    /// Arc length of the start state [m].
+    pub(super) s0: f64,
+    /// Evaluate and keep every feasible candidate (no pruning).
+    pub(super) collect_all: bool,
+}
+
+/// Working memory of the search, borrowed from [`super::PlanScratch`].
+pub(super) struct SearchScratch<'s> {
+    pub(super) refs: &'s mut RefCache,
+    pub(super) trace: &'s mut TraceScratch,
+    /// Per obstacle and time index: the end circles of its box, and the box as a rectangle.
+    pub(super) obstacle_ends: &'s [Vec<Ends>],
+    pub(super) obstacle_rects: &'s [Vec<Option<Rect>>],
+    /// Suffix sums of the lower bounds of the obstacle-cost terms of the candidate in hand.
+    pub(super) rest: &'s mut Vec<f64>,
+}
+
+/// The ego box shape and its inscribed circles (for the lower bounds).
+struct Ego {
+    shape: BoxShape,
+    circles: ([(f64, f64); 2], f64),
+}
+
+impl Ego {
+    fn new() -> Self {
+        let shape = BoxShape::new(EGO_SIZE, 0.0);
+        Ego {
+            circles: shape.inscribed_circles(),
+            shape,
+        }
+    }
+}
+
+/// A fully evaluated feasible candidate.
+pub(super) struct Evaluated {
+    /// Cheap cost plus weighted obstacle cost (without the lane-change cost).
+    pub(super) total: f64,
+    /// Index of the candidate.
+    pub(super) index: usize,
+    pub(super) geometry: Geometry,
+    /// Σ 1/distance to obstacles [1/m].
+    pub(super) c_o: f64,
+}
+
+/// Branch-and-bound over the candidates in `order` (ascending cheap cost): the best candidate
+/// (lowest total; ties to the later index) and, with `collect_all`, every feasible one.
+pub(super) fn search(
+    lane: &Lane<'_>,
+    order: &[(i64, u32)],
+    work: &mut SearchScratch<'_>,
+    counts: &mut CandidateCounts,
+) -> (Option<Evaluated>, Vec<Evaluated>) {
+    let h = &lane.profile.hyper;
+    let mut best: Option<Evaluated> = None;
+    // With `collect_all`, every feasible candidate is evaluated and kept (for pictures, 4.12).
+    let mut feasible: Vec<Evaluated> = Vec::new();
+    let ego = Ego::new();
+    for (rank, &(_, i)) in order.iter().enumerate() {
+        let i = i as usize;
+        let c = &lane.cands[i];
+        if let Some(b) = &best {
+            if !lane.collect_all && c.cheap > b.total {
+                counts.pruned += (order.len() - rank) as u32;
+                break;
+            }
+        }
+        // Obstacle cost, summed obstacle by obstacle as published; abandoned as soon as the
+        // partial sum already makes this candidate worse than the best (the terms are >= 0).
+        let bound = if lane.collect_all {
+            f64::INFINITY
+        } else {
+            best.as_ref().map_or(f64::INFINITY, |b| b.total)
+        };
+        let Some((g, c_o)) = evaluate(lane, c, bound, &ego, work, counts) else {
+            continue;
+        };
+        let total = c.cheap + h.ko * c_o;
+        let better = match &best {
+            None => true,
+            Some(b) => total < b.total || (total == b.total && i > b.index),
+        };
+        let evaluated = |geometry| Evaluated {
+            total,
+            index: i,
+            geometry,
+            c_o,
+        };
+        if lane.collect_all {
+            if better {
+                best = Some(evaluated(g.clone()));
+            }
+            feasible.push(evaluated(g));
+        } else if better {
+            best = Some(evaluated(g));
+        }
+    }
+    (best, feasible)
+}
+
+/// Evaluates one candidate: its geometry and obstacle cost, or None (counted in `counts`) if it
+/// is off the spline, collides, is too curved, turns too fast or provably exceeds `bound`.
+fn evaluate(
+    lane: &Lane<'_>,
+    c: &Candidate,
+    bound: f64,
+    ego: &Ego,
+    work: &mut SearchScratch<'_>,
+    counts: &mut CandidateCounts,
+) -> Option<(Geometry, f64)> {
+    let (h, sw) = (&lane.profile.hyper, &lane.profile.switches);
+    let g = match trace(lane, c, bound, ego, work) {
+        Ok(g) => g,
+        Err(TraceStop::OffSpline) => {
+            counts.off_spline += 1;
+            return None;
+        }
+        Err(TraceStop::Collision) => {
+            counts.evaluated += 1;
+            counts.collision += 1;
+            return None;
+        }
+        Err(TraceStop::Bounded) => {
+            counts.bounded += 1;
+            return None;
+        }
+    };
+    counts.evaluated += 1;
+    if g.curvature
+        .iter()
+        .any(|&v| exceeds(v, h.max_curvature, sw.limit_compare))
+    {
+        counts.too_curved += 1;
+        return None;
+    }
+    if sw.yaw_rate_check
+        && g.yaw
+            .windows(2)
+            .any(|w| (wrap_angle(w[1] - w[0]) / h.dt).abs() > h.max_yaw_rate)
+    {
+        counts.yaw_rate += 1;
+        return None;
+    }
+    let c_o = exact_obstacle_cost(lane, c.cheap, bound, &work.trace.ego_boxes, work.rest)?;
+    Some((g, c_o))
+}
+
+/// Traces candidate `c` (see [`trace_candidate`]) with the collision test against the perceived
+/// obstacles and the two-tier obstacle-cost lower bounds against `bound`.
+fn trace(
+    lane: &Lane<'_>,
+    c: &Candidate,
+    bound: f64,
+    ego: &Ego,
+    work: &mut SearchScratch<'_>,
+) -> Result<Geometry, TraceStop> {
+    let (req, times) = (lane.req, lane.times);
+    let (h, sw) = (&lane.profile.hyper, &lane.profile.switches);
+    let (lat, lon) = (lane.lats.get(c.lat), lane.lons.get(c.lon));
+    let fix = (c.mode == Mode::Following && (c.stop_point - lane.s0).abs() < SHORT_PATH_M).then(|| HeadingFix {
+        yaw_start: req.start.pose.yaw,
+        horizon_s: c.horizon_s,
+        n_inside: times.inside(c.horizon_s),
+        times: &times.t,
+    });
+    let (obstacle_ends, obstacle_rects) = (work.obstacle_ends, work.obstacle_rects);
+    let rest = &mut *work.rest;
+    rest.clear();
+    trace_candidate(
+        req.lane.spline,
+        &lat,
+        (c.lon, &lon),
+        work.refs,
+        fix,
+        sw,
+        work.trace,
+        obstacle_rects,
+        |k, e| {
+            req.obstacles
+                .iter()
+                .any(|ob| ob.boxes.get(k).is_some_and(|o| !e.circles_apart(o) && e.overlaps(o)))
+        },
+        |samples| {
+            // Lower bounds of the obstacle cost: `rest[j]` bounds the terms from the j-th on,
+            // so the exact sum below can also stop as soon as what it has plus what must
+            // follow exceeds the bound. The margin keeps the test conservative against
+            // rounding in the sums.
+            if !bound.is_finite() {
+                return false;
+            }
+            // Two tiers: inscribed circles (cheap), then rectangles (tight).
+            let exceeds_bound = |rest: &mut Vec<f64>| {
+                rest.push(0.0);
+                for j in (0..rest.len() - 1).rev() {
+                    rest[j] += rest[j + 1];
+                }
+                c.cheap + h.ko * (rest[0] * (1.0 - 1e-9)) > bound
+            };
+            samples.obstacle_cost_lower_bounds(obstacle_ends, ego.circles, rest);
+            if exceeds_bound(rest) {
+                return true;
+            }
+            rest.clear();
+            samples.obstacle_cost_tight_bounds(obstacle_rects, &ego.shape, rest);
+            exceeds_bound(rest)
+        },
+    )
+}
+
+/// The exact obstacle cost Σ 1/distance of a collision-free candidate whose ego boxes are
+/// `ego_boxes`, summed obstacle by obstacle as published, or None as soon as the candidate
+/// (cheap cost `cheap`) provably exceeds `bound` (`rest`: suffix sums of the lower bounds).
+fn exact_obstacle_cost(
+    lane: &Lane<'_>,
+    cheap: f64,
+    bound: f64,
+    ego_boxes: &[OrientedBox],
+    rest: &[f64],
+) -> Option<f64> {
+    let h = &lane.profile.hyper;
+    let mut c_o = 0.0;
+    let mut term = 0;
+    for ob in lane.req.obstacles {
+        for (e, o) in ego_boxes.iter().zip(&ob.boxes) {
+            term += 1;
+            // These pairs passed the collision test just above, so they are apart.
+            let dist = e.distance_apart(o);
+            if dist.is_finite() {
+                c_o += 1.0 / dist;
+            }
+            // Float sums of non-negative terms never decrease, so the first test is exact;
+            // the second carries a relative margin far above the rounding of ~100 terms.
+            let still_to_come = rest.get(term).copied().unwrap_or(0.0);
+            if cheap + h.ko * c_o > bound || cheap + h.ko * ((c_o + still_to_come) * (1.0 - 1e-9)) > bound {
+                return None;
+            }
+        }
+    }
+    Some(c_o)
+}
+
+/// The lane's plan from the search result: its best with the lane-change cost added and, with
+/// `collect_all`, the per-offset bests (planner-spec 4.12).
+pub(super) fn lane_plan(
+    lane: &Lane<'_>,
+    best: Option<Evaluated>,
+    mut feasible: Vec<Evaluated>,
+    counts: CandidateCounts,
+    leader_s: Option<f64>,
+) -> LanePlan {
+    let (req, times, h) = (lane.req, lane.times, &lane.profile.hyper);
+    let c_lane = match req.previous_lane {
+        Some(prev) => (req.lane.id as f64 - prev as f64).abs(),
+        None => req.lane.id as f64 + 1.0,
+    };
+    let build = |e: Evaluated, c_lane: f64| -> Path {
+        let c = &lane.cands[e.index];
+        build_path(
+            req.lane.id,
+            c,
+            &lane.lats.get(c.lat),
+            &lane.lons.get(c.lon),
+            e.geometry,
+            times,
+            e.total + h.klane * c_lane,
+            e.c_o,
+            c_lane,
+        )
+    };
+    let best_index = best.as_ref().map(|b| b.index);
+    let best = best.map(|e| build(e, c_lane));
+    // Per-offset bookkeeping (planner-spec 4.12): group by the end offset rounded to 0.1 m
+    // (half away from zero), keep the cheapest of each group in list order (strict "<"); the
+    // lane's best carries the lane-change cost.
+    feasible.sort_by_key(|f| f.index);
+    let mut groups: Vec<(f64, Path)> = Vec::new();
+    for e in feasible {
+        let i = e.index;
+        let key = (lane.lats.get(lane.cands[i].lat).value[times.t.len() - 1] * 10.0).round() / 10.0;
+        let lane_cost = if Some(i) == best_index { c_lane } else { 0.0 };
+        let path = build(e, lane_cost);
+        match groups.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, p)) if path.costs.total < p.costs.total => *p = path,
+            Some(_) => {}
+            None => groups.push((key, path)),
+        }
+    }
+    LanePlan {
+        best,
+        counts,
+        leader_s,
+        per_offset: groups.into_iter().map(|g| g.1).collect(),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+pub(super) fn build_path(
+    lane_id: usize,
+    c: &Candidate,
+    lat: &Profile1d,
+    lon: &Profile1d,
+    g: Geometry,
+    times: &TimeSamples,
+    total: f64,
+    c_o: f64,
+    c_lane: f64,
+) -> Path {
+    let costs = Costs {
+        c_d: lat.raw[0],
+        c_ed: lat.raw[1],
+        c_d_dot: lat.raw[2],
+        c_d_ddot: lat.raw[3],
+        c_d_dddot: lat.raw[4],
+        c_lat: lat.cost,
+        c_s_ddot: lon.raw[0],
+        c_s_dddot: lon.raw[1],
+        horizon_s: c.horizon_s,
+        end_speed_error: if c.mode == Mode::VelocityKeeping {
+            lon.raw[3]
+        } else {
+            0.0
+        },
+        end_s_error: if c.mode == Mode::Following { lon.raw[3] } else { 0.0 },
+        c_eff: lon.raw[2],
+        c_lon: lon.cost,
+        c_o,
+        c_lane,
+        total,
+    };
+    Path {
+        lane_id,
+        mode: c.mode,
+        d_end: c.d_end,
+        end_value: c.end_value,
+        t: times.t.clone(),
+        d: lat.value.to_vec(),
+        d_d: lat.first.to_vec(),
+        d_dd: lat.second.to_vec(),
+        d_ddd: lat.third.to_vec(),
+        s: lon.value.to_vec(),
+        s_d: lon.first.to_vec(),
+        s_dd: lon.second.to_vec(),
+        s_ddd: lon.third.to_vec(),
+        x: g.x,
+        y: g.y,
+        yaw: g.yaw,
+        ds: g.ds,
+        curvature: g.curvature,
+        costs,
+    }
+}
+
+/// Index of the cheapest lane best; ties go to the first (planner-spec 4.10).
+pub fn select_across_lanes(plans: &[LanePlan]) -> Option<usize> {
+    let mut best: Option<(usize, f64)> = None;
+    for (i, p) in plans.iter().enumerate() {
+        if let Some(path) = &p.best {
+            if best.is_none_or(|(_, c)| path.costs.total < c) {
+                best = Some((i, path.costs.total));
+            }
+        }
+    }
+    best.map(|b| b.0)
+}

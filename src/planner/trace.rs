@@ -1,0 +1,423 @@
+//! The sample tracer (planner-spec 4.6–4.8): one candidate's Cartesian samples converted on
+//! demand (lane reference points shared between candidates), headings, ego boxes, the collision
+//! test and the candidate's geometry (step lengths, curvature).
+
+use super::bounds::{ApproxRows, APPROX_MARGIN_M};
+use super::candidates::Profile1d;
+use super::STATIONARY_STEP_M;
+use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Pose2, Rect, EGO_SIZE};
+use crate::profile::{CurvatureAngle, StationaryHeading, Switches};
+use crate::road::Spline2d;
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// Cartesian geometry of one candidate (planner-spec 4.6–4.7).
+#[derive(Clone)]
+pub(super) struct Geometry {
+    pub(super) x: Vec<f64>,
+    pub(super) y: Vec<f64>,
+    pub(super) yaw: Vec<f64>,
+    pub(super) ds: Vec<f64>,
+    pub(super) curvature: Vec<f64>,
+}
+
+/// Why tracing a candidate stopped early.
+pub(super) enum TraceStop {
+    /// Fewer than two samples inside the spline.
+    OffSpline,
+    Collision,
+    /// A lower bound of its cost already exceeds the best full cost.
+    Bounded,
+}
+
+/// The short-path heading correction of following paths (planner-spec 4.7): headings turn
+/// linearly from the start heading to the lane heading at the last converted sample.
+pub(super) struct HeadingFix<'a> {
+    pub(super) yaw_start: f64,
+    pub(super) horizon_s: f64,
+    pub(super) n_inside: usize,
+    pub(super) times: &'a [f64],
+}
+
+/// A [`HeadingFix`] with its end heading (the lane heading at the last converted sample) and
+/// its turn rate.
+pub(super) struct FixLine<'a> {
+    pub(super) fix: HeadingFix<'a>,
+    pub(super) yaw_end: f64,
+    pub(super) rate: f64,
+}
+
+impl FixLine<'_> {
+    /// The fixed heading at sample `k` [rad].
+    #[inline]
+    pub(super) fn heading(&self, k: usize) -> f64 {
+        if k < self.fix.n_inside {
+            wrap_angle(self.fix.yaw_start + self.rate * self.fix.times[k])
+        } else {
+            self.yaw_end
+        }
+    }
+}
+
+/// Lane reference points (position, heading, left normal) along the longitudinal profiles of
+/// one lane, computed on demand sample by sample and shared by every candidate with that
+/// profile: the velocity-keeping end offsets share their s(t), so the spline is evaluated once
+/// per (T, v, sample), not per offset, and only at the samples a candidate actually needs.
+#[derive(Debug, Default)]
+pub(super) struct RefCache {
+    /// Samples per profile.
+    pub(super) n: usize,
+    /// Per longitudinal profile: its slot, once a candidate with that profile was traced.
+    pub(super) slot_of: Vec<Option<usize>>,
+    /// Per slot: the number of leading samples inside the spline.
+    pub(super) len: Vec<usize>,
+    /// Per slot and sample (slot · n + k): the reference point, once computed.
+    pub(super) pts: Vec<Option<RefSample>>,
+    /// Per slot and sample: position and unit left normal from the tangent (no trigonometry;
+    /// within ~1e-15 of the published normal), for lower bounds only.
+    pub(super) approx: Vec<Option<[f64; 4]>>,
+}
+
+#[derive(Debug, Clone, Copy)]
+pub(super) struct RefSample {
+    pub(super) x: f64,
+    pub(super) y: f64,
+    pub(super) yaw: f64,
+    /// (cos, sin) of yaw + π/2, as the published conversion computes the normal.
+    pub(super) nx: f64,
+    pub(super) ny: f64,
+}
+
+impl RefCache {
+    /// Empties the cache for `profiles` profiles of `n` samples (keeping its memory).
+    pub(super) fn reset(&mut self, profiles: usize, n: usize) {
+        self.n = n;
+        self.slot_of.clear();
+        self.slot_of.resize(profiles, None);
+        self.len.clear();
+        self.pts.clear();
+        self.approx.clear();
+    }
+
+    /// The slot of longitudinal profile `lon` (samples `s`), created on first use. The published
+    /// conversion stops at the first sample outside the spline (planner-spec 4.6): only the
+    /// leading samples inside it exist.
+    pub(super) fn slot(&mut self, lon: usize, s: &[f64], spline: &Spline2d) -> usize {
+        if let Some(slot) = self.slot_of[lon] {
+            return slot;
+        }
+        let slot = self.len.len();
+        self.len.push(s.iter().take_while(|&&v| spline.covers(v)).count());
+        self.pts.resize(self.pts.len() + self.n, None);
+        self.approx.resize(self.approx.len() + self.n, None);
+        self.slot_of[lon] = Some(slot);
+        slot
+    }
+
+    /// Position and unit left normal at sample `k` (< the slot's length), from the tangent.
+    pub(super) fn approx(&mut self, slot: usize, k: usize, s: &[f64], spline: &Spline2d, hint: &mut usize) -> [f64; 4] {
+        let at = slot * self.n + k;
+        if let Some(a) = self.approx[at] {
+            return a;
+        }
+        let a = match spline.position_tangent_near(s[k], hint) {
+            Some((x, y, dx, dy)) => {
+                let norm = (dx * dx + dy * dy).sqrt();
+                [x, y, -dy / norm, dx / norm]
+            }
+            None => [f64::NAN; 4],
+        };
+        self.approx[at] = Some(a);
+        a
+    }
+
+    /// The reference point at sample `k` (< the slot's length) of the profile in `slot`.
+    pub(super) fn get(&mut self, slot: usize, k: usize, s: &[f64], spline: &Spline2d) -> RefSample {
+        let at = slot * self.n + k;
+        if let Some(r) = self.pts[at] {
+            return r;
+        }
+        // Held stops repeat their arc length bit for bit: the same input gives the same point.
+        let r = match self.pts[at - usize::from(k > 0)] {
+            Some(prev) if k > 0 && s[k].to_bits() == s[k - 1].to_bits() => prev,
+            _ => {
+                let (x, y, yaw) = spline.position_heading(s[k]).unwrap_or((f64::NAN, f64::NAN, f64::NAN));
+                let (ny, nx) = (yaw + FRAC_PI_2).sin_cos();
+                RefSample { x, y, yaw, nx, ny }
+            }
+        };
+        self.pts[at] = Some(r);
+        r
+    }
+}
+
+/// Per-lane scratch of the tracer: one candidate's samples, computed on demand (positions,
+/// headings, ego boxes), and the sample at which the last rejected candidate collided.
+#[derive(Debug, Default)]
+pub(super) struct TraceScratch {
+    pub(super) x: Vec<f64>,
+    pub(super) y: Vec<f64>,
+    pub(super) pos_known: Vec<bool>,
+    pub(super) yaw: Vec<f64>,
+    pub(super) yaw_known: Vec<bool>,
+    pub(super) boxes: Vec<OrientedBox>,
+    /// The ego boxes of the last collision-free candidate, one per sample.
+    pub(super) ego_boxes: Vec<OrientedBox>,
+    pub(super) approx: ApproxRows,
+    pub(super) hint: Option<usize>,
+}
+
+/// One candidate's samples, converted on demand (planner-spec 4.6–4.7). Every value is computed
+/// by the same arithmetic as a sample-by-sample conversion, so the order in which samples are
+/// requested does not change any of them.
+pub(super) struct Samples<'a> {
+    pub(super) spline: &'a Spline2d,
+    pub(super) d: &'a [f64],
+    pub(super) s: &'a [f64],
+    pub(super) refs: &'a mut RefCache,
+    pub(super) slot: usize,
+    /// Samples inside the spline.
+    pub(super) m: usize,
+    pub(super) stationary: StationaryHeading,
+    pub(super) fix: Option<FixLine<'a>>,
+    pub(super) x: &'a mut [f64],
+    pub(super) y: &'a mut [f64],
+    pub(super) pos_known: &'a mut [bool],
+    pub(super) yaw: &'a mut [f64],
+    pub(super) yaw_known: &'a mut [bool],
+    pub(super) approx: &'a mut ApproxRows,
+}
+
+impl Samples<'_> {
+    #[inline]
+    pub(super) fn position(&mut self, k: usize) -> (f64, f64) {
+        if !self.pos_known[k] {
+            let r = self.refs.get(self.slot, k, self.s, self.spline);
+            self.x[k] = r.x + self.d[k] * r.nx;
+            self.y[k] = r.y + self.d[k] * r.ny;
+            self.pos_known[k] = true;
+        }
+        (self.x[k], self.y[k])
+    }
+
+    /// Lane heading at sample `k` [rad].
+    #[inline]
+    pub(super) fn ref_yaw(&mut self, k: usize) -> f64 {
+        self.refs.get(self.slot, k, self.s, self.spline).yaw
+    }
+
+    #[inline]
+    pub(super) fn chord_heading(&mut self, k: usize) -> f64 {
+        let (x0, y0) = self.position(k);
+        let (x1, y1) = self.position(k + 1);
+        wrap_angle((y1 - y0).atan2(x1 - x0))
+    }
+
+    #[inline]
+    pub(super) fn step_length(&mut self, k: usize) -> f64 {
+        let (x0, y0) = self.position(k);
+        let (x1, y1) = self.position(k + 1);
+        let (dx, dy) = (x1 - x0, y1 - y0);
+        (dx * dx + dy * dy).sqrt()
+    }
+
+    /// Heading of the ego box at sample `k` (planner-spec 4.7): the chord to the next sample;
+    /// the last sample repeats the previous heading; with [`StationaryHeading::HoldPrevious`] a
+    /// sample that does not move keeps the previous heading (the lane heading at sample 0);
+    /// short following paths use the heading fix.
+    pub(super) fn heading(&mut self, k: usize) -> f64 {
+        if self.yaw_known[k] {
+            return self.yaw[k];
+        }
+        if let Some(line) = &self.fix {
+            let value = line.heading(k);
+            self.yaw[k] = value;
+            self.yaw_known[k] = true;
+            return value;
+        }
+        // Walk back over the samples that copy their predecessor's heading.
+        let mut j = k;
+        let value = loop {
+            if self.yaw_known[j] {
+                break self.yaw[j];
+            }
+            if j + 1 >= self.m {
+                j -= 1;
+            } else if self.stationary == StationaryHeading::HoldPrevious && self.step_length(j) < STATIONARY_STEP_M {
+                if j == 0 {
+                    break wrap_angle(self.ref_yaw(0));
+                }
+                j -= 1;
+            } else {
+                break self.chord_heading(j);
+            }
+        };
+        // Every sample from the one that fixed the value up to k copies it.
+        for i in j..=k {
+            self.yaw[i] = value;
+            self.yaw_known[i] = true;
+        }
+        value
+    }
+}
+
+/// Samples visited by the collision test: `start`, then outwards (start + 1, start − 1,
+/// start + 2, …), every one of 0..m exactly once.
+pub(super) fn visit_order(start: usize, m: usize) -> impl Iterator<Item = usize> {
+    (0..2 * m).filter_map(move |i| {
+        let offset = i.div_ceil(2);
+        if i % 2 == 1 {
+            Some(start + offset).filter(|&k| k < m)
+        } else {
+            start.checked_sub(offset)
+        }
+    })
+}
+
+/// Traces one candidate: Cartesian conversion, headings, ego boxes and the collision test at
+/// every sample, stopping at the first collision found (planner-spec 4.6–4.8). `collides(k,
+/// box)` tests the ego box at sample k. A colliding sample rejects the candidate whichever it
+/// is, so the samples are tested nearest first to where the last rejected candidate collided
+/// (neighbouring candidates collide at about the same time); a collision-free candidate has
+/// had every sample tested. Its boxes are left in `trace_scratch.ego_boxes`, in sample order.
+// Eight distinct inputs (spline, the two profiles, their shared reference cache, the heading fix,
+// switches, scratch, the collision oracle); bundling them would only hide what the function reads.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn trace_candidate(
+    spline: &Spline2d,
+    lat: &Profile1d,
+    (lon_index, lon): (usize, &Profile1d),
+    refs: &mut RefCache,
+    fix: Option<HeadingFix<'_>>,
+    switches: &Switches,
+    scratch: &mut TraceScratch,
+    obstacle_rects: &[Vec<Option<Rect>>],
+    mut collides: impl FnMut(usize, &OrientedBox) -> bool,
+    mut bounded: impl FnMut(&mut Samples<'_>) -> bool,
+) -> Result<Geometry, TraceStop> {
+    let slot = refs.slot(lon_index, lon.value, spline);
+    let m = refs.len[slot];
+    if m < 2 {
+        return Err(TraceStop::OffSpline);
+    }
+    let n = lon.value.len();
+    let TraceScratch {
+        x,
+        y,
+        pos_known,
+        yaw,
+        yaw_known,
+        boxes,
+        ego_boxes,
+        hint,
+        approx,
+    } = scratch;
+    // Values are read only where their flag is set (boxes: once every sample was visited), so
+    // the rows keep their memory and contents between candidates.
+    for v in [&mut *x, &mut *y, &mut *yaw] {
+        v.resize(n.max(v.len()), 0.0);
+    }
+    for v in [&mut *pos_known, &mut *yaw_known] {
+        v.clear();
+        v.resize(n, false);
+    }
+    let ego_shape = BoxShape::new(EGO_SIZE, 0.0);
+    if boxes.len() < n {
+        boxes.resize(n, ego_shape.place(&Pose2::new(0.0, 0.0, 0.0)));
+    }
+    let mut samples = Samples {
+        spline,
+        d: lat.value,
+        s: lon.value,
+        refs,
+        slot,
+        m,
+        stationary: switches.stationary_heading,
+        fix: None,
+        x,
+        y,
+        pos_known,
+        yaw,
+        yaw_known,
+        approx,
+    };
+    if let Some(f) = fix {
+        let yaw_end = wrap_angle(samples.ref_yaw(m - 1));
+        let rate = wrap_angle(yaw_end - f.yaw_start) / f.horizon_s;
+        samples.fix = Some(FixLine { fix: f, yaw_end, rate });
+    }
+    // Where the last rejected candidate collided, an approximate box (within ~1e-10 m of the
+    // published one) that overlaps an obstacle's by more than the margin proves a collision
+    // without the trigonometry of the published conversion.
+    if let Some(h) = hint.filter(|&h| h + 1 < m) {
+        if let Some((px, py, ux, uy)) = samples.approx_pose(h) {
+            let ego = ego_shape.rect_at(px, py, ux, uy);
+            let hit = obstacle_rects.iter().any(|rects| {
+                rects
+                    .get(h)
+                    .copied()
+                    .flatten()
+                    .is_some_and(|o| ego.sat_overlap(&o) > APPROX_MARGIN_M)
+            });
+            if hit {
+                return Err(TraceStop::Collision);
+            }
+        }
+    }
+    for (visited, k) in visit_order(hint.map_or(m - 1, |h| h.min(m - 1)), m).enumerate() {
+        let heading = samples.heading(k);
+        let (px, py) = samples.position(k);
+        let e = ego_shape.place(&Pose2::new(px, py, heading));
+        if collides(k, &e) {
+            *hint = Some(k);
+            return Err(TraceStop::Collision);
+        }
+        boxes[k] = e;
+        // After the likeliest collision sample: can the obstacle cost alone rule it out?
+        if visited == 0 && bounded(&mut samples) {
+            return Err(TraceStop::Bounded);
+        }
+    }
+    ego_boxes.clear();
+    ego_boxes.extend_from_slice(&boxes[..m]);
+    Ok(geometry(&mut samples, m, switches.curvature_angle))
+}
+
+/// The geometry of a traced candidate with `m` samples inside the spline: positions, headings,
+/// step lengths and curvature (planner-spec 4.7).
+fn geometry(samples: &mut Samples<'_>, m: usize, curvature_angle: CurvatureAngle) -> Geometry {
+    // Step lengths and curvature from the finite-difference headings (uncorrected by the fix).
+    let mut ds = Vec::with_capacity(m);
+    let mut chord_yaw = Vec::with_capacity(m);
+    for k in 0..m - 1 {
+        ds.push(samples.step_length(k));
+        chord_yaw.push(if samples.fix.is_none() {
+            samples.heading(k)
+        } else {
+            samples.chord_heading(k)
+        });
+    }
+    ds.push(ds[m - 2]);
+    chord_yaw.push(chord_yaw[m - 2]);
+    let mut curvature = Vec::with_capacity(m - 1);
+    for (k, pair) in chord_yaw.windows(2).enumerate() {
+        let mut delta = pair[1] - pair[0];
+        match curvature_angle {
+            CurvatureAngle::Fold => {
+                if delta > FRAC_PI_2 {
+                    delta -= PI;
+                } else if delta < -FRAC_PI_2 {
+                    delta += PI;
+                }
+            }
+            CurvatureAngle::Wrap => delta = wrap_angle(delta),
+        }
+        curvature.push(if ds[k] > 0.1 { delta / ds[k] } else { 0.0 });
+    }
+    Geometry {
+        x: samples.x[..m].to_vec(),
+        y: samples.y[..m].to_vec(),
+        yaw: samples.yaw[..m].to_vec(),
+        ds,
+        curvature,
+    }
+}
