@@ -267,6 +267,52 @@ fn monitor(road: &Road, ego: &Pose2, obstacles: &[Obstacle]) -> Monitor {
     m
 }
 
+/// The estimate of one step, carried into the next frame and recorded in its row (all zero
+/// before the first step).
+#[derive(Debug, Clone, Copy, Default)]
+struct CarriedStep {
+    /// Sensor readings and truth of the step.
+    step: StepEstimate,
+    /// Pose-change error ε, in the frame of the step's start (zero in global mode).
+    eps: Pose2,
+    /// True pose change, in the frame of the step's start.
+    true_change: Pose2,
+}
+
+/// What stays fixed during an episode.
+struct Context<'a> {
+    scene: &'a Scene,
+    profile: &'a Profile,
+    config: &'a EpisodeConfig,
+    road: Road,
+    times: TimeSamples,
+    prediction: PredictionSettings,
+}
+
+/// What changes from frame to frame.
+struct LoopState {
+    obstacles: Vec<Obstacle>,
+    sensors: Sensors,
+    /// True ego state in the scene frame G.
+    truth: CartesianState,
+    /// Planning start state in the planning frame (estimated in local mode).
+    start: CartesianState,
+    previous_lane: Option<usize>,
+    /// The estimate of the step into this frame.
+    carried: CarriedStep,
+    /// Simulation time [s].
+    t: f64,
+}
+
+/// How the frame loop ended, and when the truth monitors first fired.
+#[derive(Default)]
+struct Ending {
+    end: Option<Outcome>,
+    error: Option<String>,
+    first_collision_time: Option<f64>,
+    first_off_road_time: Option<f64>,
+}
+
 /// Runs one episode.
 pub fn run(
     scene: &Scene,
@@ -279,135 +325,168 @@ pub fn run(
     if !(1..=100_000).contains(&config.frame_limit) {
         return Err(EpisodeError::FrameLimit(config.frame_limit));
     }
-    let sw = &profile.switches;
-    let h = &profile.hyper;
-    let dt = h.dt;
-    let road = scene.road(sw.projection, sw.waypoint_filter)?;
-    let times = TimeSamples::new(sw.time_grid, dt);
+    let ctx = Context::new(scene, profile, config)?;
+    let mut state = ctx.initial_state(sensor_model, seed);
     let mut plan_scratch = PlanScratch::default();
-    let prediction = PredictionSettings {
-        dt_s: dt,
-        steps: (h.maxt / dt).ceil() as usize,
-        projection: sw.projection,
-        road_end: sw.road_end,
-        snap_pose: sw.snap_obstacle_pose,
-    };
-    let mut sensors = Sensors::new(*sensor_model, seed.master, seed.replicate);
-
-    let mut obstacles: Vec<Obstacle> = scene
-        .obstacles
-        .iter()
-        .map(|spec| {
-            let tmp = Obstacle::from_spec(spec, &road, h.obstacle_clearance, Vec::new());
-            let lanes = road.lanes_containing(tmp.pose.x, tmp.pose.y, sw.lane_membership);
-            Obstacle { lane_ids: lanes, ..tmp }
-        })
-        .collect();
-
-    // Ego start (planner-spec 7.1).
-    let mut ego_pose = scene.ego_start;
-    let start_lane = road
-        .lanes_containing(ego_pose.x, ego_pose.y, sw.lane_membership)
-        .first()
-        .copied();
-    if let Some(id) = start_lane {
-        let lane = &road.lanes[id];
-        ego_pose.yaw = match sw.initial_heading {
-            InitialHeading::FirstSegmentChord => first_chord_heading(&lane.waypoints_world),
-            InitialHeading::SplineTangent => {
-                let s = lane.spline_world.find_s_exact(ego_pose.x, ego_pose.y);
-                lane.spline_world.ref_point(s).yaw
-            }
-        };
-    }
-    let mut truth = CartesianState {
-        pose: ego_pose,
-        twist: scene.ego_twist,
-        ..Default::default()
-    };
-    let mut start = truth;
-    if config.mode == PlanningMode::Local {
-        start.pose = Pose2::default();
-    }
-    let mut previous_lane = start_lane;
-    let mut last_step = StepEstimate::default();
-    let mut last_eps = Pose2::default();
-    let mut last_change = Pose2::default();
-
     let mut records: Vec<FrameRecord> = Vec::with_capacity(config.frame_limit);
-    let mut t = 0.0;
-    let mut first_collision_time = None;
-    let mut first_off_road_time = None;
-    let mut end: Option<Outcome> = None;
-    let mut error = None;
-    let mut local_splines: Vec<Spline2d> = Vec::with_capacity(road.lanes.len());
+    let mut ending = Ending::default();
+    let mut local_splines: Vec<Spline2d> = Vec::with_capacity(ctx.road.lanes.len());
 
     for frame in 0..config.frame_limit {
+        let (truth, start) = (&state.truth, &state.start);
         if !truth.pose.is_finite() || !start.pose.is_finite() {
-            end = Some(Outcome::Error);
-            error = Some(format!(
+            ending.end = Some(Outcome::Error);
+            ending.error = Some(format!(
                 "non-finite state at frame {frame}: truth {:?}, start {:?}",
                 truth.pose, start.pose
             ));
             break;
         }
-        let mon = monitor(&road, &truth.pose, &obstacles);
-        if mon.off_road_m > 0.0 && first_off_road_time.is_none() {
-            first_off_road_time = Some(t);
+        let mon = monitor(&ctx.road, &state.truth.pose, &state.obstacles);
+        if mon.off_road_m > 0.0 && ending.first_off_road_time.is_none() {
+            ending.first_off_road_time = Some(state.t);
         }
         if mon.collision {
-            first_collision_time = Some(t);
-            end = Some(Outcome::Collision);
+            ending.first_collision_time = Some(state.t);
+            ending.end = Some(Outcome::Collision);
             break;
         }
+        let Some(plans) = ctx.plan_lanes(&mut state, &mut plan_scratch, &mut local_splines)? else {
+            ending.end = Some(Outcome::Goal);
+            break;
+        };
+        let Some((best_index, best)) =
+            select_across_lanes(&plans).and_then(|i| plans[i].best.as_ref().map(|best| (i, best)))
+        else {
+            ending.end = Some(Outcome::PlannerStarved);
+            break;
+        };
+        let sw = &profile.switches;
+        let planned_next = next_planned_state(
+            best,
+            &local_splines[best_index],
+            ctx.profile.hyper.dt,
+            sw.guard_short_horizons,
+        );
+        if !is_finite_plan(&planned_next) {
+            ending.end = Some(Outcome::DegeneratePlan);
+            break;
+        }
+        records.push(ctx.record(frame, &state, &plans, best, &mon, planned_next));
+        ctx.execute(&mut state, planned_next, best.lane_id);
+    }
+    Ok(ctx.finish(state, records, ending))
+}
 
-        // The lane loop (planner-spec 7.2).
-        let mut goal = false;
+/// A planned next state whose pose and velocities are all finite.
+fn is_finite_plan(planned_next: &CartesianState) -> bool {
+    planned_next.pose.is_finite()
+        && [
+            planned_next.twist.vx,
+            planned_next.twist.vy,
+            planned_next.twist.yaw_rate,
+        ]
+        .iter()
+        .all(|v| v.is_finite())
+}
+
+impl<'a> Context<'a> {
+    fn new(scene: &'a Scene, profile: &'a Profile, config: &'a EpisodeConfig) -> Result<Self, EpisodeError> {
+        let sw = &profile.switches;
+        let h = &profile.hyper;
+        let dt = h.dt;
+        Ok(Context {
+            scene,
+            profile,
+            config,
+            road: scene.road(sw.projection, sw.waypoint_filter)?,
+            times: TimeSamples::new(sw.time_grid, dt),
+            prediction: PredictionSettings {
+                dt_s: dt,
+                steps: (h.maxt / dt).ceil() as usize,
+                projection: sw.projection,
+                road_end: sw.road_end,
+                snap_pose: sw.snap_obstacle_pose,
+            },
+        })
+    }
+
+    /// The obstacles, the sensors and the ego start (planner-spec 7.1).
+    fn initial_state(&self, sensor_model: &SensorModel, seed: EpisodeSeed) -> LoopState {
+        let (scene, road) = (self.scene, &self.road);
+        let sw = &self.profile.switches;
+        let h = &self.profile.hyper;
+        let sensors = Sensors::new(*sensor_model, seed.master, seed.replicate);
+        let obstacles: Vec<Obstacle> = scene
+            .obstacles
+            .iter()
+            .map(|spec| {
+                let tmp = Obstacle::from_spec(spec, road, h.obstacle_clearance, Vec::new());
+                let lanes = road.lanes_containing(tmp.pose.x, tmp.pose.y, sw.lane_membership);
+                Obstacle { lane_ids: lanes, ..tmp }
+            })
+            .collect();
+        let mut ego_pose = scene.ego_start;
+        let start_lane = road
+            .lanes_containing(ego_pose.x, ego_pose.y, sw.lane_membership)
+            .first()
+            .copied();
+        if let Some(id) = start_lane {
+            let lane = &road.lanes[id];
+            ego_pose.yaw = match sw.initial_heading {
+                InitialHeading::FirstSegmentChord => first_chord_heading(&lane.waypoints_world),
+                InitialHeading::SplineTangent => {
+                    let s = lane.spline_world.find_s_exact(ego_pose.x, ego_pose.y);
+                    lane.spline_world.ref_point(s).yaw
+                }
+            };
+        }
+        let truth = CartesianState {
+            pose: ego_pose,
+            twist: scene.ego_twist,
+            ..Default::default()
+        };
+        let mut start = truth;
+        if self.config.mode == PlanningMode::Local {
+            start.pose = Pose2::default();
+        }
+        LoopState {
+            obstacles,
+            sensors,
+            truth,
+            start,
+            previous_lane: start_lane,
+            carried: CarriedStep::default(),
+            t: 0.0,
+        }
+    }
+
+    /// The lane loop (planner-spec 7.2): predicts the obstacles and plans every lane, leaving
+    /// each lane's spline in the planning frame in `local_splines`. None once the ego is within
+    /// the goal radius of a lane's end.
+    fn plan_lanes(
+        &self,
+        state: &mut LoopState,
+        plan_scratch: &mut PlanScratch,
+        local_splines: &mut Vec<Spline2d>,
+    ) -> Result<Option<Vec<LanePlan>>, EpisodeError> {
+        let (road, sw, mode) = (&self.road, &self.profile.switches, self.config.mode);
+        let truth = state.truth;
         let mut plans: Vec<LanePlan> = Vec::with_capacity(road.lanes.len());
         local_splines.clear();
         for (li, lane) in road.lanes.iter().enumerate() {
             if let Some(last) = lane.waypoints_world.last() {
                 if (truth.pose.x - last[0]).hypot(truth.pose.y - last[1]) < GOAL_RADIUS_M {
-                    goal = true;
-                    break;
+                    return Ok(None);
                 }
             }
             if li == 0 || sw.obstacle_prediction == ObstaclePrediction::PerLane {
-                for ob in obstacles.iter_mut() {
-                    ob.predict(&road, t, &prediction);
+                for ob in state.obstacles.iter_mut() {
+                    ob.predict(road, state.t, &self.prediction);
                 }
             }
-            let perceived: Vec<PerceivedObstacle> = obstacles
-                .iter()
-                .filter(|ob| ob.active)
-                .map(|ob| {
-                    let following_speed = match sw.leader_speed {
-                        LeaderSpeed::InitialTwist => ob.initial_twist.vx,
-                        LeaderSpeed::TableAtTime => ob.speed.speed_at(t),
-                    };
-                    match config.mode {
-                        PlanningMode::Local => PerceivedObstacle {
-                            lane_ids: ob.lane_ids.clone(),
-                            pose: ob.pose.to_local(&truth.pose),
-                            following_speed,
-                            boxes: {
-                                let shape = BoxShape::new(ob.size, ob.clearance);
-                                ob.predicted
-                                    .iter()
-                                    .map(|p| shape.place(&p.to_local(&truth.pose)))
-                                    .collect()
-                            },
-                        },
-                        PlanningMode::Global => PerceivedObstacle {
-                            lane_ids: ob.lane_ids.clone(),
-                            pose: ob.pose,
-                            following_speed,
-                            boxes: ob.predicted_boxes.clone(),
-                        },
-                    }
-                })
-                .collect();
-            let spline = match config.mode {
+            let perceived = self.perceive(&state.obstacles, &truth.pose, state.t);
+            let spline = match mode {
                 PlanningMode::Local => {
                     Spline2d::new(&points_to_local(&lane.waypoints_world, &truth.pose), sw.waypoint_filter)?
                 }
@@ -420,50 +499,70 @@ pub fn run(
                     spline: &spline,
                 },
                 obstacles: &perceived,
-                start: &start,
-                previous_lane,
-                target_speed: scene.target_speed,
-                stop_target: scene.stop_target,
+                start: &state.start,
+                previous_lane: state.previous_lane,
+                target_speed: self.scene.target_speed,
+                stop_target: self.scene.stop_target,
             };
             plans.push(plan_lane_with(
-                &mut plan_scratch,
+                plan_scratch,
                 &req,
-                profile,
-                &times,
-                config.collect_candidates,
+                self.profile,
+                &self.times,
+                self.config.collect_candidates,
             ));
             local_splines.push(spline);
         }
-        if goal {
-            end = Some(Outcome::Goal);
-            break;
-        }
-        let Some(best_index) = select_across_lanes(&plans) else {
-            end = Some(Outcome::PlannerStarved);
-            break;
-        };
-        let best = plans[best_index]
-            .best
-            .as_ref()
-            .expect("select_across_lanes returns a lane with a path");
-        let (s_ref, d_ref) = road.reference_frenet(truth.pose.x, truth.pose.y);
-        let planned_next = next_planned_state(best, &local_splines[best_index], dt, sw.guard_short_horizons);
-        if !(planned_next.pose.is_finite()
-            && [
-                planned_next.twist.vx,
-                planned_next.twist.vy,
-                planned_next.twist.yaw_rate,
-            ]
+        Ok(Some(plans))
+    }
+
+    /// The active obstacles as perceived in the planning frame of an ego at `ego` (G) at time `t`.
+    fn perceive(&self, obstacles: &[Obstacle], ego: &Pose2, t: f64) -> Vec<PerceivedObstacle> {
+        obstacles
             .iter()
-            .all(|v| v.is_finite()))
-        {
-            end = Some(Outcome::DegeneratePlan);
-            break;
-        }
-        records.push(FrameRecord {
+            .filter(|ob| ob.active)
+            .map(|ob| {
+                let following_speed = match self.profile.switches.leader_speed {
+                    LeaderSpeed::InitialTwist => ob.initial_twist.vx,
+                    LeaderSpeed::TableAtTime => ob.speed.speed_at(t),
+                };
+                match self.config.mode {
+                    PlanningMode::Local => PerceivedObstacle {
+                        lane_ids: ob.lane_ids.clone(),
+                        pose: ob.pose.to_local(ego),
+                        following_speed,
+                        boxes: {
+                            let shape = BoxShape::new(ob.size, ob.clearance);
+                            ob.predicted.iter().map(|p| shape.place(&p.to_local(ego))).collect()
+                        },
+                    },
+                    PlanningMode::Global => PerceivedObstacle {
+                        lane_ids: ob.lane_ids.clone(),
+                        pose: ob.pose,
+                        following_speed,
+                        boxes: ob.predicted_boxes.clone(),
+                    },
+                }
+            })
+            .collect()
+    }
+
+    /// The row of one frame: the selected path `best`, every lane's summary and the truth.
+    fn record(
+        &self,
+        frame: usize,
+        state: &LoopState,
+        plans: &[LanePlan],
+        best: &Path,
+        mon: &Monitor,
+        planned_next: CartesianState,
+    ) -> FrameRecord {
+        let collect = self.config.collect_candidates;
+        let (s_ref, d_ref) = self.road.reference_frenet(state.truth.pose.x, state.truth.pose.y);
+        FrameRecord {
             frame,
-            t,
-            truth,
+            t: state.t,
+            truth: state.truth,
             lane_id: best.lane_id,
             mode: best.mode,
             cost: best.costs.total,
@@ -485,13 +584,14 @@ pub fn run(
                 })
                 .collect(),
             lane_counts: plans.iter().map(|p| p.counts).collect(),
-            lane_paths: if config.collect_candidates {
+            lane_paths: if collect {
                 plans.iter().map(|p| p.best.clone()).collect()
             } else {
                 Vec::new()
             },
-            obstacles: if config.collect_candidates {
-                obstacles
+            obstacles: if collect {
+                state
+                    .obstacles
                     .iter()
                     .filter(|o| o.active)
                     .map(|o| ObstacleSnapshot {
@@ -504,15 +604,15 @@ pub fn run(
             } else {
                 Vec::new()
             },
-            candidates: if config.collect_candidates {
+            candidates: if collect {
                 plans.iter().flat_map(|p| p.per_offset.iter().cloned()).collect()
             } else {
                 Vec::new()
             },
-            init: start,
-            eps: last_eps,
-            step: last_step,
-            true_change: last_change,
+            init: state.start,
+            eps: state.carried.eps,
+            step: state.carried.step,
+            true_change: state.carried.true_change,
             min_gap: mon.min_gap,
             nearest_obstacle: mon.nearest,
             off_road_m: mon.off_road_m,
@@ -520,80 +620,94 @@ pub fn run(
             d_ref,
             obstacles_nan: mon.nan_obstacles,
             planned_next,
-        });
+        }
+    }
 
-        // Execute (planner-spec 7.2 steps 11–15).
-        t += dt;
-        for ob in obstacles.iter_mut() {
+    /// Executes the plan (planner-spec 7.2 steps 11–15): the obstacles advance, the ego moves to
+    /// `s_next`, the sensors estimate the pose change, and the next start state is the planned
+    /// state carried over by that estimate.
+    fn execute(&self, state: &mut LoopState, s_next: CartesianState, lane_id: usize) {
+        let dt = self.profile.hyper.dt;
+        state.t += dt;
+        for ob in state.obstacles.iter_mut() {
             ob.advance();
         }
-        let s_next = planned_next;
-        let (true_change, next_truth) = match config.mode {
+        let truth = state.truth;
+        let (true_change, next_truth) = match self.config.mode {
             PlanningMode::Local => (s_next.pose, s_next.pose.to_global(&truth.pose)),
             PlanningMode::Global => (s_next.pose.to_local(&truth.pose), s_next.pose),
         };
         let step = estimate_pose_change(
-            config.estimator,
-            &mut sensors,
+            self.config.estimator,
+            &mut state.sensors,
             &true_change,
             s_next.twist.vx,
             s_next.twist.yaw_rate,
             dt,
         );
-        truth = CartesianState {
+        state.truth = CartesianState {
             pose: next_truth,
             ..s_next
         };
-        start = s_next;
-        match config.mode {
+        state.start = s_next;
+        let eps = match self.config.mode {
             PlanningMode::Local => {
                 let est = step.estimate;
-                start.pose = match sw.pose_update {
+                state.start.pose = match self.profile.switches.pose_update {
                     PoseUpdate::ComponentWise => {
                         Pose2::new(s_next.pose.x - est.x, s_next.pose.y - est.y, s_next.pose.yaw - est.yaw)
                     }
                     PoseUpdate::Se2 => s_next.pose.to_local(&est),
                 };
-                last_eps = Pose2::new(
+                Pose2::new(
                     true_change.x - est.x,
                     true_change.y - est.y,
                     wrap_angle(true_change.yaw - est.yaw),
-                );
+                )
             }
-            PlanningMode::Global => last_eps = Pose2::default(),
-        }
-        last_step = step;
-        last_change = true_change;
-        previous_lane = Some(best.lane_id);
+            PlanningMode::Global => Pose2::default(),
+        };
+        state.carried = CarriedStep { step, eps, true_change };
+        state.previous_lane = Some(lane_id);
     }
-    let off_road = first_off_road_time.is_some();
-    let outcome = match end {
-        Some(Outcome::Collision) => Outcome::Collision,
-        Some(Outcome::Error) => Outcome::Error,
-        _ if off_road => Outcome::OffRoad,
-        Some(o) => o,
-        None => Outcome::Completed,
-    };
-    if end.is_none() {
-        // The frame limit: record the time after the last executed frame.
-        let mon = monitor(&road, &truth.pose, &obstacles);
-        if mon.collision {
-            first_collision_time = Some(t);
+
+    /// The episode from how the frame loop ended (outcomes in priority order, engine.md §3).
+    fn finish(&self, state: LoopState, records: Vec<FrameRecord>, ending: Ending) -> Episode {
+        let Ending {
+            end,
+            error,
+            mut first_collision_time,
+            first_off_road_time,
+        } = ending;
+        let off_road = first_off_road_time.is_some();
+        let outcome = match end {
+            Some(Outcome::Collision) => Outcome::Collision,
+            Some(Outcome::Error) => Outcome::Error,
+            _ if off_road => Outcome::OffRoad,
+            Some(o) => o,
+            None => Outcome::Completed,
+        };
+        if end.is_none() {
+            // The frame limit: record the time after the last executed frame.
+            let mon = monitor(&self.road, &state.truth.pose, &state.obstacles);
+            if mon.collision {
+                first_collision_time = Some(state.t);
+            }
+        }
+        let outcome = if first_collision_time.is_some() {
+            Outcome::Collision
+        } else {
+            outcome
+        };
+        Episode {
+            outcome,
+            frames: records.len(),
+            end_time: state.t,
+            first_collision_time,
+            first_off_road_time,
+            final_truth: state.truth,
+            records,
+            error,
         }
     }
-    let outcome = if first_collision_time.is_some() {
-        Outcome::Collision
-    } else {
-        outcome
-    };
-    Ok(Episode {
-        outcome,
-        frames: records.len(),
-        end_time: t,
-        first_collision_time,
-        first_off_road_time,
-        final_truth: truth,
-        records,
-        error,
-    })
 }
