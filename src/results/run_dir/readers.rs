@@ -1,0 +1,117 @@
+//! Reading finalised run folders back: one episode row, the sweep from the manifest, tables.
+
+use super::chunks::{read_manifest, MANIFEST};
+use super::io;
+use super::schema::cells_schema;
+use crate::results::table::{Schema, Value};
+use crate::sweep::Sweep;
+use std::fs;
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+
+/// The episode row of one unit, read from a finalised run folder's `episodes.csv`.
+pub fn episode_line(dir: &Path, unit: u64) -> Result<Option<String>, String> {
+    let path = dir.join("episodes.csv");
+    let f = io(fs::File::open(&path), || format!("reading {}", path.display()))?;
+    let prefix = format!("{unit},");
+    for line in BufReader::new(f).lines().skip(1) {
+        let line = io(line, || format!("reading {}", path.display()))?;
+        if line.starts_with(&prefix) {
+            return Ok(Some(line));
+        }
+    }
+    Ok(None)
+}
+
+/// Rebuilds the sweep of a results folder from its manifest alone (the sweep text and every
+/// file it referenced are recorded there), and checks that it reproduces the recorded hash.
+pub fn sweep_from_manifest(dir: &Path) -> Result<(Sweep, serde_json::Value), String> {
+    let m = read_manifest(dir)?;
+    let field = |k: &str| {
+        m[k].as_str()
+            .map(str::to_string)
+            .ok_or_else(|| format!("{}: field `{k}` missing", dir.join(MANIFEST).display()))
+    };
+    let text = field("sweep_text")?;
+    let file = field("sweep_file")?;
+    let files: std::collections::BTreeMap<String, String> = m["referenced_files"]
+        .as_object()
+        .map(|o| {
+            o.iter()
+                .filter_map(|(k, v)| v.as_str().map(|t| (k.clone(), t.to_string())))
+                .collect()
+        })
+        .unwrap_or_default();
+    let resolver = |p: &str| {
+        files
+            .get(p)
+            .cloned()
+            .ok_or_else(|| format!("{p} is not recorded in the manifest"))
+    };
+    let sweep = Sweep::from_toml(&text, &file, &resolver).map_err(|e| e.to_string())?;
+    if m["sweep_hash"].as_str() != Some(sweep.hash.as_str()) {
+        return Err(format!(
+            "{}: the recorded sweep does not reproduce its hash",
+            dir.display()
+        ));
+    }
+    Ok((sweep, m))
+}
+
+/// A finalised table read back: its schema and typed rows.
+#[derive(Debug, Clone)]
+pub struct TableData {
+    pub schema: Schema,
+    pub rows: Vec<Vec<Value>>,
+}
+
+impl TableData {
+    /// The value of column `name` in row `i`.
+    pub fn get(&self, i: usize, name: &str) -> Option<&Value> {
+        self.schema.index(name).map(|j| &self.rows[i][j])
+    }
+
+    pub fn f64(&self, i: usize, name: &str) -> f64 {
+        match self.get(i, name) {
+            Some(Value::F64(v)) => *v,
+            Some(Value::U64(v)) => *v as f64,
+            _ => f64::NAN,
+        }
+    }
+
+    pub fn str(&self, i: usize, name: &str) -> &str {
+        match self.get(i, name) {
+            Some(Value::Str(s)) => s,
+            _ => "",
+        }
+    }
+}
+
+fn read_table(path: &Path, schema: Schema) -> Result<TableData, String> {
+    let text = io(fs::read_to_string(path), || format!("reading {}", path.display()))?;
+    let mut lines = text.lines();
+    if lines.next() != Some(schema.header().as_str()) {
+        return Err(format!(
+            "{}: the header does not match this sweep's columns",
+            path.display()
+        ));
+    }
+    let rows = lines
+        .filter(|l| !l.is_empty())
+        .enumerate()
+        .map(|(i, l)| {
+            schema
+                .parse(l)
+                .map_err(|e| format!("{}: row {}: {e}", path.display(), i + 1))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(TableData { schema, rows })
+}
+
+/// Reads `cells.csv` of a finalised results folder, with the sweep from its manifest.
+pub fn read_cells(dir: &Path) -> Result<(Sweep, TableData), String> {
+    let (sweep, _) = sweep_from_manifest(dir)?;
+    let schema = cells_schema(&sweep);
+    let t = read_table(&dir.join("cells.csv"), schema)?;
+    Ok((sweep, t))
+}
