@@ -5,7 +5,6 @@
 //! 1 − κd factor, as in the published implementation).
 
 use crate::geometry::Pose2;
-use std::f64::consts::FRAC_PI_2;
 
 /// What happens to an obstacle predicted past the end of its lane (planner-spec 5.7, Q19).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -526,14 +525,6 @@ pub fn from_frenet_at(r: &RefPoint, f: &FrenetState) -> CartesianState {
             yaw_accel: f.yaw_f_dd + r.kappa * f.s_dd,
         },
     }
-}
-
-/// Position of the point at arc length `s` and lateral offset `d` with the normal written as
-/// (cos(θ + π/2), sin(θ + π/2)), exactly as the trajectory conversion of planner-spec 4.6 does.
-#[inline]
-pub fn offset_point(x: f64, y: f64, yaw: f64, d: f64) -> (f64, f64) {
-    let (sn, cs) = (yaw + FRAC_PI_2).sin_cos();
-    (x + d * cs, y + d * sn)
 }
 
 /// Shifts every waypoint sideways by `offset_m` (left positive) along the normal of the

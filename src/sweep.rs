@@ -711,11 +711,6 @@ pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, String> {
         .map_err(|e| e.to_string())
 }
 
-/// The units of shard `index` of `count`: u mod count = index.
-pub fn shard_units(total: u64, index: u64, count: u64) -> impl Iterator<Item = u64> {
-    (index..total).step_by(count.max(1) as usize)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -770,13 +765,6 @@ speed_offset = [-1.0, -0.1]
                 .to_string();
             assert!(e.contains("t.toml") && e.contains(needle), "{needle}: {e}");
         }
-    }
-
-    #[test]
-    fn shards_partition_the_units() {
-        let mut all: Vec<u64> = (0..3).flat_map(|i| shard_units(10, i, 3)).collect();
-        all.sort();
-        assert_eq!(all, (0..10).collect::<Vec<_>>());
     }
 
     #[test]

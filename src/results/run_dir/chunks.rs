@@ -224,3 +224,22 @@ pub fn read_manifest(dir: &Path) -> Result<serde_json::Value, String> {
     let text = io(fs::read_to_string(&path), || format!("reading {}", path.display()))?;
     serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shards_partition_the_units() {
+        for (total, count) in [(10, 3), (10, 1), (2, 4), (0, 2), (7, 7)] {
+            let mut all: Vec<u64> = (0..count)
+                .flat_map(|index| {
+                    let shard = Shard { index, count };
+                    (0..shard.units(total)).map(move |j| shard.index + j * shard.count)
+                })
+                .collect();
+            all.sort();
+            assert_eq!(all, (0..total).collect::<Vec<_>>(), "{total} units in {count} shards");
+        }
+    }
+}
