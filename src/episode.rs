@@ -19,6 +19,8 @@ use crate::sensors::{estimate_pose_change, Estimator, SensorModel, SensorParamEr
 const GOAL_RADIUS_M: f64 = 10.0;
 /// Default number of frames (20 s at 0.1 s).
 pub const DEFAULT_FRAME_LIMIT: usize = 200;
+/// Largest accepted number of frames (the smallest is 1): the one bound every input checks.
+pub const MAX_FRAME_LIMIT: usize = 100_000;
 
 /// In which frame the planner works (planner-spec 3.1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -30,11 +32,20 @@ pub enum PlanningMode {
 }
 
 impl PlanningMode {
+    /// Every mode, in the order messages list them.
+    pub const ALL: [PlanningMode; 2] = [PlanningMode::Local, PlanningMode::Global];
+
+    /// The mode's name in files, flags and outputs.
     pub fn name(self) -> &'static str {
         match self {
             PlanningMode::Local => "local",
             PlanningMode::Global => "global",
         }
+    }
+
+    /// The mode named `name` (see [`PlanningMode::name`]).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.name() == name)
     }
 }
 
@@ -221,7 +232,7 @@ pub enum EpisodeError {
     Road(#[from] RoadError),
     #[error(transparent)]
     Sensor(#[from] SensorParamError),
-    #[error("frame_limit must be in [1, 100000], got {0}")]
+    #[error("frame_limit must be in [1, {max}], got {0}", max = MAX_FRAME_LIMIT)]
     FrameLimit(usize),
 }
 
@@ -322,9 +333,7 @@ pub fn run(
     seed: EpisodeSeed,
 ) -> Result<Episode, EpisodeError> {
     sensor_model.validate()?;
-    if !(1..=100_000).contains(&config.frame_limit) {
-        return Err(EpisodeError::FrameLimit(config.frame_limit));
-    }
+    check_frame_limit(config.frame_limit)?;
     let ctx = Context::new(scene, profile, config)?;
     let mut state = ctx.initial_state(sensor_model, seed);
     let mut plan_scratch = PlanScratch::default();
@@ -376,6 +385,15 @@ pub fn run(
         ctx.execute(&mut state, planned_next, best.lane_id);
     }
     Ok(ctx.finish(state, records, ending))
+}
+
+/// Refuses a frame limit outside [1, [`MAX_FRAME_LIMIT`]].
+pub fn check_frame_limit(frame_limit: usize) -> Result<(), EpisodeError> {
+    if (1..=MAX_FRAME_LIMIT).contains(&frame_limit) {
+        Ok(())
+    } else {
+        Err(EpisodeError::FrameLimit(frame_limit))
+    }
 }
 
 /// A planned next state whose pose and velocities are all finite.

@@ -228,6 +228,14 @@ pub enum Estimator {
 }
 
 impl Estimator {
+    /// Every estimator, in the order messages list them.
+    pub const ALL: [Estimator; 3] = [
+        Estimator::PlannedPlusNoise,
+        Estimator::DeadReckoningArc,
+        Estimator::DeadReckoningEuler,
+    ];
+
+    /// The estimator's name in files, flags and outputs.
     pub fn name(self) -> &'static str {
         match self {
             Estimator::PlannedPlusNoise => "planned_plus_noise",
@@ -236,14 +244,9 @@ impl Estimator {
         }
     }
 
+    /// The estimator named `name` (see [`Estimator::name`]).
     pub fn from_name(name: &str) -> Option<Self> {
-        [
-            Estimator::PlannedPlusNoise,
-            Estimator::DeadReckoningArc,
-            Estimator::DeadReckoningEuler,
-        ]
-        .into_iter()
-        .find(|e| e.name() == name)
+        Self::ALL.into_iter().find(|e| e.name() == name)
     }
 }
 

@@ -403,32 +403,33 @@ impl Sweep {
             .get("estimator")
             .map(|v| ctx.string("estimator", v))
             .transpose()?
-            .unwrap_or("planned_plus_noise");
+            .unwrap_or(Estimator::PlannedPlusNoise.name());
         let estimator = Estimator::from_name(estimator_name).ok_or_else(|| {
+            let accepted: Vec<&str> = Estimator::ALL.iter().map(|e| e.name()).collect();
             ctx.key(
                 "estimator",
-                format!(
-                    "unknown \"{estimator_name}\"; accepted: planned_plus_noise, dead_reckoning, dead_reckoning_euler"
-                ),
+                format!("unknown \"{estimator_name}\"; accepted: {}", accepted.join(", ")),
             )
         })?;
-        let mode = match table
+        let mode_name = table
             .get("mode")
             .map(|v| ctx.string("mode", v))
             .transpose()?
-            .unwrap_or("local")
-        {
-            "local" => PlanningMode::Local,
-            "global" => PlanningMode::Global,
-            other => return Err(ctx.key("mode", format!("unknown \"{other}\"; accepted: local, global"))),
-        };
+            .unwrap_or(PlanningMode::Local.name());
+        let mode = PlanningMode::from_name(mode_name).ok_or_else(|| {
+            let accepted: Vec<&str> = PlanningMode::ALL.iter().map(|m| m.name()).collect();
+            ctx.key(
+                "mode",
+                format!("unknown \"{mode_name}\"; accepted: {}", accepted.join(", ")),
+            )
+        })?;
         let replicates = ctx.integer("replicates", need("replicates")?, 1, 1_000_000)? as u64;
         let master_seed = match table.get("master_seed") {
             Some(v) => ctx.integer("master_seed", v, 0, i64::MAX)? as u64,
             None => 0,
         };
         let frame_limit = match table.get("frame_limit") {
-            Some(v) => ctx.integer("frame_limit", v, 1, 100_000)? as usize,
+            Some(v) => ctx.integer("frame_limit", v, 1, episode::MAX_FRAME_LIMIT as i64)? as usize,
             None => episode::DEFAULT_FRAME_LIMIT,
         };
         let trace_failures_below_replicate = match table.get("trace_failures_below_replicate") {
@@ -764,6 +765,24 @@ speed_offset = [-1.0, -0.1]
                 .expect_err("invalid")
                 .to_string();
             assert!(e.contains("t.toml") && e.contains(needle), "{needle}: {e}");
+        }
+    }
+
+    #[test]
+    fn unknown_mode_or_estimator_names_every_accepted_one() {
+        for (key, all) in [
+            ("mode", PlanningMode::ALL.map(PlanningMode::name).to_vec()),
+            ("estimator", Estimator::ALL.map(Estimator::name).to_vec()),
+        ] {
+            let text = BASE.replace("replicates = 3", &format!("replicates = 3\n{key} = \"sideways\""));
+            let e = Sweep::from_toml(&text, "t.toml", &resolver)
+                .expect_err("unknown name")
+                .to_string();
+            assert!(e.contains(&format!("accepted: {}", all.join(", "))), "{key}: {e}");
+            for name in all {
+                let text = BASE.replace("replicates = 3", &format!("replicates = 3\n{key} = \"{name}\""));
+                assert!(Sweep::from_toml(&text, "t.toml", &resolver).is_ok(), "{key} = {name}");
+            }
         }
     }
 

@@ -77,9 +77,10 @@ pub fn run(args: crate::RunArgs) -> Result<(), Failure> {
             ..Default::default()
         },
     };
-    if !(1..=100_000).contains(&args.frame_limit) {
+    if episode::check_frame_limit(args.frame_limit).is_err() {
         return Err(bad(anyhow!(
-            "--frame-limit: must be in [1, 100000], got {}",
+            "--frame-limit: must be in [1, {}], got {}",
+            episode::MAX_FRAME_LIMIT,
             args.frame_limit
         )));
     }

@@ -284,7 +284,7 @@ pub fn parse(text: &str, file: &str, base: &Path, overrides: &Overrides) -> Resu
         }
     }
     if let Some(v) = top.get("frame_limit") {
-        let n = ctx.integer("frame_limit", v, 1, 100_000)?;
+        let n = ctx.integer("frame_limit", v, 1, crate::episode::MAX_FRAME_LIMIT as i64)?;
         sweep_header.push_str(&format!("frame_limit = {n}\n"));
     }
     let master_seed = match top.get("master_seed") {
