@@ -95,65 +95,46 @@ pub enum SensorParamError {
 }
 
 impl SensorModel {
-    /// Checks that every parameter is finite and σ, q ≥ 0, scale error > −1.
+    /// Checks every parameter against [`PARAMETER_RANGES`].
     pub fn validate(&self) -> Result<(), SensorParamError> {
-        let checks: [(&'static str, f64, bool, &'static str); 8] = [
-            (
-                "speed_offset",
-                self.speed.offset,
-                self.speed.offset.abs() <= 100.0,
-                "finite, |value| <= 100 m/s",
-            ),
-            (
-                "speed_sigma",
-                self.speed.sigma,
-                (0.0..=100.0).contains(&self.speed.sigma),
-                "in [0, 100] m/s",
-            ),
-            (
-                "speed_drift_q",
-                self.speed.drift_q,
-                (0.0..=100.0).contains(&self.speed.drift_q),
-                "in [0, 100]",
-            ),
-            (
-                "speed_scale_error",
-                self.speed.scale_error,
-                self.speed.scale_error > -1.0 && self.speed.scale_error <= 10.0,
-                "in (-1, 10]",
-            ),
-            (
-                "yaw_rate_offset",
-                self.yaw_rate.offset,
-                self.yaw_rate.offset.abs() <= 10.0,
-                "finite, |value| <= 10 rad/s",
-            ),
-            (
-                "yaw_rate_sigma",
-                self.yaw_rate.sigma,
-                (0.0..=10.0).contains(&self.yaw_rate.sigma),
-                "in [0, 10] rad/s",
-            ),
-            (
-                "yaw_rate_drift_q",
-                self.yaw_rate.drift_q,
-                (0.0..=10.0).contains(&self.yaw_rate.drift_q),
-                "in [0, 10]",
-            ),
-            (
-                "yaw_rate_scale_error",
-                self.yaw_rate.scale_error,
-                self.yaw_rate.scale_error > -1.0 && self.yaw_rate.scale_error <= 10.0,
-                "in (-1, 10]",
-            ),
+        let values = [
+            self.speed.offset,
+            self.speed.sigma,
+            self.yaw_rate.offset,
+            self.yaw_rate.sigma,
+            self.speed.drift_q,
+            self.yaw_rate.drift_q,
+            self.speed.scale_error,
+            self.yaw_rate.scale_error,
         ];
-        for (name, value, ok, range) in checks {
-            if !(value.is_finite() && ok) {
+        for (&(name, lo, hi, range), value) in PARAMETER_RANGES.iter().zip(values) {
+            if !(value.is_finite() && (lo..=hi).contains(&value)) {
                 return Err(SensorParamError::OutOfRange { name, range, value });
             }
         }
         Ok(())
     }
+}
+
+/// The accepted range of every sensor-error parameter, (name, lowest, highest, as text): the
+/// one table behind sensor models, sweep axes, `run`'s flags and spec bounds.
+pub const PARAMETER_RANGES: [(&str, f64, f64, &str); 8] = [
+    ("speed_offset", -50.0, 50.0, "in [-50, 50] m/s"),
+    ("speed_sigma", 0.0, 50.0, "in [0, 50] m/s"),
+    ("yaw_rate_offset", -5.0, 5.0, "in [-5, 5] rad/s"),
+    ("yaw_rate_sigma", 0.0, 5.0, "in [0, 5] rad/s"),
+    ("speed_drift_q", 0.0, 50.0, "in [0, 50] m/s/√s"),
+    ("yaw_rate_drift_q", 0.0, 5.0, "in [0, 5] rad/s/√s"),
+    ("speed_scale_error", -0.99, 10.0, "in [-0.99, 10]"),
+    ("yaw_rate_scale_error", -0.99, 10.0, "in [-0.99, 10]"),
+];
+
+/// The range of the parameter `name` from [`PARAMETER_RANGES`]: (lowest, highest, as text).
+pub fn parameter_range(name: &str) -> Option<(f64, f64, &'static str)> {
+    PARAMETER_RANGES
+        .iter()
+        .find(|(n, ..)| *n == name)
+        .map(|&(_, lo, hi, text)| (lo, hi, text))
 }
 
 /// One frame's readings.
@@ -329,6 +310,20 @@ pub fn estimate_pose_change(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn one_range_table_serves_models_and_sweep_axes() {
+        for kind in crate::sweep::AxisKind::ALL {
+            assert!(parameter_range(kind.name()).is_some(), "{}", kind.name());
+        }
+        let mut m = SensorModel::default();
+        m.speed.offset = 60.0;
+        assert!(m.validate().is_err());
+        m.speed.offset = 50.0;
+        assert!(m.validate().is_ok());
+        m.yaw_rate.scale_error = -0.995;
+        assert!(m.validate().is_err());
+    }
     use rand::RngCore;
 
     #[test]

@@ -79,15 +79,9 @@ impl AxisKind {
     /// Accepted range (inclusive) and its description: of the sweep-file key, of `run`'s flag of
     /// the same name and of a spec's bound.
     pub fn range(self) -> (f64, f64, &'static str) {
-        match self {
-            AxisKind::SpeedOffset => (-50.0, 50.0, "[-50, 50] m/s"),
-            AxisKind::SpeedSigma => (0.0, 50.0, "[0, 50] m/s"),
-            AxisKind::YawRateOffset => (-5.0, 5.0, "[-5, 5] rad/s"),
-            AxisKind::YawRateSigma => (0.0, 5.0, "[0, 5] rad/s"),
-            AxisKind::SpeedDriftQ => (0.0, 50.0, "[0, 50] m/s/√s"),
-            AxisKind::YawRateDriftQ => (0.0, 5.0, "[0, 5] rad/s/√s"),
-            AxisKind::SpeedScaleError | AxisKind::YawRateScaleError => (-0.99, 10.0, "[-0.99, 10]"),
-        }
+        let (lo, hi, text) =
+            crate::sensors::parameter_range(self.name()).unwrap_or((0.0, 0.0, "not a sensor parameter"));
+        (lo, hi, text.strip_prefix("in ").unwrap_or(text))
     }
 
     fn from_name(name: &str) -> Option<AxisKind> {
