@@ -43,6 +43,16 @@ pub enum Failure {
     Verdict(u8),
 }
 
+impl Failure {
+    /// The failure as one line of text (for manifests).
+    pub fn message(&self) -> String {
+        match self {
+            Failure::BadInput(e) | Failure::Runtime(e) => format!("{e:#}"),
+            Failure::Verdict(c) => format!("verdict {c}"),
+        }
+    }
+}
+
 pub fn bad<E: Into<anyhow::Error>>(e: E) -> Failure {
     Failure::BadInput(e.into())
 }

@@ -9,7 +9,7 @@
 use super::sweep::{manifest, write_json, LoadedSweep};
 use super::{bad, host_name, now_rfc3339, runtime, Failure};
 use anyhow::anyhow;
-use driftsweep::results::integrity::{check_output_paths, IntegrityError, RunLock};
+use driftsweep::results::integrity::{check_output_paths, RunLock};
 use driftsweep::results::run_dir::{Shard, MANIFEST, OUTPUT_PATHS};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
@@ -27,10 +27,7 @@ pub fn lock_and_check(out: &Path) -> Result<RunLock, Failure> {
         host_name(),
         now_rfc3339()
     );
-    let lock = RunLock::acquire(out, &holder).map_err(|e| match e {
-        IntegrityError::Io { .. } => runtime(e),
-        other => runtime(other),
-    })?;
+    let lock = RunLock::acquire(out, &holder).map_err(runtime)?;
     check_output_paths(out, OUTPUT_PATHS).map_err(bad)?;
     Ok(lock)
 }
@@ -125,19 +122,13 @@ impl<'a> RunStatus<'a> {
 
     /// Records a failure of finalisation or the report (status `failed`) and returns it.
     pub fn fail(&mut self, units_done: u64, error: Failure) -> Failure {
-        let message = match &error {
-            Failure::BadInput(e) | Failure::Runtime(e) => format!("{e:#}"),
-            Failure::Verdict(c) => format!("verdict {c}"),
-        };
+        let message = error.message();
         self.set("error", json!(message));
         match self.write("failed", units_done) {
             Ok(()) => error,
             Err(write_error) => runtime(anyhow!(
                 "{message}; and the manifest could not record it: {}",
-                match write_error {
-                    Failure::BadInput(e) | Failure::Runtime(e) => format!("{e:#}"),
-                    Failure::Verdict(c) => format!("verdict {c}"),
-                }
+                write_error.message()
             )),
         }
     }

@@ -523,10 +523,7 @@ pub fn merge(args: MergeArgs) -> Result<(), Failure> {
         Ok(summary) => summary,
         Err(e) => {
             m["status"] = json!("failed");
-            m["error"] = json!(match &e {
-                Failure::BadInput(x) | Failure::Runtime(x) => format!("{x:#}"),
-                Failure::Verdict(c) => format!("verdict {c}"),
-            });
+            m["error"] = json!(e.message());
             write_json(&manifest_path, &m)?;
             return Err(e);
         }

@@ -178,23 +178,7 @@ fn draw_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, v: &View<'_>) ->
         .y_label_area_size(52)
         .build_cartesian_2d(v.x_range.0..v.x_range.1, v.y_range.0..v.y_range.1)
         .map_err(err)?;
-    let (dx, dy) = (
-        tick_decimals(v.x_range.0, v.x_range.1, TICKS),
-        tick_decimals(v.y_range.0, v.y_range.1, TICKS),
-    );
-    chart
-        .configure_mesh()
-        .light_line_style(WHITE)
-        .x_labels(TICKS)
-        .y_labels(TICKS)
-        .x_desc(v.x_desc)
-        .y_desc(v.y_desc)
-        .x_label_formatter(&|x| tick_label(*x, dx))
-        .y_label_formatter(&|y| tick_label(*y, dy))
-        .label_style((FONT, 11))
-        .axis_desc_style((FONT, 12))
-        .draw()
-        .map_err(err)?;
+    draw_mesh(&mut chart, v.x_range, v.y_range, (v.x_desc, v.y_desc), true)?;
     let (xr, yr) = (v.x_range, v.y_range);
     let plot = chart.plotting_area();
     let line = |points: Vec<(f64, f64)>, style: ShapeStyle| -> Result<(), String> {
@@ -270,6 +254,41 @@ fn draw_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, v: &View<'_>) ->
     }
     let lanes = rec.lane_paths.len().max(1);
     legend(&mut chart, v.ego_view, lanes)
+}
+
+/// The mesh of a chart in metres or seconds: `TICKS` labels per axis with decimals that never
+/// repeat a label, the axis descriptions, and (with `light_lines`) white minor lines.
+fn draw_mesh<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<
+        'a,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    x_range: (f64, f64),
+    y_range: (f64, f64),
+    (x_desc, y_desc): (&str, &str),
+    light_lines: bool,
+) -> Result<(), String> {
+    let (dx, dy) = (
+        tick_decimals(x_range.0, x_range.1, TICKS),
+        tick_decimals(y_range.0, y_range.1, TICKS),
+    );
+    let x_fmt = |x: &f64| tick_label(*x, dx);
+    let y_fmt = |y: &f64| tick_label(*y, dy);
+    let mut mesh = chart.configure_mesh();
+    if light_lines {
+        mesh.light_line_style(WHITE);
+    }
+    mesh.x_labels(TICKS)
+        .y_labels(TICKS)
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .x_label_formatter(&x_fmt)
+        .y_label_formatter(&y_fmt)
+        .label_style((FONT, 11))
+        .axis_desc_style((FONT, 12))
+        .draw()
+        .map_err(err)
 }
 
 /// Draws one view as its own PNG and as the next frame of its GIF.
@@ -474,19 +493,13 @@ fn series_chart<DB: DrawingBackend>(
         .y_label_area_size(55)
         .build_cartesian_2d(0.0..t_max.max(0.1), lo..hi)
         .map_err(err)?;
-    let (dx, dy) = (tick_decimals(0.0, t_max.max(0.1), TICKS), tick_decimals(lo, hi, TICKS));
-    chart
-        .configure_mesh()
-        .x_labels(TICKS)
-        .y_labels(TICKS)
-        .x_desc("time t [s]")
-        .y_desc(y_label)
-        .x_label_formatter(&|x| tick_label(*x, dx))
-        .y_label_formatter(&|y| tick_label(*y, dy))
-        .label_style((FONT, 11))
-        .axis_desc_style((FONT, 12))
-        .draw()
-        .map_err(err)?;
+    draw_mesh(
+        &mut chart,
+        (0.0, t_max.max(0.1)),
+        (lo, hi),
+        ("time t [s]", y_label),
+        false,
+    )?;
     for (label, pts, colour, crosses) in series {
         let c = *colour;
         if *crosses {

@@ -1,6 +1,6 @@
 //! One picture of a whole episode (the worst cells of `report.html`).
 
-use super::{boundary_lines, clip, draw_legend, err, polygon, tick_decimals, tick_label, FONT, TICKS};
+use super::{boundary_lines, clip, draw_legend, draw_mesh, err, polygon, FONT};
 use crate::episode::{Episode, PlanningMode};
 use crate::geometry::{BoxSize, OrientedBox};
 use crate::report::register_font;
@@ -54,20 +54,13 @@ pub fn episode_overview(png: &Path, ep: &Episode, road: &Road, _mode: PlanningMo
         .y_label_area_size(52)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(err)?;
-    let (dx, dy) = (tick_decimals(x0, x1, TICKS), tick_decimals(y0, y1, TICKS));
-    chart
-        .configure_mesh()
-        .light_line_style(WHITE)
-        .x_labels(TICKS)
-        .y_labels(TICKS)
-        .x_desc("x [m] (scene frame G)")
-        .y_desc("y [m] (scene frame G)")
-        .x_label_formatter(&|x| tick_label(*x, dx))
-        .y_label_formatter(&|y| tick_label(*y, dy))
-        .label_style((FONT, 11))
-        .axis_desc_style((FONT, 12))
-        .draw()
-        .map_err(err)?;
+    draw_mesh(
+        &mut chart,
+        (x0, x1),
+        (y0, y1),
+        ("x [m] (scene frame G)", "y [m] (scene frame G)"),
+        true,
+    )?;
     let (xr, yr) = ((x0, x1), (y0, y1));
     let ego_size = BoxSize {
         length: crate::geometry::EGO_SIZE.length,
