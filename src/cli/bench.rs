@@ -17,7 +17,7 @@ use driftsweep::metrics::quantile_sorted;
 use driftsweep::profile::Profile;
 use driftsweep::scene::Scene;
 use driftsweep::sensors::SensorModel;
-use driftsweep::sweep::run_units;
+use driftsweep::sweep::{run_units, AxisRange, AxisSpec, AxisValues, SweepSpec};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -221,23 +221,36 @@ fn throughput(file: &Path, wanted: u64, table: &mut Vec<String>) -> Result<serde
 }
 
 /// The memory sweep: 2 scenes × 10 × 10 offsets = 200 cells, `episodes` / 200 replicates.
-fn memory_sweep(episodes: u64, frames: u64) -> String {
-    format!(
-        "name = \"bench_memory_{episodes}\"\n\
-         scenes = [\"two_lanes.json\", \"paper_stop.json\"]\n\
-         profile = \"clean\"\n\
-         estimator = \"planned_plus_noise\"\n\
-         mode = \"local\"\n\
-         replicates = {}\n\
-         master_seed = 11\n\
-         frame_limit = {frames}\n\
-         [axes]\n\
-         speed_offset = {{ start = -1.0, stop = 0.0, n = 10 }}\n\
-         yaw_rate_offset = {{ start = 0.0, stop = 0.12, n = 10 }}\n\
-         speed_sigma = [0.1]\n\
-         yaw_rate_sigma = [0.03]\n",
-        episodes / 200
-    )
+fn memory_sweep(episodes: u64, frames: u64) -> SweepSpec {
+    let range = |start: f64, stop: f64| {
+        AxisValues::Range(AxisRange {
+            start,
+            stop,
+            step: None,
+            n: Some(10),
+        })
+    };
+    let axis = |key: &str, values| AxisSpec {
+        key: key.to_string(),
+        values,
+    };
+    SweepSpec {
+        name: format!("bench_memory_{episodes}"),
+        scenes: vec!["two_lanes.json".to_string(), "paper_stop.json".to_string()],
+        profile: Some("clean".to_string()),
+        estimator: Some("planned_plus_noise".to_string()),
+        mode: Some("local".to_string()),
+        replicates: episodes / 200,
+        master_seed: Some(11),
+        frame_limit: Some(frames),
+        axes: vec![
+            axis("speed_offset", range(-1.0, 0.0)),
+            axis("yaw_rate_offset", range(0.0, 0.12)),
+            axis("speed_sigma", AxisValues::List(vec![0.1])),
+            axis("yaw_rate_sigma", AxisValues::List(vec![0.03])),
+        ],
+        ..SweepSpec::default()
+    }
 }
 
 fn memory(large: u64, frames: u64, table: &mut Vec<String>) -> Result<serde_json::Value, Failure> {
@@ -256,7 +269,7 @@ fn memory(large: u64, frames: u64, table: &mut Vec<String>) -> Result<serde_json
         let mut measured = Vec::new();
         for episodes in [1_000, large] {
             let file = dir.join(format!("memory_{episodes}.toml"));
-            std::fs::write(&file, memory_sweep(episodes, frames))
+            std::fs::write(&file, memory_sweep(episodes, frames).to_toml()?)
                 .with_context(|| format!("writing {}", file.display()))?;
             let out = dir.join(format!("out_{episodes}"));
             let started = Instant::now();
@@ -309,4 +322,23 @@ fn memory(large: u64, frames: u64, table: &mut Vec<String>) -> Result<serde_json
         "large": { "episodes": big.0, "peak_rss_mib": big.1, "wall_s": big.2 },
         "ratio": ratio,
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_memory_sweep_is_a_valid_sweep_of_200_cells() {
+        let text = memory_sweep(1_000, 50).to_toml().expect("toml");
+        let resolver = |p: &str| -> Result<String, String> {
+            SCENES
+                .iter()
+                .find(|(name, _)| format!("{name}.json") == p)
+                .map(|(_, t)| t.to_string())
+                .ok_or_else(|| format!("no scene {p}"))
+        };
+        let sweep = driftsweep::sweep::Sweep::from_toml(&text, "memory.toml", &resolver).expect("valid");
+        assert_eq!((sweep.cells(), sweep.replicates, sweep.frame_limit), (200, 5, 50));
+    }
 }

@@ -11,7 +11,7 @@ use driftsweep::results::run_dir::{
 };
 use driftsweep::results::table::row_csv;
 use driftsweep::results::{summary_json, trace_csv};
-use driftsweep::sweep::{run_episode, run_units, Sweep, UnitResult, MAX_UNITS_WITHOUT_FORCE};
+use driftsweep::sweep::{run_episode, run_units, Sweep, SweepSpec, UnitResult, MAX_UNITS_WITHOUT_FORCE};
 use serde_json::json;
 use std::cell::RefCell;
 use std::io::IsTerminal;
@@ -149,6 +149,13 @@ pub fn load_sweep_text(text: &str, file_name: &str, base: &Path) -> Result<Loade
         text: text.to_string(),
         files: read.into_inner(),
     })
+}
+
+/// Loads a sweep built in code (its TOML text is what the manifest records), referenced files
+/// relative to `base`.
+pub fn load_sweep_spec(spec: &SweepSpec, file_name: &str, base: &Path) -> Result<LoadedSweep, Failure> {
+    let text = spec.to_toml().map_err(runtime)?;
+    load_sweep_text(&text, file_name, base)
 }
 
 /// Rebuilds the sweep of a results folder from its manifest (no other file is read).

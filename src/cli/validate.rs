@@ -6,7 +6,7 @@ use super::sweep::{write_json, LoadedSweep};
 use super::{bad, runtime, Failure};
 use anyhow::{anyhow, Context};
 use driftsweep::results::run_dir::{create_run_dir_guard, MANIFEST};
-use driftsweep::sweep::{run_units, AxisKind};
+use driftsweep::sweep::{run_units, AxisKind, AxisSpec, AxisValues, SweepSpec};
 use driftsweep::validation::{self, Overrides, PointStatus, Spec, SpecMode, Validation, Verdict};
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -102,8 +102,8 @@ impl ValidateArgs {
 
 /// Loads the sweep of one point (its texts recorded for a manifest).
 fn load_point(spec: &Spec, scene: &str, values: &[f64], replicates: u64) -> Result<LoadedSweep, Failure> {
-    let text = spec.point_sweep_text(scene, values, replicates, spec.master_seed);
-    super::sweep::load_sweep_text(&text, &format!("{} (point sweep)", spec.file), Path::new("")).map_err(|e| match e {
+    let point = spec.point_sweep(scene, values, replicates, spec.master_seed);
+    super::sweep::load_sweep_spec(&point, &format!("{} (point sweep)", spec.file), Path::new("")).map_err(|e| match e {
         Failure::BadInput(e) => bad(anyhow!("spec file {}: {e:#}", spec.file)),
         other => other,
     })
@@ -476,7 +476,7 @@ pub fn limit(args: LimitArgs) -> Result<(), Failure> {
     let scene_abs = std::fs::canonicalize(&args.scene)
         .with_context(|| format!("reading scene file {}", args.scene.display()))
         .map_err(bad)?;
-    let mut fixed_text = String::new();
+    let mut fixed = Vec::new();
     for f in &args.fixed {
         let (k, v) = f
             .split_once('=')
@@ -484,7 +484,10 @@ pub fn limit(args: LimitArgs) -> Result<(), Failure> {
         let v: f64 = v
             .parse()
             .map_err(|_| bad(anyhow!("--fixed {k}: `{v}` is not a number")))?;
-        fixed_text.push_str(&format!("{k} = [{v:?}]\n"));
+        fixed.push(AxisSpec {
+            key: k.to_string(),
+            values: AxisValues::List(vec![v]),
+        });
     }
     let profile = if driftsweep::profile::Profile::preset(&args.profile).is_some() {
         args.profile.clone()
@@ -500,11 +503,22 @@ pub fn limit(args: LimitArgs) -> Result<(), Failure> {
         .unwrap_or_default();
     let mut failure: Option<Failure> = None;
     let mut decide = |v: f64| -> (Option<SprtDecision>, u64) {
-        let text = format!(
-            "name = \"limit\"\nscenes = [{:?}]\nprofile = {profile:?}\nestimator = {:?}\nreplicates = {}\nmaster_seed = {}\n[axes]\n{} = [{v:?}]\n{fixed_text}",
-            scene_abs.display().to_string(), args.estimator, args.max_episodes, args.seed, args.axis
-        );
-        let loaded = match super::sweep::load_sweep_text(&text, "limit", Path::new("/")) {
+        let mut axes = vec![AxisSpec {
+            key: args.axis.clone(),
+            values: AxisValues::List(vec![v]),
+        }];
+        axes.extend(fixed.iter().cloned());
+        let point = SweepSpec {
+            name: "limit".to_string(),
+            scenes: vec![scene_abs.display().to_string()],
+            profile: Some(profile.clone()),
+            estimator: Some(args.estimator.clone()),
+            replicates: args.max_episodes,
+            master_seed: Some(args.seed),
+            axes,
+            ..SweepSpec::default()
+        };
+        let loaded = match super::sweep::load_sweep_spec(&point, "limit", Path::new("/")) {
             Ok(l) => l,
             Err(e) => {
                 failure.get_or_insert(e);

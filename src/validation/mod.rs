@@ -112,7 +112,7 @@ pub fn default_max_episodes(spec: &Spec, points: usize, search_episodes: u64) ->
 }
 
 /// Runs the validation of `spec` on `scene_sweeps` (one per spec scene, in order, as built
-/// from `Spec::point_sweep_text`). `keep_going(episodes so far)` is asked before every round.
+/// from `Spec::point_sweep`). `keep_going(episodes so far)` is asked before every round.
 pub fn validate(
     spec: &Spec,
     scene_sweeps: &[Sweep],

@@ -2,7 +2,7 @@
 //! with command-line overrides going through the same checks as the keys they replace. Reads
 //! no files: scene paths are joined to the spec's folder and read later through a resolver.
 
-use crate::sweep::AxisKind;
+use crate::sweep::{AxisKind, AxisSpec, AxisValues, SweepSpec};
 use std::path::{Path, PathBuf};
 
 /// A bad spec file or override. Each names the file and the key (or the flag) and the range.
@@ -86,9 +86,9 @@ pub struct Spec {
     pub file: String,
     /// Scene files, joined to the spec's folder.
     pub scenes: Vec<String>,
-    /// Sweep-file header lines shared by every test point (profile, estimator, planning mode,
-    /// frame limit), validated by the sweep parser when the points are built.
-    pub sweep_header: String,
+    /// The sweep settings shared by every test point (profile, estimator, planning mode, frame
+    /// limit), validated by the sweep's checks when the points are built.
+    pub sweep: SweepSpec,
     pub master_seed: u64,
     pub mode: SpecMode,
     /// The box: per axis its bound B (signed axes span [−B, B], the others [0, B]).
@@ -265,27 +265,25 @@ pub fn parse(text: &str, file: &str, base: &Path, overrides: &Overrides) -> Resu
                 .ok_or_else(|| ctx.key_err(&format!("scenes[{i}]"), "must be a string"))
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let mut sweep_header = String::new();
-    for (key, sweep_key) in [
-        ("profile", "profile"),
-        ("estimator", "estimator"),
-        ("planning_mode", "mode"),
+    let mut sweep = SweepSpec::default();
+    for (key, field) in [
+        ("profile", &mut sweep.profile),
+        ("estimator", &mut sweep.estimator),
+        ("planning_mode", &mut sweep.mode),
     ] {
         if let Some(v) = top.get(key) {
             let s = v
                 .as_str()
                 .ok_or_else(|| ctx.key_err(key, format!("must be a string, got {}", v.type_str())))?;
-            let s = if key == "profile" && s.ends_with(".toml") {
+            *field = Some(if key == "profile" && s.ends_with(".toml") {
                 join(base, s)
             } else {
                 s.to_string()
-            };
-            sweep_header.push_str(&format!("{sweep_key} = {}\n", toml::Value::String(s)));
+            });
         }
     }
     if let Some(v) = top.get("frame_limit") {
-        let n = ctx.integer("frame_limit", v, 1, crate::episode::MAX_FRAME_LIMIT as i64)?;
-        sweep_header.push_str(&format!("frame_limit = {n}\n"));
+        sweep.frame_limit = Some(ctx.integer("frame_limit", v, 1, crate::episode::MAX_FRAME_LIMIT as i64)?);
     }
     let master_seed = match top.get("master_seed") {
         Some(v) => ctx.integer("master_seed", v, 0, i64::MAX)?,
@@ -353,7 +351,7 @@ pub fn parse(text: &str, file: &str, base: &Path, overrides: &Overrides) -> Resu
         name,
         file: file.to_string(),
         scenes,
-        sweep_header,
+        sweep,
         master_seed,
         mode,
         bounds,
@@ -548,17 +546,23 @@ impl Spec {
             .collect()
     }
 
-    /// The sweep text of one point (`replicates` episodes in one cell) in scene `scene`.
-    pub fn point_sweep_text(&self, scene: &str, values: &[f64], replicates: u64, master_seed: u64) -> String {
-        let mut text = format!(
-            "name = \"{}_point\"\nscenes = [{}]\nreplicates = {replicates}\nmaster_seed = {master_seed}\n{}[axes]\n",
-            self.name,
-            toml::Value::String(scene.to_string()),
-            self.sweep_header
-        );
-        for ((k, _), v) in self.bounds.iter().zip(values) {
-            text.push_str(&format!("{} = [{v:?}]\n", k.name()));
+    /// The sweep of one point (`replicates` episodes in one cell) in scene `scene`.
+    pub fn point_sweep(&self, scene: &str, values: &[f64], replicates: u64, master_seed: u64) -> SweepSpec {
+        SweepSpec {
+            name: format!("{}_point", self.name),
+            scenes: vec![scene.to_string()],
+            replicates,
+            master_seed: Some(master_seed),
+            axes: self
+                .bounds
+                .iter()
+                .zip(values)
+                .map(|((k, _), &v)| AxisSpec {
+                    key: k.name().to_string(),
+                    values: AxisValues::List(vec![v]),
+                })
+                .collect(),
+            ..self.sweep.clone()
         }
-        text
     }
 }

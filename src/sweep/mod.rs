@@ -1,0 +1,509 @@
+//! The Monte-Carlo sweep (engine.md §5): sweep files, grid expansion into cells, units of work
+//! (unit u = cell·R + replicate), common-random-number seeding, and the parallel runner. It reads
+//! no files: the CLI hands it file texts through a resolver.
+//!
+//! - `spec.rs`: [`SweepSpec`], the typed sweep file (TOML in, TOML out), shape checks.
+//! - `mod.rs` (here): [`Sweep::from_toml`] and [`Sweep::from_spec`] check the values (in
+//!   `Sweep::build` and its steps) and read the referenced files; the cell numbering (decoded
+//!   in [`Sweep::cell`]).
+//! - `axis.rs`: the kinds of axis and the expansion of an axis into values.
+//! - `runner.rs`: one unit, batches of units on a rayon pool (the only user of rayon).
+//!
+//! Determinism: episode seeds derive from (master seed, replicate) only, results are collected
+//! in unit order whatever the thread count, and every reduction runs serially in unit order.
+
+mod axis;
+mod runner;
+pub mod spec;
+
+pub use axis::{Axis, AxisKind};
+pub use runner::*;
+pub use spec::{AxisRange, AxisSpec, AxisValues, StatisticsSpec, SweepSpec};
+
+use crate::episode::{self, EpisodeConfig, PlanningMode};
+use crate::metrics::LyapunovSettings;
+use crate::profile::Profile;
+use crate::road::Road;
+use crate::scene::Scene;
+use crate::sensors::{Estimator, SensorModel};
+use spec::{ranges, Ctx};
+
+/// Largest number of units a sweep may have without `--force`.
+pub const MAX_UNITS_WITHOUT_FORCE: u64 = 10_000_000;
+
+/// Statistics settings of a sweep (engine.md §6).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StatsSettings {
+    /// Largest acceptable failure rate (the stability-limit contour).
+    pub p_max: f64,
+    /// 1 − confidence of the intervals.
+    pub alpha: f64,
+    pub lyapunov: LyapunovSettings,
+}
+
+/// A scene of a sweep with the path it was given as.
+#[derive(Debug, Clone)]
+pub struct SweepScene {
+    pub path: String,
+    pub scene: Scene,
+    road: Road,
+}
+
+/// A validated sweep.
+#[derive(Debug, Clone)]
+pub struct Sweep {
+    pub name: String,
+    pub scenes: Vec<SweepScene>,
+    pub profile: Profile,
+    pub estimator: Estimator,
+    pub mode: PlanningMode,
+    pub replicates: u64,
+    pub master_seed: u64,
+    pub frame_limit: usize,
+    /// The axes in file order; unspecified sensor parameters are 0.
+    pub axes: Vec<Axis>,
+    pub stats: StatsSettings,
+    /// Full traces are kept for failed episodes whose replicate index is below this.
+    pub trace_failures_below_replicate: u64,
+    /// Units per chunk file (part of the run's identity for resume).
+    pub chunk_units: u64,
+    /// Hash of everything that determines the results (hex).
+    pub hash: String,
+    /// The specification it was built from (as written).
+    pub spec: SweepSpec,
+}
+
+/// Errors in a sweep file or the files it references. Each names the file and the key.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SweepError {
+    #[error("sweep file {file}: {message}")]
+    Parse { file: String, message: String },
+    #[error("sweep file {file}: key `{key}`: {problem}")]
+    Key { file: String, key: String, problem: String },
+    #[error("sweep file {file}: {source_error}")]
+    Referenced { file: String, source_error: String },
+}
+
+/// Files a sweep refers to, resolved by the caller (relative to the sweep file).
+pub trait Resolver {
+    /// The text of the file `path` as written in the sweep file, or an error message.
+    fn read(&self, path: &str) -> Result<String, String>;
+}
+
+impl<F: Fn(&str) -> Result<String, String>> Resolver for F {
+    fn read(&self, path: &str) -> Result<String, String> {
+        self(path)
+    }
+}
+
+/// FNV-1a over the bytes, two independent 64-bit lanes (a 128-bit content hash, not a
+/// cryptographic one).
+pub fn content_hash(parts: &[&str]) -> String {
+    let mut a: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut b: u64 = 0x6c62_272e_07bb_0142;
+    for part in parts {
+        for &byte in part.as_bytes().iter().chain([0xffu8].iter()) {
+            a = (a ^ byte as u64).wrapping_mul(0x0000_0100_0000_01b3);
+            b = (b ^ byte as u64).wrapping_mul(0x0000_0100_0000_01b3).rotate_left(5);
+        }
+    }
+    format!("{a:016x}{b:016x}")
+}
+
+impl Sweep {
+    /// Parses and validates a sweep file: [`SweepSpec::from_toml`], then the checks of
+    /// [`Sweep::from_spec`]. The hash covers the file's text as written.
+    pub fn from_toml(text: &str, file: &str, resolver: &dyn Resolver) -> Result<Sweep, SweepError> {
+        let spec = SweepSpec::from_toml(text, file)?;
+        Self::build(spec, file, text, resolver)
+    }
+
+    /// Validates a sweep built in code; `file` names it in messages. The hash covers the spec's
+    /// TOML text ([`SweepSpec::to_toml`], what a manifest records as the sweep text).
+    /// The text is read back, so the sweep is exactly the one a manifest's text rebuilds.
+    pub fn from_spec(spec: &SweepSpec, file: &str, resolver: &dyn Resolver) -> Result<Sweep, SweepError> {
+        Self::from_toml(&spec.to_toml()?, file, resolver)
+    }
+
+    /// Checks every value of `spec` (in file order of the keys) and reads the referenced files
+    /// through `resolver`; `text` is the sweep text the hash covers.
+    fn build(spec: SweepSpec, file: &str, text: &str, resolver: &dyn Resolver) -> Result<Sweep, SweepError> {
+        let ctx = Ctx { file };
+        check_name(&ctx, &spec.name)?;
+        let mut hashed: Vec<String> = vec![text.to_string()];
+        let scenes = read_scenes(&ctx, &spec.scenes, resolver, &mut hashed)?;
+        let profile = read_profile(&ctx, spec.profile.as_deref().unwrap_or("clean"), resolver)?;
+        hashed.push(profile.to_toml());
+        let estimator = named(
+            &ctx,
+            "estimator",
+            &spec.estimator,
+            Estimator::PlannedPlusNoise,
+            &Estimator::ALL,
+            |e| e.name(),
+        )?;
+        let mode = named(&ctx, "mode", &spec.mode, PlanningMode::Local, &PlanningMode::ALL, |m| {
+            m.name()
+        })?;
+        let int = |key: &str, given: Option<u64>, range, default: u64| match given {
+            Some(i) => ctx.in_range(key, i64::try_from(i).unwrap_or(i64::MAX), range),
+            None => Ok(default),
+        };
+        let replicates = int("replicates", Some(spec.replicates), ranges::REPLICATES, 0)?;
+        let master_seed = int("master_seed", spec.master_seed, ranges::MASTER_SEED, 0)?;
+        let frame_limit = int(
+            "frame_limit",
+            spec.frame_limit,
+            ranges::FRAME_LIMIT,
+            episode::DEFAULT_FRAME_LIMIT as u64,
+        )? as usize;
+        let trace_failures_below_replicate = int(
+            "trace_failures_below_replicate",
+            spec.trace_failures_below_replicate,
+            ranges::TRACE_FAILURES_BELOW_REPLICATE,
+            1,
+        )?;
+        let chunk_units = int("chunk_units", spec.chunk_units, ranges::CHUNK_UNITS, 64)?;
+        let axes = spec
+            .axes
+            .iter()
+            .map(|a| Axis::from_spec(&ctx, &a.key, &a.values))
+            .collect::<Result<Vec<_>, _>>()?;
+        let stats = check_statistics(&ctx, spec.statistics.as_ref(), profile.hyper.dt)?;
+        let scenes = build_roads(&ctx, scenes, &profile)?;
+        let refs: Vec<&str> = hashed.iter().map(String::as_str).collect();
+        let hash = content_hash(&refs);
+        Ok(Sweep {
+            name: spec.name.clone(),
+            scenes,
+            profile,
+            estimator,
+            mode,
+            replicates,
+            master_seed,
+            frame_limit,
+            axes,
+            stats,
+            trace_failures_below_replicate,
+            chunk_units,
+            hash,
+            spec,
+        })
+    }
+}
+
+fn check_name(ctx: &Ctx<'_>, name: &str) -> Result<(), SweepError> {
+    if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
+        return Err(ctx.key(
+            "name",
+            format!("must be non-empty letters, digits, '_' or '-', got \"{name}\""),
+        ));
+    }
+    Ok(())
+}
+
+/// Reads and parses the scene files; their texts go into the hash.
+fn read_scenes(
+    ctx: &Ctx<'_>,
+    paths: &[String],
+    resolver: &dyn Resolver,
+    hashed: &mut Vec<String>,
+) -> Result<Vec<(String, Scene)>, SweepError> {
+    if paths.is_empty() {
+        return Err(ctx.key("scenes", "give at least one scene file"));
+    }
+    let mut scenes = Vec::new();
+    for (i, path) in paths.iter().enumerate() {
+        let scene_text = resolver.read(path).map_err(|e| ctx.key(&format!("scenes[{i}]"), e))?;
+        let scene = Scene::from_json(&scene_text, path).map_err(|e| ctx.referenced(e.to_string()))?;
+        hashed.push(scene_text);
+        scenes.push((path.clone(), scene));
+    }
+    Ok(scenes)
+}
+
+/// A preset name or a profile file read through the resolver.
+fn read_profile(ctx: &Ctx<'_>, name: &str, resolver: &dyn Resolver) -> Result<Profile, SweepError> {
+    if let Some(p) = Profile::preset(name) {
+        return Ok(p);
+    }
+    let text = resolver.read(name).map_err(|e| {
+        ctx.key(
+            "profile",
+            format!("neither a preset (reference, clean) nor a readable file: {e}"),
+        )
+    })?;
+    Profile::from_toml(&text, name).map_err(|e| ctx.referenced(e.to_string()))
+}
+
+/// One of a list of named values (estimator, planning mode), or the default when not given.
+fn named<T: Copy>(
+    ctx: &Ctx<'_>,
+    key: &str,
+    given: &Option<String>,
+    default: T,
+    all: &[T],
+    name: impl Fn(T) -> &'static str,
+) -> Result<T, SweepError> {
+    let Some(given) = given else { return Ok(default) };
+    all.iter().copied().find(|&x| name(x) == given).ok_or_else(|| {
+        let accepted: Vec<&str> = all.iter().map(|&x| name(x)).collect();
+        ctx.key(key, format!("unknown \"{given}\"; accepted: {}", accepted.join(", ")))
+    })
+}
+
+/// The `[statistics]` values (durations in frames of the profile's `dt` [s]).
+fn check_statistics(ctx: &Ctx<'_>, spec: Option<&StatisticsSpec>, dt_s: f64) -> Result<StatsSettings, SweepError> {
+    let mut stats = StatsSettings {
+        p_max: 0.05,
+        alpha: 0.05,
+        lyapunov: LyapunovSettings::default(),
+    };
+    let Some(spec) = spec else { return Ok(stats) };
+    let check = |k: &str, x: Option<f64>, ok: &dyn Fn(f64) -> bool, range: &str| -> Result<Option<f64>, SweepError> {
+        let key = format!("statistics.{k}");
+        match x {
+            Some(x) if !x.is_finite() => Err(ctx.key(&key, format!("must be a finite number, got {x}"))),
+            Some(x) if !ok(x) => Err(ctx.key(&key, format!("must be in {range}, got {x}"))),
+            other => Ok(other),
+        }
+    };
+    if let Some(x) = check("p_max", spec.p_max, &|x| x > 0.0 && x < 1.0, "(0, 1)")? {
+        stats.p_max = x;
+    }
+    if let Some(x) = check("confidence", spec.confidence, &|x| x > 0.5 && x < 1.0, "(0.5, 1)")? {
+        stats.alpha = 1.0 - x;
+    }
+    let heading = check(
+        "heading_scale",
+        spec.heading_scale,
+        &|x| x > 0.0 && x <= 100.0,
+        "(0, 100] m/rad",
+    )?;
+    if let Some(x) = heading {
+        stats.lyapunov.heading_scale = x;
+    }
+    if let Some(x) = check("hold_s", spec.hold_s, &|x| x > 0.0 && x <= 1000.0, "(0, 1000] s")? {
+        stats.lyapunov.hold_frames = (x / dt_s).round() as usize;
+    }
+    let keeping = check(
+        "min_lane_keeping_s",
+        spec.min_lane_keeping_s,
+        &|x| (0.0..=1000.0).contains(&x),
+        "[0, 1000] s",
+    )?;
+    if let Some(x) = keeping {
+        stats.lyapunov.min_lane_keeping_frames = (x / dt_s).round() as usize;
+    }
+    Ok(stats)
+}
+
+/// Builds each scene's road with the profile's projection and waypoint filter.
+fn build_roads(ctx: &Ctx<'_>, scenes: Vec<(String, Scene)>, profile: &Profile) -> Result<Vec<SweepScene>, SweepError> {
+    let sw = &profile.switches;
+    scenes
+        .into_iter()
+        .map(|(path, scene)| {
+            let road = scene
+                .road(sw.projection, sw.waypoint_filter)
+                .map_err(|e| ctx.referenced(format!("scene {path}: {e}")))?;
+            Ok(SweepScene { path, scene, road })
+        })
+        .collect()
+}
+
+impl Sweep {
+    /// Number of cells: scenes × the product of the axis lengths.
+    pub fn cells(&self) -> u64 {
+        self.axes
+            .iter()
+            .fold(self.scenes.len() as u64, |n, a| n.saturating_mul(a.values.len() as u64))
+    }
+
+    /// Number of units: cells × replicates.
+    pub fn units(&self) -> u64 {
+        self.cells().saturating_mul(self.replicates)
+    }
+
+    /// The cell's scene index and axis values (scene outermost, then axes in file order, the last
+    /// axis varying fastest).
+    pub fn cell(&self, cell: u64) -> CellParams {
+        let mut rest = cell;
+        let mut values = vec![0.0; self.axes.len()];
+        for (i, axis) in self.axes.iter().enumerate().rev() {
+            let n = axis.values.len() as u64;
+            values[i] = axis.values[(rest % n) as usize];
+            rest /= n;
+        }
+        let mut sensors = SensorModel::default();
+        for (axis, &v) in self.axes.iter().zip(&values) {
+            axis.kind.apply(&mut sensors, v);
+        }
+        CellParams {
+            cell,
+            scene: rest as usize,
+            values,
+            sensors,
+        }
+    }
+
+    /// The cell and replicate of unit `u`.
+    pub fn unit(&self, unit: u64) -> (u64, u64) {
+        (unit / self.replicates, unit % self.replicates)
+    }
+
+    /// The episode settings of the sweep.
+    pub fn episode_config(&self, collect_candidates: bool) -> EpisodeConfig {
+        EpisodeConfig {
+            mode: self.mode,
+            estimator: self.estimator,
+            frame_limit: self.frame_limit,
+            collect_candidates,
+        }
+    }
+
+    /// The road of scene `i` (built with the profile's projection and filter).
+    pub fn road(&self, scene: usize) -> &Road {
+        &self.scenes[scene].road
+    }
+}
+
+/// The parameters of one cell.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellParams {
+    pub cell: u64,
+    pub scene: usize,
+    /// Axis values in the sweep's axis order.
+    pub values: Vec<f64>,
+    pub sensors: SensorModel,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn resolver(path: &str) -> Result<String, String> {
+        std::fs::read_to_string(format!("{}/sweeps/{path}", env!("CARGO_MANIFEST_DIR"))).map_err(|e| e.to_string())
+    }
+
+    const BASE: &str = r#"
+name = "t"
+scenes = ["scenes/two_lanes.json"]
+replicates = 3
+[axes]
+yaw_rate_offset = { start = 0.0, stop = 0.1, step = 0.05 }
+speed_offset = [-1.0, -0.1]
+"#;
+
+    #[test]
+    fn cells_follow_the_file_order_and_units_the_replicates() {
+        let s = Sweep::from_toml(BASE, "t.toml", &resolver).expect("valid");
+        assert_eq!((s.cells(), s.units()), (6, 18));
+        assert_eq!(s.axes[0].kind, AxisKind::YawRateOffset);
+        assert_eq!(s.axes[0].values.len(), 3);
+        let c = s.cell(1);
+        assert_eq!(c.values, vec![0.0, -0.1]);
+        assert_eq!(c.sensors.speed.offset, -0.1);
+        assert_eq!(s.unit(7), (2, 1));
+        let n = Sweep::from_toml(&BASE.replace("step = 0.05", "n = 5"), "t.toml", &resolver).expect("valid");
+        assert_eq!(n.axes[0].values, vec![0.0, 0.025, 0.05, 0.075, 0.1]);
+    }
+
+    #[test]
+    fn bad_sweep_files_name_the_key_and_the_range() {
+        let cases = [
+            (BASE.replace("replicates = 3", "replicates = 3\ncolour = 1"), "`colour`"),
+            (
+                BASE.replace("speed_offset = [-1.0, -0.1]", "speed_offset = []"),
+                "empty",
+            ),
+            (
+                BASE.replace("speed_offset = [-1.0, -0.1]", "speed_sigma = [-0.1]"),
+                "[0, 50] m/s",
+            ),
+            (BASE.replace("step = 0.05", "step = 0"), "non-zero"),
+            (BASE.replace("speed_offset", "speed_offst"), "unknown axis"),
+            (BASE.replace("replicates = 3", "replicates = 0"), "[1, 1000000]"),
+            (BASE.replace("two_lanes", "nope"), "scenes[0]"),
+        ];
+        for (text, needle) in cases {
+            let e = Sweep::from_toml(&text, "t.toml", &resolver)
+                .expect_err("invalid")
+                .to_string();
+            assert!(e.contains("t.toml") && e.contains(needle), "{needle}: {e}");
+        }
+    }
+
+    #[test]
+    fn unknown_mode_or_estimator_names_every_accepted_one() {
+        for (key, all) in [
+            ("mode", PlanningMode::ALL.map(PlanningMode::name).to_vec()),
+            ("estimator", Estimator::ALL.map(Estimator::name).to_vec()),
+        ] {
+            let text = BASE.replace("replicates = 3", &format!("replicates = 3\n{key} = \"sideways\""));
+            let e = Sweep::from_toml(&text, "t.toml", &resolver)
+                .expect_err("unknown name")
+                .to_string();
+            assert!(e.contains(&format!("accepted: {}", all.join(", "))), "{key}: {e}");
+            for name in all {
+                let text = BASE.replace("replicates = 3", &format!("replicates = 3\n{key} = \"{name}\""));
+                assert!(Sweep::from_toml(&text, "t.toml", &resolver).is_ok(), "{key} = {name}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_reader_and_serde_agree_and_the_spec_round_trips_through_toml() {
+        for file in ["smoke.toml", "paper.toml", "paper_clean.toml", "nightly.toml"] {
+            let text = resolver(file).expect("bundled sweep");
+            let spec = SweepSpec::from_toml(&text, file).expect("valid");
+            let by_serde: SweepSpec = toml::from_str(&text).expect("serde reads it too");
+            assert_eq!(spec, by_serde, "{file}");
+            let written = spec.to_toml().expect("toml");
+            let again = SweepSpec::from_toml(&written, file).expect("re-read");
+            assert_eq!(again, spec, "{file}: {written}");
+        }
+        let built = Sweep::from_toml(BASE, "t.toml", &resolver).expect("valid");
+        let from_spec = Sweep::from_spec(&built.spec, "t.toml", &resolver).expect("valid");
+        assert_eq!((from_spec.cells(), &from_spec.axes), (built.cells(), &built.axes));
+    }
+
+    #[test]
+    fn the_accepted_keys_are_the_spec_fields_in_documentation_order() {
+        assert_eq!(
+            spec::top_keys().join(", "),
+            "name, scenes, profile, estimator, mode, replicates, master_seed, frame_limit, axes, \
+             statistics, trace_failures_below_replicate, chunk_units"
+        );
+        assert_eq!(
+            spec::statistics_keys().join(", "),
+            "p_max, confidence, heading_scale, hold_s, min_lane_keeping_s"
+        );
+    }
+
+    #[test]
+    fn a_spec_built_in_code_gets_the_same_value_checks_as_a_file() {
+        let mut spec = SweepSpec::from_toml(BASE, "t.toml").expect("valid");
+        spec.replicates = 0;
+        let e = Sweep::from_spec(&spec, "t", &resolver)
+            .expect_err("0 replicates")
+            .to_string();
+        assert!(
+            e.contains("`replicates`: must be an integer in [1, 1000000], got 0"),
+            "{e}"
+        );
+        spec.replicates = 1;
+        spec.axes[1].values = AxisValues::List(vec![f64::NAN]);
+        let e = Sweep::from_spec(&spec, "t", &resolver).expect_err("NaN").to_string();
+        assert!(
+            e.contains("`axes.speed_offset[0]`: must be a finite number, got NaN"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn the_hash_changes_with_any_input() {
+        assert_ne!(content_hash(&["a", "b"]), content_hash(&["ab"]));
+        assert_eq!(content_hash(&["x"]), content_hash(&["x"]));
+    }
+}
