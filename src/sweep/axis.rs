@@ -2,8 +2,12 @@
 //! ([`AxisValues`]) into its checked values.
 //!
 //! A new kind of axis (a dotted override such as `road.radius` or `gyro.noise_density`) is one
-//! variant of [`AxisKind`], one arm in [`AxisKind::from_key`] and the arms of its methods; the
-//! dispatch into the owning model stays in that model's module.
+//! variant of [`AxisKind`], one arm in `AxisKind::from_name` and the arms of its methods; the
+//! dispatch into the owning model stays in that model's module. `AxisKind` is `Copy` and its
+//! names are `&'static str` (reports, comparison and validation copy it around), so a new
+//! variant should carry a `Copy` handle into its module's static table of overridable
+//! parameters, e.g. `Scenario(&'static ScenarioParameter)` or `Sensor(SensorParameterId)`,
+//! whose `name`, `unit` and range come from that table, rather than an owned `String`.
 
 use super::spec::{ranges, AxisRange, AxisValues, Ctx};
 use super::SweepError;

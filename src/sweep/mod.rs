@@ -502,6 +502,22 @@ speed_offset = [-1.0, -0.1]
     }
 
     #[test]
+    fn a_dotted_axis_is_one_key_and_survives_the_round_trip() {
+        let text = BASE.replace("[axes]\n", "[axes]\nroad.radius_m = [100.0, 200.0]\n");
+        let spec = SweepSpec::from_toml(&text, "t.toml").expect("shape is fine");
+        assert_eq!(spec.axes[0].key, "road.radius_m");
+        let again = SweepSpec::from_toml(&spec.to_toml().expect("toml"), "t.toml").expect("re-read");
+        assert_eq!(again, spec);
+        let e = Sweep::from_spec(&spec, "t.toml", &resolver)
+            .expect_err("no such axis yet")
+            .to_string();
+        assert!(
+            e.contains("`axes.road.radius_m`: unknown axis; accepted: speed_offset"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn the_hash_changes_with_any_input() {
         assert_ne!(content_hash(&["a", "b"]), content_hash(&["ab"]));
         assert_eq!(content_hash(&["x"]), content_hash(&["x"]));

@@ -326,20 +326,40 @@ fn read_scenes(ctx: &Ctx<'_>, v: &toml::Value) -> Result<Vec<String>, SweepError
         .collect()
 }
 
+/// The `[axes]` table in file order. A dotted key (`road.radius = [...]`, which TOML reads as
+/// a nested table) is one axis named `road.radius`: a table without any of the range keys
+/// `start`, `stop`, `step`, `n` is a group of dotted axes.
 fn read_axes(ctx: &Ctx<'_>, v: &toml::Value) -> Result<Vec<AxisSpec>, SweepError> {
     let table = v
         .as_table()
         .ok_or_else(|| ctx.key("axes", "must be a table of axis = values"))?;
-    table
-        .iter()
-        .map(|(k, v)| {
-            Ok(AxisSpec {
-                key: k.clone(),
-                values: read_axis_values(ctx, &format!("axes.{k}"), v)?,
-            })
-        })
-        .collect()
+    let mut axes = Vec::new();
+    read_axis_group(ctx, "", table, &mut axes)?;
+    Ok(axes)
 }
+
+fn read_axis_group(
+    ctx: &Ctx<'_>,
+    prefix: &str,
+    table: &toml::Table,
+    axes: &mut Vec<AxisSpec>,
+) -> Result<(), SweepError> {
+    for (k, v) in table {
+        let key = format!("{prefix}{k}");
+        match v.as_table() {
+            Some(group) if !RANGE_KEYS.iter().any(|r| group.contains_key(*r)) && !group.is_empty() => {
+                read_axis_group(ctx, &format!("{key}."), group, axes)?
+            }
+            _ => axes.push(AxisSpec {
+                values: read_axis_values(ctx, &format!("axes.{key}"), v)?,
+                key,
+            }),
+        }
+    }
+    Ok(())
+}
+
+const RANGE_KEYS: [&str; 4] = ["start", "stop", "step", "n"];
 
 /// One axis: a list of numbers or `{start, stop, step|n}`.
 fn read_axis_values(ctx: &Ctx<'_>, key: &str, v: &toml::Value) -> Result<AxisValues, SweepError> {
@@ -353,7 +373,7 @@ fn read_axis_values(ctx: &Ctx<'_>, key: &str, v: &toml::Value) -> Result<AxisVal
         )),
         toml::Value::Table(t) => {
             for k in t.keys() {
-                if !["start", "stop", "step", "n"].contains(&k.as_str()) {
+                if !RANGE_KEYS.contains(&k.as_str()) {
                     return Err(ctx.key(&format!("{key}.{k}"), "unknown key; accepted: start, stop, step, n"));
                 }
             }
