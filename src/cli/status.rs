@@ -6,12 +6,11 @@
 //! (finalisation or the report failed; the error is recorded, the chunks are kept, and rerunning
 //! the same sweep rebuilds the tables).
 
-use super::sweep::{manifest, write_json, LoadedSweep};
+use super::sweep::{manifest, LoadedSweep};
 use super::{bad, host_name, now_rfc3339, runtime, Failure};
 use anyhow::anyhow;
 use driftsweep::results::integrity::{check_output_paths, RunLock};
-use driftsweep::results::run_dir::{Shard, MANIFEST, OUTPUT_PATHS};
-use serde_json::{json, Value};
+use driftsweep::results::run_dir::{Manifest, RunContext, RunSegment, RunState, Shard, OUTPUT_PATHS};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -37,13 +36,23 @@ pub struct RunStatus<'a> {
     loaded: &'a LoadedSweep,
     shard: Shard,
     threads: usize,
-    path: PathBuf,
-    runs: Vec<Value>,
+    out: PathBuf,
+    runs: Vec<RunSegment>,
     segment_started: String,
     clock: Instant,
     units_at_start: u64,
     last_write: Instant,
-    extra: serde_json::Map<String, Value>,
+    /// Fields the next writes carry (failures, errors, peak memory, error).
+    pub outcome: Outcome,
+}
+
+/// What a finished (or failed) run adds to its manifest.
+#[derive(Default)]
+pub struct Outcome {
+    pub failures: Option<u64>,
+    pub errors: Option<u64>,
+    pub peak_rss_mib: Option<f64>,
+    pub error: Option<String>,
 }
 
 impl<'a> RunStatus<'a> {
@@ -53,21 +62,20 @@ impl<'a> RunStatus<'a> {
         shard: Shard,
         threads: usize,
         out: &Path,
-        previous: Option<&Value>,
+        previous: Option<&Manifest>,
         units_at_start: u64,
     ) -> Self {
-        let runs = previous.map(previous_runs).unwrap_or_default();
         RunStatus {
             loaded,
             shard,
             threads,
-            path: out.join(MANIFEST),
-            runs,
+            out: out.to_path_buf(),
+            runs: previous.map(Manifest::segments).unwrap_or_default(),
             segment_started: now_rfc3339(),
             clock: Instant::now(),
             units_at_start,
             last_write: Instant::now(),
-            extra: serde_json::Map::new(),
+            outcome: Outcome::default(),
         }
     }
 
@@ -76,46 +84,44 @@ impl<'a> RunStatus<'a> {
         self.clock.elapsed().as_secs_f64()
     }
 
-    /// Sets a field that the next writes carry (failures, errors, peak memory).
-    pub fn set(&mut self, key: &str, value: Value) {
-        self.extra.insert(key.to_string(), value);
-    }
-
     /// Writes the manifest with `status` and `units_done`.
-    pub fn write(&mut self, status: &str, units_done: u64) -> Result<(), Failure> {
-        let segment = json!({
-            "started": self.segment_started,
-            "updated": now_rfc3339(),
-            "host": host_name(),
-            "threads": self.threads,
-            "units_run": units_done.saturating_sub(self.units_at_start),
-            "wall_s": self.elapsed_s(),
-        });
+    pub fn write(&mut self, status: RunState, units_done: u64) -> Result<(), Failure> {
+        let (host, now) = (host_name(), now_rfc3339());
         let mut runs = self.runs.clone();
-        runs.push(segment);
-        let started = runs
-            .first()
-            .and_then(|r| r["started"].as_str())
-            .unwrap_or(&self.segment_started)
-            .to_string();
-        let wall_s: f64 = runs.iter().filter_map(|r| r["wall_s"].as_f64()).sum();
-        let mut m = manifest(self.loaded, self.shard, self.threads, &started, status, units_done);
-        m["runs"] = json!(runs);
-        m["wall_s"] = json!(wall_s);
-        if status == "complete" {
-            m["finished"] = json!(now_rfc3339());
+        runs.push(RunSegment {
+            started: self.segment_started.clone(),
+            updated: now.clone(),
+            host: host.clone(),
+            threads: self.threads as u64,
+            units_run: units_done.saturating_sub(self.units_at_start),
+            wall_s: self.elapsed_s(),
+        });
+        let started = runs.first().map_or(self.segment_started.clone(), |r| r.started.clone());
+        let run = RunContext {
+            shard: self.shard,
+            threads: self.threads,
+            host: &host,
+            started: &started,
+            updated: &now,
+        };
+        let mut m = manifest(self.loaded, &run, status, units_done);
+        m.wall_s = Some(runs.iter().map(|r| r.wall_s).sum());
+        m.runs = Some(runs);
+        if status == RunState::Complete {
+            m.finished = Some(now_rfc3339());
         }
-        for (k, v) in &self.extra {
-            m[k.as_str()] = v.clone();
-        }
+        m.failures = self.outcome.failures;
+        m.errors = self.outcome.errors;
+        m.peak_rss_mib = self.outcome.peak_rss_mib;
+        m.error = self.outcome.error.clone();
         self.last_write = Instant::now();
-        write_json(&self.path, &m)
+        m.write(&self.out).map_err(|e| runtime(anyhow!(e)))
     }
 
     /// Writes `running` with the units done so far, at most once per second.
     pub fn progress(&mut self, units_done: u64) -> Result<(), Failure> {
         if self.last_write.elapsed() >= PROGRESS_WRITE_INTERVAL {
-            self.write("running", units_done)?;
+            self.write(RunState::Running, units_done)?;
         }
         Ok(())
     }
@@ -123,28 +129,13 @@ impl<'a> RunStatus<'a> {
     /// Records a failure of finalisation or the report (status `failed`) and returns it.
     pub fn fail(&mut self, units_done: u64, error: Failure) -> Failure {
         let message = error.message();
-        self.set("error", json!(message));
-        match self.write("failed", units_done) {
+        self.outcome.error = Some(message.clone());
+        match self.write(RunState::Failed, units_done) {
             Ok(()) => error,
             Err(write_error) => runtime(anyhow!(
                 "{message}; and the manifest could not record it: {}",
                 write_error.message()
             )),
         }
-    }
-}
-
-/// The run segments of an earlier manifest (one made before segments existed counts as one).
-fn previous_runs(old: &Value) -> Vec<Value> {
-    match old["runs"].as_array() {
-        Some(runs) => runs.clone(),
-        None => vec![json!({
-            "started": old["started"],
-            "updated": old["updated"],
-            "host": old["host"],
-            "threads": old["threads"],
-            "units_run": old["units_done"],
-            "wall_s": old["wall_s"].as_f64().unwrap_or(0.0),
-        })],
     }
 }

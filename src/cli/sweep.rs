@@ -2,16 +2,15 @@
 //! progress, resume, shards and bit-exact replays.
 
 use super::status::{lock_and_check, RunStatus};
-use super::{bad, host_name, now_rfc3339, runtime, write_atomic, Failure};
+use super::{bad, now_rfc3339, runtime, write_atomic, Failure};
 use anyhow::{anyhow, Context};
-use driftsweep::metrics::{episode_metrics, lyapunov};
 use driftsweep::results::run_dir::{
     chunk_count, chunk_rows_path, chunk_units, create_run_dir_guard, episode_row, episode_schema, finalize,
-    read_manifest, remove_chunk, scan_chunks, write_chunk, Shard, MANIFEST,
+    remove_chunk, scan_chunks, write_chunk, Manifest, RunContext, RunState, Shard, MANIFEST,
 };
 use driftsweep::results::table::row_csv;
 use driftsweep::results::{summary_json, trace_csv};
-use driftsweep::sweep::{run_episode, run_units, Sweep, SweepSpec, UnitResult, MAX_UNITS_WITHOUT_FORCE};
+use driftsweep::sweep::{measure_unit, run_units, Sweep, SweepSpec, UnitResult, MAX_UNITS_WITHOUT_FORCE};
 use serde_json::json;
 use std::cell::RefCell;
 use std::io::IsTerminal;
@@ -159,7 +158,7 @@ pub fn load_sweep_spec(spec: &SweepSpec, file_name: &str, base: &Path) -> Result
 }
 
 /// Rebuilds the sweep of a results folder from its manifest (no other file is read).
-fn sweep_from_manifest(dir: &Path) -> Result<(Sweep, serde_json::Value), Failure> {
+fn sweep_from_manifest(dir: &Path) -> Result<(Sweep, Manifest), Failure> {
     driftsweep::results::run_dir::sweep_from_manifest(dir).map_err(|e| bad(anyhow!(e)))
 }
 
@@ -238,55 +237,17 @@ impl Progress {
     }
 }
 
-pub fn manifest(
-    loaded: &LoadedSweep,
-    shard: Shard,
-    threads: usize,
-    started: &str,
-    status: &str,
-    units_done: u64,
-) -> serde_json::Value {
-    let LoadedSweep {
-        sweep,
-        file: sweep_file,
-        text: sweep_text,
-        files,
-    } = loaded;
-    let referenced: serde_json::Map<String, serde_json::Value> =
-        files.iter().map(|(p, t)| (p.clone(), json!(t))).collect();
-    json!({
-        "driftsweep_version": env!("CARGO_PKG_VERSION"),
-        "git_commit": env!("DRIFTSWEEP_GIT_COMMIT"),
-        "sweep_name": sweep.name,
-        "sweep_file": sweep_file,
-        "sweep_hash": sweep.hash,
-        "sweep_text": sweep_text,
-        "referenced_files": referenced,
-        "profile": sweep.profile.to_json(),
-        "scenes": sweep.scenes.iter().map(|s| s.scene.name.clone()).collect::<Vec<_>>(),
-        "axes": sweep.axes.iter().map(|a| json!({"name": a.kind.name(), "unit": a.kind.unit(), "values": a.values})).collect::<Vec<_>>(),
-        "estimator": sweep.estimator.name(),
-        "mode": sweep.mode.name(),
-        "replicates": sweep.replicates,
-        "master_seed": sweep.master_seed,
-        "cells": sweep.cells(),
-        "units_total": sweep.units(),
-        "shard": {"index": shard.index, "count": shard.count},
-        "units_in_shard": shard.units(sweep.units()),
-        "chunk_units": sweep.chunk_units,
-        "threads": threads,
-        "host": host_name(),
-        "started": started,
-        "updated": now_rfc3339(),
-        "status": status,
-        "units_done": units_done,
-        "statistics": {
-            "p_max": sweep.stats.p_max,
-            "confidence": 1.0 - sweep.stats.alpha,
-            "heading_scale_m_per_rad": sweep.stats.lyapunov.heading_scale,
-            "hold_frames": sweep.stats.lyapunov.hold_frames,
-        },
-    })
+/// The manifest of a loaded sweep in `run` at `status`.
+pub fn manifest(loaded: &LoadedSweep, run: &RunContext<'_>, status: RunState, units_done: u64) -> Manifest {
+    Manifest::of_run(
+        &loaded.sweep,
+        &loaded.file,
+        &loaded.text,
+        &loaded.files,
+        run,
+        status,
+        units_done,
+    )
 }
 
 pub fn write_json(path: &Path, v: &serde_json::Value) -> Result<(), Failure> {
@@ -325,7 +286,7 @@ pub fn sweep(args: SweepArgs) -> Result<(), Failure> {
     let units_in_shard = shard.units(sweep.units());
     let done_units: u64 = done.iter().map(|&k| chunk_units(sweep, shard, k).len() as u64).sum();
     let mut status = RunStatus::new(&loaded, shard, threads, &out, previous.as_ref(), done_units);
-    status.write("running", done_units)?;
+    status.write(RunState::Running, done_units)?;
     if !done.is_empty() {
         crate::errln!(
             "resuming {}: {} of {} chunks already done",
@@ -364,24 +325,22 @@ pub fn sweep(args: SweepArgs) -> Result<(), Failure> {
     progress.finish();
     let elapsed = status.elapsed_s();
     if shard.count > 1 {
-        status.write("complete", units_done)?;
+        status.write(RunState::Complete, units_done)?;
         crate::outln!(
             "{}: shard {}/{} done ({} units in {:.1} s). Merge all shards with: driftsweep merge <shard folders> --out results/{}",
             sweep.name, shard.index, shard.count, units_in_shard, elapsed, sweep.name
         );
         return Ok(());
     }
-    status.write("finalizing", units_done)?;
+    status.write(RunState::Finalizing, units_done)?;
     let summary =
         finalize(&out, std::slice::from_ref(&out), sweep).map_err(|e| status.fail(units_done, runtime(anyhow!(e))))?;
-    status.set("failures", json!(summary.failures));
-    status.set("errors", json!(summary.errors));
+    status.outcome.failures = Some(summary.failures);
+    status.outcome.errors = Some(summary.errors);
     let images = write_report(&out).map_err(|e| status.fail(units_done, e))?;
     let peak = super::peak_rss_mib();
-    if let Some(mib) = peak {
-        status.set("peak_rss_mib", json!(mib));
-    }
-    status.write("complete", units_done)?;
+    status.outcome.peak_rss_mib = peak;
+    status.write(RunState::Complete, units_done)?;
     let ran = units_done - done_units;
     let timing = if ran == 0 {
         "no episode needed running".to_string()
@@ -411,39 +370,33 @@ pub fn sweep(args: SweepArgs) -> Result<(), Failure> {
 
 /// The manifest already in `out`, checked: the same sweep and shard, and `--resume` unless the
 /// run there is complete (then its tables and report are rebuilt). None for a new folder.
-fn previous_manifest(
-    out: &Path,
-    sweep: &Sweep,
-    shard: Shard,
-    resume: bool,
-) -> Result<Option<serde_json::Value>, Failure> {
+fn previous_manifest(out: &Path, sweep: &Sweep, shard: Shard, resume: bool) -> Result<Option<Manifest>, Failure> {
     if !out.join(MANIFEST).exists() {
         return Ok(None);
     }
-    let old = read_manifest(out).map_err(|e| bad(anyhow!(e)))?;
-    let same_sweep = old["sweep_hash"].as_str() == Some(sweep.hash.as_str());
-    let same_shard =
-        old["shard"]["index"].as_u64() == Some(shard.index) && old["shard"]["count"].as_u64() == Some(shard.count);
+    let old = Manifest::read(out).map_err(|e| bad(anyhow!(e)))?;
+    let same_sweep = old.is_run_of(sweep);
+    let same_shard = old.is_shard(shard);
     // Rerunning a finished run of the same sweep only rebuilds its tables and report; an
     // unfinished one is continued only when asked (--resume).
-    if same_sweep && same_shard && old["status"] == "complete" && !resume {
+    if same_sweep && same_shard && old.status == RunState::Complete && !resume {
         crate::errln!(
             "{} already holds this sweep, complete: rebuilding its tables and report",
             out.display()
         );
     } else if !resume {
         return Err(bad(anyhow!(
-            "{} already holds a run of `{}` (status {}); pass --resume to continue it, or choose another --out",
+            "{} already holds a run of `{}` (status \"{}\"); pass --resume to continue it, or choose another --out",
             out.display(),
-            old["sweep_name"].as_str().unwrap_or("?"),
-            old["status"]
+            old.sweep_name,
+            old.status.name()
         )));
     }
     if !same_sweep {
         return Err(bad(anyhow!(
             "refusing to resume {}: it was made by a different sweep (hash {} there, {} now: the sweep file, a scene or the profile changed)",
             out.display(),
-            old["sweep_hash"].as_str().unwrap_or("?"),
+            old.sweep_hash,
             sweep.hash
         )));
     }
@@ -451,8 +404,8 @@ fn previous_manifest(
         return Err(bad(anyhow!(
             "refusing to resume {}: it holds shard {}/{}",
             out.display(),
-            old["shard"]["index"],
-            old["shard"]["count"]
+            old.shard.index,
+            old.shard.count
         )));
     }
     Ok(Some(old))
@@ -475,37 +428,37 @@ fn verified_chunks(out: &Path) -> Result<std::collections::BTreeSet<u64>, Failur
 
 pub fn merge(args: MergeArgs) -> Result<(), Failure> {
     let (sweep, first) = sweep_from_manifest(&args.dirs[0])?;
-    let count = first["shard"]["count"].as_u64().unwrap_or(1);
+    let count = first.shard.count.max(1);
     let mut seen = vec![false; count as usize];
     for d in &args.dirs {
-        let m = read_manifest(d).map_err(|e| bad(anyhow!(e)))?;
-        if m["sweep_hash"] != first["sweep_hash"] {
+        let m = Manifest::read(d).map_err(|e| bad(anyhow!(e)))?;
+        if m.sweep_hash != first.sweep_hash {
             return Err(bad(anyhow!(
-                "{} belongs to another sweep (hash {} vs {} in {})",
+                "{} belongs to another sweep (hash \"{}\" vs \"{}\" in {})",
                 d.display(),
-                m["sweep_hash"],
-                first["sweep_hash"],
+                m.sweep_hash,
+                first.sweep_hash,
                 args.dirs[0].display()
             )));
         }
-        if m["shard"]["count"].as_u64() != Some(count) {
+        if m.shard.count != count {
             return Err(bad(anyhow!(
                 "{} is shard {}/{}, the others are of {count}",
                 d.display(),
-                m["shard"]["index"],
-                m["shard"]["count"]
+                m.shard.index,
+                m.shard.count
             )));
         }
-        let i = m["shard"]["index"].as_u64().unwrap_or(u64::MAX) as usize;
+        let i = m.shard.index as usize;
         if i >= seen.len() || seen[i] {
             return Err(bad(anyhow!("{}: shard {i} given twice or out of range", d.display())));
         }
         seen[i] = true;
-        if m["status"] != "complete" {
+        if m.status != RunState::Complete {
             return Err(bad(anyhow!(
-                "{} is not complete (status {}); resume it first",
+                "{} is not complete (status \"{}\"); resume it first",
                 d.display(),
-                m["status"]
+                m.status.name()
             )));
         }
     }
@@ -516,30 +469,30 @@ pub fn merge(args: MergeArgs) -> Result<(), Failure> {
     create_run_dir_guard(&out).map_err(|e| bad(anyhow!(e)))?;
     let _lock = lock_and_check(&out)?;
     let mut m = first.clone();
-    m["shard"] = json!({"index": 0, "count": 1});
-    m["merged_from"] = json!(args.dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>());
-    m["units_done"] = json!(sweep.units());
-    m["updated"] = json!(now_rfc3339());
-    m["status"] = json!("finalizing");
-    let manifest_path = out.join(MANIFEST);
-    write_json(&manifest_path, &m)?;
+    m.shard = Shard::WHOLE.into();
+    m.merged_from = Some(args.dirs.iter().map(|d| d.display().to_string()).collect());
+    m.units_done = sweep.units();
+    m.updated = now_rfc3339();
+    m.status = RunState::Finalizing;
+    let write = |m: &Manifest| m.write(&out).map_err(|e| runtime(anyhow!(e)));
+    write(&m)?;
     let finished = finalize(&out, &args.dirs, &sweep)
         .map_err(|e| runtime(anyhow!(e)))
         .and_then(|summary| write_report(&out).map(|_| summary));
     let summary = match finished {
         Ok(summary) => summary,
         Err(e) => {
-            m["status"] = json!("failed");
-            m["error"] = json!(e.message());
-            write_json(&manifest_path, &m)?;
+            m.status = RunState::Failed;
+            m.error = Some(e.message());
+            write(&m)?;
             return Err(e);
         }
     };
-    m["status"] = json!("complete");
-    m["failures"] = json!(summary.failures);
-    m["errors"] = json!(summary.errors);
-    m["finished"] = json!(now_rfc3339());
-    write_json(&manifest_path, &m)?;
+    m.status = RunState::Complete;
+    m.failures = Some(summary.failures);
+    m.errors = Some(summary.errors);
+    m.finished = Some(now_rfc3339());
+    write(&m)?;
     crate::outln!(
         "{}: merged {} shards: {} units in {} cells, {} failures, {} errors. Wrote {}/episodes.{{csv,parquet}}, cells.{{csv,parquet}}.",
         sweep.name,
@@ -567,28 +520,15 @@ pub fn replay(args: ReplayArgs) -> Result<(), Failure> {
     let params = sweep.cell(cell);
     let scene = &sweep.scenes[params.scene].scene;
     let road = sweep.road(params.scene);
-    let started = Instant::now();
-    let ep = run_episode(&sweep, args.unit, args.render).map_err(|e| runtime(anyhow!("unit {}: {e}", args.unit)))?;
-    let wall_ms = started.elapsed().as_secs_f64() * 1e3;
-    let metrics = episode_metrics(&ep, scene.lane_width, road.left_edge_offset_m, road.lanes.len());
-    let lyap = lyapunov(
-        &ep,
-        road,
-        scene.stop_target,
-        sweep.mode == driftsweep::episode::PlanningMode::Local,
-        &sweep.stats.lyapunov,
-    );
-    let result = UnitResult {
-        unit: args.unit,
-        cell,
-        replicate,
-        scene: params.scene,
-        metrics: metrics.clone(),
-        lyapunov: lyap,
-        error: ep.error.clone(),
-        wall_ms,
-        episode: None,
+    let (result, episode) = measure_unit(&sweep, args.unit, args.render);
+    let ep = match episode {
+        Some(ep) => ep,
+        None => {
+            let message = result.error.unwrap_or_default();
+            return Err(runtime(anyhow!("unit {}: {message}", args.unit)));
+        }
     };
+    let metrics = &result.metrics;
     let row = row_csv(&episode_row(&sweep, &result));
     let schema = episode_schema(&sweep);
     write_atomic(&args.out.join("trace.csv"), trace_csv(&ep).as_bytes()).map_err(Failure::Runtime)?;
@@ -603,7 +543,7 @@ pub fn replay(args: ReplayArgs) -> Result<(), Failure> {
         "axes": sweep.axes.iter().zip(&params.values).map(|(a, v)| json!({"name": a.kind.name(), "value": v})).collect::<Vec<_>>(),
         "master_seed": sweep.master_seed,
     });
-    write_json(&args.out.join("summary.json"), &summary_json(&ep, &metrics, settings))?;
+    write_json(&args.out.join("summary.json"), &summary_json(&ep, metrics, settings))?;
     let stored = driftsweep::results::run_dir::episode_line(&args.dir, args.unit)
         .ok()
         .flatten();

@@ -5,7 +5,7 @@
 use super::sweep::{write_json, LoadedSweep};
 use super::{bad, runtime, Failure};
 use anyhow::{anyhow, Context};
-use driftsweep::results::run_dir::{create_run_dir_guard, MANIFEST};
+use driftsweep::results::run_dir::{create_run_dir_guard, RunContext, RunState, Shard};
 use driftsweep::sweep::{run_units, AxisKind, AxisSpec, AxisValues, SweepSpec};
 use driftsweep::validation::{self, Overrides, PointStatus, Spec, SpecMode, Validation, Verdict};
 use serde_json::json;
@@ -180,15 +180,16 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
     let loaded = load_point(&spec, &spec.scenes[worst.scene], &values, unit + 1)?;
     let dir = out.join("worst");
     create_run_dir_guard(&dir).map_err(|e| runtime(anyhow!(e)))?;
-    let m = super::sweep::manifest(
-        &loaded,
-        driftsweep::results::run_dir::Shard::WHOLE,
-        pool.current_num_threads(),
-        &super::now_rfc3339(),
-        "validate",
-        0,
-    );
-    write_json(&dir.join(MANIFEST), &m)?;
+    let (host, now) = (super::host_name(), super::now_rfc3339());
+    let run = RunContext {
+        shard: Shard::WHOLE,
+        threads: pool.current_num_threads(),
+        host: &host,
+        started: &now,
+        updated: &now,
+    };
+    let m = super::sweep::manifest(&loaded, &run, RunState::Validate, 0);
+    m.write(&dir).map_err(|e| runtime(anyhow!(e)))?;
     let replay = format!(
         "driftsweep replay {} --unit {unit} --render --out {}",
         dir.display(),

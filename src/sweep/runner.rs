@@ -51,14 +51,17 @@ pub fn run_episode(sweep: &Sweep, unit: u64, collect_candidates: bool) -> Result
     }
 }
 
-/// Runs and measures one unit. An error or panic becomes a row with outcome `error`.
-pub fn run_unit(sweep: &Sweep, unit: u64) -> UnitResult {
+/// Runs and measures one unit: the episode, its metrics and Lyapunov quantities, as the row of
+/// `episodes.csv` records them. The one measurement of a unit, shared by the sweep runner
+/// ([`run_unit`]) and `replay`. An error or panic becomes a result with outcome `error` and no
+/// episode; otherwise the episode is handed back (the result's `episode` is left `None`).
+pub fn measure_unit(sweep: &Sweep, unit: u64, collect_candidates: bool) -> (UnitResult, Option<Episode>) {
     let started = Instant::now();
     let (cell, replicate) = sweep.unit(unit);
     let scene_index = sweep.cell(cell).scene;
     let road = sweep.road(scene_index);
     let scene = &sweep.scenes[scene_index].scene;
-    let outcome = run_episode(sweep, unit, false);
+    let outcome = run_episode(sweep, unit, collect_candidates);
     let measured = outcome.and_then(|ep| {
         catch_unwind(AssertUnwindSafe(|| {
             let m = episode_metrics(&ep, scene.lane_width, road.left_edge_offset_m, road.lanes.len());
@@ -74,33 +77,32 @@ pub fn run_unit(sweep: &Sweep, unit: u64) -> UnitResult {
         .map_err(|_| "panic while computing metrics".to_string())
     });
     let wall_ms = started.elapsed().as_secs_f64() * 1e3;
+    let result = |metrics, lyapunov, error| UnitResult {
+        unit,
+        cell,
+        replicate,
+        scene: scene_index,
+        metrics,
+        lyapunov,
+        error,
+        wall_ms,
+        episode: None,
+    };
     match measured {
-        Ok((ep, metrics, lyapunov)) => {
-            let keep = metrics.outcome.is_failure() && replicate < sweep.trace_failures_below_replicate;
-            UnitResult {
-                unit,
-                cell,
-                replicate,
-                scene: scene_index,
-                metrics,
-                lyapunov,
-                error: ep.error.clone(),
-                wall_ms,
-                episode: keep.then_some(ep),
-            }
-        }
-        Err(message) => UnitResult {
-            unit,
-            cell,
-            replicate,
-            scene: scene_index,
-            metrics: EpisodeMetrics::error(),
-            lyapunov: Lyapunov::empty(),
-            error: Some(message),
-            wall_ms,
-            episode: None,
-        },
+        Ok((ep, metrics, lyapunov)) => (result(metrics, lyapunov, ep.error.clone()), Some(ep)),
+        Err(message) => (result(EpisodeMetrics::error(), Lyapunov::empty(), Some(message)), None),
     }
+}
+
+/// Runs and measures one unit of a sweep run, keeping the episode of a failure whose replicate
+/// is below the sweep's `trace_failures_below_replicate`.
+pub fn run_unit(sweep: &Sweep, unit: u64) -> UnitResult {
+    let (mut result, episode) = measure_unit(sweep, unit, false);
+    let keep = result.metrics.outcome.is_failure() && result.replicate < sweep.trace_failures_below_replicate;
+    if keep {
+        result.episode = episode;
+    }
+    result
 }
 
 /// Runs a batch of units in parallel on `pool`; results come back in the order of `units`.

@@ -218,13 +218,6 @@ pub fn create_writable_dir(dir: &Path) -> Result<(), String> {
     Ok(())
 }
 
-/// Reads a run folder's manifest.
-pub fn read_manifest(dir: &Path) -> Result<serde_json::Value, String> {
-    let path = dir.join(MANIFEST);
-    let text = io(fs::read_to_string(&path), || format!("reading {}", path.display()))?;
-    serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -8,20 +8,24 @@
 //! `chunks/chunk-NNNNNN.sum` (their checksum, written last), `traces/unit-N.csv`, and
 //! after finalisation `episodes.{csv,parquet}`, `cells.{csv,parquet}`, `timings.csv`.
 //!
-//! Files: [`chunks`] (layout, shards, chunk files and their checksums, folders, the manifest's
-//! text), [`schema`] (the columns and rows of `episodes.csv` and `cells.csv`), [`finalize`]
+//! Files: [`chunks`] (layout, shards, chunk files and their checksums, folders), [`manifest`]
+//! (the typed manifest, written and read there only), [`schema`] (the columns and rows of `episodes.csv` and `cells.csv`), [`finalize`]
 //! (streaming the chunks into the final tables), [`readers`] (reading finalised folders back).
 
 mod chunks;
 mod finalize;
+mod manifest;
 mod readers;
 mod schema;
 
 pub use chunks::{
-    chunk_count, chunk_rows_path, chunk_units, create_run_dir_guard, create_writable_dir, read_manifest, remove_chunk,
-    scan_chunks, write_atomic, write_chunk, ChunkScan, Shard, CHUNK_DIR, MANIFEST, OUTPUT_PATHS, TRACE_DIR,
+    chunk_count, chunk_rows_path, chunk_units, create_run_dir_guard, create_writable_dir, remove_chunk, scan_chunks,
+    write_atomic, write_chunk, ChunkScan, Shard, CHUNK_DIR, MANIFEST, OUTPUT_PATHS, TRACE_DIR,
 };
 pub use finalize::{finalize, FinalSummary};
+pub use manifest::{
+    read_manifest, Manifest, ManifestAxis, ManifestShard, ManifestStatistics, RunContext, RunSegment, RunState,
+};
 pub use readers::{episode_line, read_cells, sweep_from_manifest, TableData};
 pub use schema::{cells_row, cells_schema, episode_row, episode_schema};
 

@@ -1,7 +1,8 @@
 //! Reading finalised run folders back: one episode row, the sweep from the manifest, tables.
 
-use super::chunks::{read_manifest, MANIFEST};
+use super::chunks::MANIFEST;
 use super::io;
+use super::manifest::Manifest;
 use super::schema::cells_schema;
 use crate::results::table::{Schema, Value};
 use crate::sweep::Sweep;
@@ -25,31 +26,21 @@ pub fn episode_line(dir: &Path, unit: u64) -> Result<Option<String>, String> {
 
 /// Rebuilds the sweep of a results folder from its manifest alone (the sweep text and every
 /// file it referenced are recorded there), and checks that it reproduces the recorded hash.
-pub fn sweep_from_manifest(dir: &Path) -> Result<(Sweep, serde_json::Value), String> {
-    let m = read_manifest(dir)?;
-    let field = |k: &str| {
-        m[k].as_str()
-            .map(str::to_string)
-            .ok_or_else(|| format!("{}: field `{k}` missing", dir.join(MANIFEST).display()))
-    };
-    let text = field("sweep_text")?;
-    let file = field("sweep_file")?;
-    let files: std::collections::BTreeMap<String, String> = m["referenced_files"]
-        .as_object()
-        .map(|o| {
-            o.iter()
-                .filter_map(|(k, v)| v.as_str().map(|t| (k.clone(), t.to_string())))
-                .collect()
-        })
-        .unwrap_or_default();
+pub fn sweep_from_manifest(dir: &Path) -> Result<(Sweep, Manifest), String> {
+    let m = Manifest::read(dir)?;
+    for (key, value) in [("sweep_text", &m.sweep_text), ("sweep_file", &m.sweep_file)] {
+        if value.is_empty() {
+            return Err(format!("{}: field `{key}` missing", dir.join(MANIFEST).display()));
+        }
+    }
     let resolver = |p: &str| {
-        files
+        m.referenced_files
             .get(p)
             .cloned()
             .ok_or_else(|| format!("{p} is not recorded in the manifest"))
     };
-    let sweep = Sweep::from_toml(&text, &file, &resolver).map_err(|e| e.to_string())?;
-    if m["sweep_hash"].as_str() != Some(sweep.hash.as_str()) {
+    let sweep = Sweep::from_toml(&m.sweep_text, &m.sweep_file, &resolver).map_err(|e| e.to_string())?;
+    if !m.is_run_of(&sweep) {
         return Err(format!(
             "{}: the recorded sweep does not reproduce its hash",
             dir.display()
