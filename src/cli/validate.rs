@@ -432,64 +432,12 @@ pub struct LimitArgs {
 /// p_max/2 against 2·p_max on batches of episodes, run by the sweep runner with its seeding.
 pub fn limit(args: LimitArgs) -> Result<(), Failure> {
     use driftsweep::stats::{bisect_limit, Sprt, SprtDecision};
-    AxisKind::ALL
-        .into_iter()
-        .find(|a| a.name() == args.axis)
-        .ok_or_else(|| {
-            bad(anyhow!(
-                "--axis: unknown `{}`; accepted: {}",
-                args.axis,
-                AxisKind::ALL.map(|a| a.name()).join(", ")
-            ))
-        })?;
-    // Every flag is range-checked before any work, naming the flag and its range.
-    let open_unit = |flag: &str, x: f64, hi: f64| -> Result<f64, Failure> {
-        if x.is_finite() && x > 0.0 && x < hi {
-            Ok(x)
-        } else {
-            Err(bad(anyhow!("--{flag}: must be a number in (0, {hi}), got {x}")))
-        }
-    };
-    open_unit("p-max", args.p_max, 0.5)?;
-    open_unit("alpha", args.alpha, 0.5)?;
-    super::check_flag("lo", args.lo, -50.0, 50.0, "(the axis unit)")?;
-    super::check_flag("hi", args.hi, -50.0, 50.0, "(the axis unit)")?;
-    if args.lo >= args.hi {
-        return Err(bad(anyhow!("--lo must be below --hi, got [{}, {}]", args.lo, args.hi)));
-    }
-    if !(args.tolerance.is_finite() && args.tolerance > 0.0 && args.tolerance <= args.hi - args.lo) {
-        return Err(bad(anyhow!(
-            "--tolerance: must be in (0, hi - lo] = (0, {}], got {}",
-            args.hi - args.lo,
-            args.tolerance
-        )));
-    }
-    let int_flag = |flag: &str, x: u64, lo: u64, hi: u64| -> Result<u64, Failure> {
-        if (lo..=hi).contains(&x) {
-            Ok(x)
-        } else {
-            Err(bad(anyhow!("--{flag}: must be an integer in [{lo}, {hi}], got {x}")))
-        }
-    };
-    int_flag("batch", args.batch, 1, 100_000)?;
-    int_flag("max-episodes", args.max_episodes, 1, 1_000_000)?;
+    check_limit_flags(&args)?;
     let pool = super::pool(args.threads)?;
     let scene_abs = std::fs::canonicalize(&args.scene)
         .with_context(|| format!("reading scene file {}", args.scene.display()))
         .map_err(bad)?;
-    let mut fixed = Vec::new();
-    for f in &args.fixed {
-        let (k, v) = f
-            .split_once('=')
-            .ok_or_else(|| bad(anyhow!("--fixed: expected AXIS=VALUE, got `{f}`")))?;
-        let v: f64 = v
-            .parse()
-            .map_err(|_| bad(anyhow!("--fixed {k}: `{v}` is not a number")))?;
-        fixed.push(AxisSpec {
-            key: k.to_string(),
-            values: AxisValues::List(vec![v]),
-        });
-    }
+    let fixed = fixed_axes(&args.fixed)?;
     let profile = if driftsweep::profile::Profile::preset(&args.profile).is_some() {
         args.profile.clone()
     } else {
@@ -504,21 +452,7 @@ pub fn limit(args: LimitArgs) -> Result<(), Failure> {
         .unwrap_or_default();
     let mut failure: Option<Failure> = None;
     let mut decide = |v: f64| -> (Option<SprtDecision>, u64) {
-        let mut axes = vec![AxisSpec {
-            key: args.axis.clone(),
-            values: AxisValues::List(vec![v]),
-        }];
-        axes.extend(fixed.iter().cloned());
-        let point = SweepSpec {
-            name: "limit".to_string(),
-            scenes: vec![scene_abs.display().to_string()],
-            profile: Some(profile.clone()),
-            estimator: Some(args.estimator.clone()),
-            replicates: args.max_episodes,
-            master_seed: Some(args.seed),
-            axes,
-            ..SweepSpec::default()
-        };
+        let point = limit_point(&args, &scene_abs.display().to_string(), &profile, &fixed, v);
         let loaded = match super::sweep::load_sweep_spec(&point, "limit", Path::new("/")) {
             Ok(l) => l,
             Err(e) => {
@@ -575,4 +509,86 @@ pub fn limit(args: LimitArgs) -> Result<(), Failure> {
         out.join("limit.json").display()
     );
     Ok(())
+}
+
+/// Every flag of `limit` range-checked before any work, naming the flag and its range.
+fn check_limit_flags(args: &LimitArgs) -> Result<(), Failure> {
+    AxisKind::ALL
+        .into_iter()
+        .find(|a| a.name() == args.axis)
+        .ok_or_else(|| {
+            bad(anyhow!(
+                "--axis: unknown `{}`; accepted: {}",
+                args.axis,
+                AxisKind::ALL.map(|a| a.name()).join(", ")
+            ))
+        })?;
+    let open_unit = |flag: &str, x: f64, hi: f64| -> Result<f64, Failure> {
+        if x.is_finite() && x > 0.0 && x < hi {
+            Ok(x)
+        } else {
+            Err(bad(anyhow!("--{flag}: must be a number in (0, {hi}), got {x}")))
+        }
+    };
+    open_unit("p-max", args.p_max, 0.5)?;
+    open_unit("alpha", args.alpha, 0.5)?;
+    super::check_flag("lo", args.lo, -50.0, 50.0, "(the axis unit)")?;
+    super::check_flag("hi", args.hi, -50.0, 50.0, "(the axis unit)")?;
+    if args.lo >= args.hi {
+        return Err(bad(anyhow!("--lo must be below --hi, got [{}, {}]", args.lo, args.hi)));
+    }
+    if !(args.tolerance.is_finite() && args.tolerance > 0.0 && args.tolerance <= args.hi - args.lo) {
+        return Err(bad(anyhow!(
+            "--tolerance: must be in (0, hi - lo] = (0, {}], got {}",
+            args.hi - args.lo,
+            args.tolerance
+        )));
+    }
+    let int_flag = |flag: &str, x: u64, lo: u64, hi: u64| -> Result<u64, Failure> {
+        if (lo..=hi).contains(&x) {
+            Ok(x)
+        } else {
+            Err(bad(anyhow!("--{flag}: must be an integer in [{lo}, {hi}], got {x}")))
+        }
+    };
+    int_flag("batch", args.batch, 1, 100_000)?;
+    int_flag("max-episodes", args.max_episodes, 1, 1_000_000)?;
+    Ok(())
+}
+
+/// `--fixed AXIS=VALUE` flags as one-value axes.
+fn fixed_axes(flags: &[String]) -> Result<Vec<AxisSpec>, Failure> {
+    let mut fixed = Vec::new();
+    for f in flags {
+        let (k, v) = f
+            .split_once('=')
+            .ok_or_else(|| bad(anyhow!("--fixed: expected AXIS=VALUE, got `{f}`")))?;
+        let v: f64 = v
+            .parse()
+            .map_err(|_| bad(anyhow!("--fixed {k}: `{v}` is not a number")))?;
+        fixed.push(AxisSpec {
+            key: k.to_string(),
+            values: AxisValues::List(vec![v]),
+        });
+    }
+    Ok(fixed)
+}
+
+/// The sweep of one decision of the limit search: `--max-episodes` replicates at `axis = v`.
+fn limit_point(args: &LimitArgs, scene: &str, profile: &str, fixed: &[AxisSpec], v: f64) -> SweepSpec {
+    let mut axes = vec![AxisSpec {
+        key: args.axis.clone(),
+        values: AxisValues::List(vec![v]),
+    }];
+    axes.extend(fixed.iter().cloned());
+    SweepSpec {
+        name: "limit".to_string(),
+        scenes: vec![scene.to_string()],
+        profile: Some(profile.to_string()),
+        estimator: Some(args.estimator.clone()),
+        replicates: args.max_episodes,
+        master_seed: Some(args.seed),
+        axes,
+        ..SweepSpec::default()
+    }
 }

@@ -137,13 +137,10 @@ pub fn value_label(kind: AxisKind, v: f64) -> String {
     }
 }
 
-/// The cell index of scene `scene` with axis value indices `idx` (mixed radix, last axis fastest).
+/// The row of scene `scene` with axis value indices `idx` in `cells.csv` (one row per cell, in
+/// cell order; the numbering is [`Sweep::cell_number`]'s).
 pub fn cell_index(sweep: &Sweep, scene: usize, idx: &[usize]) -> usize {
-    sweep
-        .axes
-        .iter()
-        .zip(idx)
-        .fold(scene, |c, (a, &i)| c * a.values.len() + i)
+    sweep.cell_number(scene, idx) as usize
 }
 
 /// Axis pairs drawn as heatmaps: every pair of axes with at least two values each.

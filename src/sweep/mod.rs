@@ -325,23 +325,39 @@ impl Sweep {
         self.cells().saturating_mul(self.replicates)
     }
 
-    /// The cell's scene index and axis values (scene outermost, then axes in file order, the last
-    /// axis varying fastest).
-    pub fn cell(&self, cell: u64) -> CellParams {
+    /// The cell numbering, decoded: the cell's scene and the index of its value on each axis
+    /// (mixed radix: scene outermost, then the axes in file order, the last axis fastest).
+    pub fn cell_indices(&self, cell: u64) -> (usize, Vec<usize>) {
         let mut rest = cell;
-        let mut values = vec![0.0; self.axes.len()];
+        let mut idx = vec![0; self.axes.len()];
         for (i, axis) in self.axes.iter().enumerate().rev() {
             let n = axis.values.len() as u64;
-            values[i] = axis.values[(rest % n) as usize];
+            idx[i] = (rest % n) as usize;
             rest /= n;
         }
+        (rest as usize, idx)
+    }
+
+    /// The cell numbering, encoded: the cell of `scene` with axis value indices `idx` (the
+    /// inverse of [`Sweep::cell_indices`]).
+    pub fn cell_number(&self, scene: usize, idx: &[usize]) -> u64 {
+        self.axes
+            .iter()
+            .zip(idx)
+            .fold(scene as u64, |c, (a, &i)| c * a.values.len() as u64 + i as u64)
+    }
+
+    /// The cell's scene index, axis values and sensor model.
+    pub fn cell(&self, cell: u64) -> CellParams {
+        let (scene, idx) = self.cell_indices(cell);
+        let values: Vec<f64> = self.axes.iter().zip(&idx).map(|(a, &i)| a.values[i]).collect();
         let mut sensors = SensorModel::default();
         for (axis, &v) in self.axes.iter().zip(&values) {
             axis.kind.apply(&mut sensors, v);
         }
         CellParams {
             cell,
-            scene: rest as usize,
+            scene,
             values,
             sensors,
         }
@@ -515,6 +531,16 @@ speed_offset = [-1.0, -0.1]
             e.contains("`axes.road.radius_m`: unknown axis; accepted: speed_offset"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn the_cell_numbering_encodes_and_decodes_in_one_place() {
+        let s = Sweep::from_toml(BASE, "t.toml", &resolver).expect("valid");
+        for cell in 0..s.cells() {
+            let (scene, idx) = s.cell_indices(cell);
+            assert_eq!(s.cell_number(scene, &idx), cell);
+        }
+        assert_eq!(s.cell_indices(5), (0, vec![2, 1]));
     }
 
     #[test]
