@@ -492,6 +492,11 @@ impl<'a> Context<'a> {
         let truth = state.truth;
         let mut plans: Vec<LanePlan> = Vec::with_capacity(road.lanes.len());
         local_splines.clear();
+        if let Some(goal_s) = self.scene.goal_s {
+            if road.reference_frenet(truth.pose.x, truth.pose.y).0 >= goal_s {
+                return Ok(None);
+            }
+        }
         for (li, lane) in road.lanes.iter().enumerate() {
             if let Some(last) = lane.waypoints_world.last() {
                 if (truth.pose.x - last[0]).hypot(truth.pose.y - last[1]) < GOAL_RADIUS_M {
@@ -647,8 +652,17 @@ impl<'a> Context<'a> {
     fn execute(&self, state: &mut LoopState, s_next: CartesianState, lane_id: usize) {
         let dt = self.profile.hyper.dt;
         state.t += dt;
+        let membership = self.profile.switches.lane_membership;
         for ob in state.obstacles.iter_mut() {
             ob.advance();
+            // A car that changes lane (a scenario cut-in) is perceived in the lanes it now
+            // occupies; published obstacles keep their start-up lanes (planner-spec 2.8).
+            if ob.lateral.is_some() && ob.active && ob.pose.is_finite() {
+                let lanes = self.road.lanes_containing(ob.pose.x, ob.pose.y, membership);
+                if !lanes.is_empty() {
+                    ob.lane_ids = lanes;
+                }
+            }
         }
         let truth = state.truth;
         let (true_change, next_truth) = match self.config.mode {

@@ -15,6 +15,7 @@ pub mod render;
 pub mod report;
 pub mod results;
 pub mod road;
+pub mod scenario;
 pub mod scene;
 pub mod sensors;
 pub mod stats;

@@ -7,7 +7,8 @@
 
 use crate::geometry::{BoxShape, BoxSize, OrientedBox, Pose2, EGO_SIZE};
 use crate::road::{
-    pose_at, to_cartesian, to_frenet, CartesianState, FrenetState, Point, Projection, Road, RoadEnd, StopTarget, Twist,
+    pose_at, to_cartesian, to_frenet, CartesianState, FrenetState, Point, Projection, Road, RoadEnd, Spline2d,
+    StopTarget, Twist,
 };
 
 /// Errors in a scene file. Every variant names the file and the field.
@@ -23,16 +24,18 @@ pub enum SceneError {
     },
 }
 
-mod file {
-    use serde::Deserialize;
+/// The scene file as written (serde). Scenario families build one of these and validate it
+/// through [`Scene::from_file`], so a generated scene and its `scene.json` are the same thing.
+pub mod file {
+    use serde::{Deserialize, Serialize};
 
-    #[derive(Debug, Deserialize)]
+    #[derive(Debug, Clone, Deserialize, Serialize)]
     #[serde(deny_unknown_fields)]
     pub struct SceneFile {
-        #[serde(default)]
+        #[serde(default, skip_serializing_if = "Option::is_none")]
         pub name: Option<String>,
         /// Unused by the published code; accepted for compatibility.
-        #[serde(default)]
+        #[serde(default, skip_serializing_if = "Option::is_none")]
         pub s0: Option<f64>,
         pub target_speed: f64,
         pub wp: Vec<[f64; 2]>,
@@ -42,26 +45,44 @@ mod file {
         pub obs: Vec<ObstacleFile>,
         pub pose: [f64; 3],
         pub vel: [f64; 3],
-        #[serde(default)]
+        #[serde(default, skip_serializing_if = "Option::is_none")]
         pub stop_target: Option<StopTargetFile>,
+        /// driftsweep extension: the goal is reached once the ego's rear centre passes this arc
+        /// length of the reference line [m] (generated roads run on beyond it).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        pub goal_s: Option<f64>,
     }
 
-    #[derive(Debug, Deserialize)]
+    #[derive(Debug, Clone, Deserialize, Serialize)]
     #[serde(deny_unknown_fields)]
     pub struct ObstacleFile {
-        #[serde(default)]
+        #[serde(default, skip_serializing_if = "Option::is_none")]
         pub pose_coord: Option<String>,
         pub pose: [f64; 3],
         pub length: f64,
         pub width: f64,
         pub speed_profile: Vec<[f64; 2]>,
+        /// driftsweep extension: a lane change (cut-in) of the obstacle.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        pub lateral: Option<LateralFile>,
     }
 
-    #[derive(Debug, Deserialize)]
+    #[derive(Debug, Clone, Deserialize, Serialize)]
     #[serde(deny_unknown_fields)]
     pub struct StopTargetFile {
         pub lane: i64,
         pub s: f64,
+    }
+
+    #[derive(Debug, Clone, Deserialize, Serialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct LateralFile {
+        /// Absolute time at which the lateral move starts [s].
+        pub start_time: f64,
+        /// Duration of the move [s].
+        pub duration: f64,
+        /// Lateral displacement at the end of the move [m], left positive.
+        pub offset: f64,
     }
 }
 
@@ -123,6 +144,38 @@ pub struct ObstacleSpec {
     pub yaw_f_rad: f64,
     pub size: BoxSize,
     pub speed: SpeedTable,
+    /// A lateral move (cut-in); None for every published scene.
+    pub lateral: Option<LateralMove>,
+}
+
+/// A lateral move of an obstacle relative to its lane: the offset grows from 0 to `offset_m`
+/// between `start_s` and `start_s + duration_s` along a half cosine (zero lateral speed at both
+/// ends), while the obstacle keeps its speed table along the lane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LateralMove {
+    /// Absolute start time [s].
+    pub start_s: f64,
+    /// Duration [s] (> 0).
+    pub duration_s: f64,
+    /// Final lateral displacement [m], left positive.
+    pub offset_m: f64,
+}
+
+impl LateralMove {
+    /// Lateral displacement reached at absolute time `t_s` [m].
+    pub fn offset_at(&self, t_s: f64) -> f64 {
+        let u = ((t_s - self.start_s) / self.duration_s).clamp(0.0, 1.0);
+        self.offset_m * 0.5 * (1.0 - (std::f64::consts::PI * u).cos())
+    }
+
+    /// Lateral speed at absolute time `t_s` [m/s].
+    pub fn rate_at(&self, t_s: f64) -> f64 {
+        let u = (t_s - self.start_s) / self.duration_s;
+        if !(0.0..=1.0).contains(&u) {
+            return 0.0;
+        }
+        self.offset_m * 0.5 * std::f64::consts::PI / self.duration_s * (std::f64::consts::PI * u).sin()
+    }
 }
 
 /// A validated scene.
@@ -143,6 +196,9 @@ pub struct Scene {
     /// Ego start twist (body frame).
     pub ego_twist: Twist,
     pub stop_target: Option<StopTarget>,
+    /// Arc length of the reference line past which the goal is reached [m]; None = the
+    /// published goal test only (within 10 m of a lane's last waypoint).
+    pub goal_s: Option<f64>,
 }
 
 /// Largest number of lanes on either side accepted in a scene file.
@@ -275,6 +331,11 @@ impl Scene {
             file: file.to_string(),
             message: e.to_string(),
         })?;
+        Scene::from_file(&raw, file)
+    }
+
+    /// Validates a parsed scene file. `file` names the source in messages.
+    pub fn from_file(raw: &file::SceneFile, file: &str) -> Result<Scene, SceneError> {
         let err = |field: &str, problem: String| SceneError::Field {
             file: file.to_string(),
             field: field.to_string(),
@@ -404,7 +465,33 @@ impl Scene {
                     ));
                 }
             }
+            let lateral = match &o.lateral {
+                None => None,
+                Some(l) => {
+                    let start_s = finite(&f("lateral.start_time"), l.start_time)?;
+                    let duration_s = finite(&f("lateral.duration"), l.duration)?;
+                    let offset_m = within(&f("lateral.offset"), l.offset, MAX_LATERAL_M, "m")?;
+                    if !(0.0..=1000.0).contains(&start_s) {
+                        return Err(err(
+                            &f("lateral.start_time"),
+                            format!("must be in [0, 1000] s, got {start_s}"),
+                        ));
+                    }
+                    if !(duration_s > 0.0 && duration_s <= 100.0) {
+                        return Err(err(
+                            &f("lateral.duration"),
+                            format!("must be in (0, 100] s, got {duration_s}"),
+                        ));
+                    }
+                    Some(LateralMove {
+                        start_s,
+                        duration_s,
+                        offset_m,
+                    })
+                }
+            };
             obstacles.push(ObstacleSpec {
+                lateral,
                 s_m: o.pose[0],
                 d_m: o.pose[1],
                 yaw_f_rad: o.pose[2],
@@ -427,7 +514,7 @@ impl Scene {
                 format!("start speed must be in [0, 60] m/s, got {}", raw.vel[0]),
             ));
         }
-        let stop_target = match raw.stop_target {
+        let stop_target = match &raw.stop_target {
             None => None,
             Some(t) => {
                 if !(0..n_lanes as i64).contains(&t.lane) {
@@ -449,8 +536,22 @@ impl Scene {
                 })
             }
         };
+        let goal_s = match raw.goal_s {
+            None => None,
+            Some(g) => {
+                let g = finite("goal_s", g)?;
+                if !(g > 0.0 && g < road_length_m) {
+                    return Err(err(
+                        "goal_s",
+                        format!("must be on the road, in (0, {road_length_m:.3}) m (the length of its reference line), got {g}"),
+                    ));
+                }
+                Some(g)
+            }
+        };
         Ok(Scene {
-            name: raw.name.unwrap_or_else(|| file_stem(file)),
+            goal_s,
+            name: raw.name.clone().unwrap_or_else(|| file_stem(file)),
             target_speed,
             waypoints: raw.wp.clone(),
             lane_width,
@@ -524,6 +625,8 @@ pub struct Obstacle {
     pub predicted_boxes: Vec<OrientedBox>,
     /// False once removed past the road end.
     pub active: bool,
+    /// A lateral move (cut-in) along its lane; None for every published scene.
+    pub lateral: Option<LateralMove>,
 }
 
 impl Obstacle {
@@ -548,6 +651,7 @@ impl Obstacle {
             predicted: vec![c.pose],
             predicted_boxes: vec![OrientedBox::from_rear_pose(&c.pose, spec.size, clearance)],
             active: true,
+            lateral: spec.lateral,
         }
     }
 
@@ -555,11 +659,10 @@ impl Obstacle {
     /// own lane (planner-spec 5.4).
     pub fn predict(&mut self, road: &Road, t_now_s: f64, settings: &PredictionSettings) {
         let PredictionSettings {
-            dt_s,
             steps,
             projection,
-            road_end,
             snap_pose,
+            ..
         } = *settings;
         if !self.active {
             return;
@@ -587,6 +690,23 @@ impl Obstacle {
             ..Default::default()
         };
         let mut f = to_frenet(spline, &start, projection);
+        if let Some(lateral) = self.lateral {
+            self.predict_lateral(spline, &f, lateral, t_now_s, settings);
+        } else {
+            self.predict_along(spline, &mut f, t_now_s, settings);
+        }
+        match self.predicted.first() {
+            None => self.active = false,
+            Some(p0) if snap_pose => self.pose = *p0,
+            Some(_) => {}
+        }
+    }
+
+    /// The published prediction: constant Frenet heading, the speed table along it.
+    fn predict_along(&mut self, spline: &Spline2d, f: &mut FrenetState, t_now_s: f64, settings: &PredictionSettings) {
+        let PredictionSettings {
+            dt_s, steps, road_end, ..
+        } = *settings;
         let (s_end, yaw_f) = (spline.s_end(), f.yaw_f);
         let (sin_f, cos_f) = yaw_f.sin_cos();
         let shape = BoxShape::new(self.size, self.clearance);
@@ -603,10 +723,39 @@ impl Obstacle {
             self.predicted.push(p);
             self.predicted_boxes.push(shape.place(&p));
         }
-        match self.predicted.first() {
-            None => self.active = false,
-            Some(p0) if snap_pose => self.pose = *p0,
-            Some(_) => {}
+    }
+
+    /// A lateral move: the speed table along the lane, the offset of the move across it, the
+    /// heading of the resulting velocity (a driftsweep scenario behaviour; no published scene
+    /// has one).
+    fn predict_lateral(
+        &mut self,
+        spline: &Spline2d,
+        f: &FrenetState,
+        lateral: LateralMove,
+        t_now_s: f64,
+        settings: &PredictionSettings,
+    ) {
+        let PredictionSettings {
+            dt_s, steps, road_end, ..
+        } = *settings;
+        let s_end = spline.s_end();
+        let shape = BoxShape::new(self.size, self.clearance);
+        let (mut s, mut d) = (f.s, f.d);
+        for i in 0..=steps {
+            let t = t_now_s + i as f64 * dt_s;
+            let v = self.speed.speed_at(t);
+            if i > 0 {
+                s += v * dt_s;
+                d += lateral.offset_at(t) - lateral.offset_at(t - dt_s);
+            }
+            if road_end == RoadEnd::Drop && s > s_end {
+                break;
+            }
+            let yaw_f = lateral.rate_at(t).atan2(v.max(0.1));
+            let p = pose_at(spline, s, d, yaw_f);
+            self.predicted.push(p);
+            self.predicted_boxes.push(shape.place(&p));
         }
     }
 

@@ -34,6 +34,13 @@ pub fn splitmix64(mut z: u64) -> u64 {
 /// The generator of one noise stream of one replicate: key from (master seed, replicate),
 /// ChaCha stream id = the stream number.
 pub fn stream_rng(master_seed: u64, replicate: u64, stream: NoiseStream) -> ChaCha8Rng {
+    replicate_rng(master_seed, replicate, stream as u64)
+}
+
+/// The generator of ChaCha stream `stream_id` of one replicate (key from (master seed,
+/// replicate)). Ids below 2^32 are the sensor streams ([`NoiseStream`]); scenario families draw
+/// from 2^32 + the family's index in the sweep (`scenario::scenario_rng`).
+pub fn replicate_rng(master_seed: u64, replicate: u64, stream_id: u64) -> ChaCha8Rng {
     let mut key = [0u8; 32];
     let mut state = splitmix64(master_seed) ^ splitmix64(replicate.wrapping_add(0xD1B5_4A32_D192_ED03));
     for chunk in key.chunks_exact_mut(8) {
@@ -41,7 +48,7 @@ pub fn stream_rng(master_seed: u64, replicate: u64, stream: NoiseStream) -> ChaC
         chunk.copy_from_slice(&state.to_le_bytes());
     }
     let mut rng = ChaCha8Rng::from_seed(key);
-    rng.set_stream(stream as u64);
+    rng.set_stream(stream_id);
     rng
 }
 
