@@ -16,6 +16,7 @@ pub mod report;
 pub mod results;
 pub mod road;
 pub mod scenario;
+pub mod scenario_runs;
 pub mod scene;
 pub mod sensors;
 pub mod stats;

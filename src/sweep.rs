@@ -5,10 +5,12 @@
 //! Determinism: episode seeds derive from (master seed, replicate) only, results are collected
 //! in unit order whatever the thread count, and every reduction runs serially in unit order.
 
-use crate::episode::{self, Episode, EpisodeConfig, EpisodeSeed, PlanningMode};
+use crate::episode::{self, Episode, EpisodeConfig, EpisodeSeed, Outcome, PlanningMode};
 use crate::metrics::{episode_metrics, lyapunov, EpisodeMetrics, Lyapunov, LyapunovSettings};
 use crate::profile::Profile;
 use crate::road::Road;
+use crate::scenario::{Family, ScenarioAxis};
+use crate::scenario_runs::{self, ControlCache};
 use crate::scene::Scene;
 use crate::sensors::{Estimator, SensorModel};
 use rayon::prelude::*;
@@ -18,7 +20,8 @@ use std::time::Instant;
 /// Largest number of units a sweep may have without `--force`.
 pub const MAX_UNITS_WITHOUT_FORCE: u64 = 10_000_000;
 
-/// A sensor-error parameter that a sweep can vary.
+/// A sensor-error parameter that a sweep can vary, or a scene parameter of scenario families
+/// (a dotted key such as `road.radius`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum AxisKind {
     SpeedOffset,
@@ -29,6 +32,8 @@ pub enum AxisKind {
     YawRateDriftQ,
     SpeedScaleError,
     YawRateScaleError,
+    /// A scene parameter of the sweep's scenario families (issue 12).
+    Scenario(ScenarioAxis),
 }
 
 impl AxisKind {
@@ -54,6 +59,7 @@ impl AxisKind {
             AxisKind::YawRateDriftQ => "yaw_rate_drift_q",
             AxisKind::SpeedScaleError => "speed_scale_error",
             AxisKind::YawRateScaleError => "yaw_rate_scale_error",
+            AxisKind::Scenario(a) => a.name(),
         }
     }
 
@@ -65,6 +71,7 @@ impl AxisKind {
             AxisKind::SpeedDriftQ => "m/s/√s",
             AxisKind::YawRateDriftQ => "rad/s/√s",
             AxisKind::SpeedScaleError | AxisKind::YawRateScaleError => "1",
+            AxisKind::Scenario(a) => a.unit(),
         }
     }
 
@@ -79,13 +86,20 @@ impl AxisKind {
     /// Accepted range (inclusive) and its description: of the sweep-file key, of `run`'s flag of
     /// the same name and of a spec's bound.
     pub fn range(self) -> (f64, f64, &'static str) {
+        if let AxisKind::Scenario(_) = self {
+            // Checked against each family's own rules (`Family::with_override`).
+            return (f64::NEG_INFINITY, f64::INFINITY, "the family's range");
+        }
         let (lo, hi, text) =
             crate::sensors::parameter_range(self.name()).unwrap_or((0.0, 0.0, "not a sensor parameter"));
         (lo, hi, text.strip_prefix("in ").unwrap_or(text))
     }
 
     fn from_name(name: &str) -> Option<AxisKind> {
-        AxisKind::ALL.into_iter().find(|a| a.name() == name)
+        AxisKind::ALL
+            .into_iter()
+            .find(|a| a.name() == name)
+            .or_else(|| ScenarioAxis::from_name(name).map(AxisKind::Scenario))
     }
 
     fn apply(self, model: &mut SensorModel, value: f64) {
@@ -98,6 +112,7 @@ impl AxisKind {
             AxisKind::YawRateDriftQ => model.yaw_rate.drift_q = value,
             AxisKind::SpeedScaleError => model.speed.scale_error = value,
             AxisKind::YawRateScaleError => model.yaw_rate.scale_error = value,
+            AxisKind::Scenario(_) => {}
         }
     }
 }
@@ -123,8 +138,12 @@ pub struct StatsSettings {
 #[derive(Debug, Clone)]
 pub struct SweepScene {
     pub path: String,
+    /// The scene; for a family, the scenario of replicate 0 without scene axes (its name is
+    /// the family's; units draw their own, see `scenario_runs::unit_scene`).
     pub scene: Scene,
     road: Road,
+    /// The scenario family of a `.toml` entry (None for a scene file).
+    pub family: Option<Family>,
 }
 
 /// A validated sweep.
@@ -147,6 +166,8 @@ pub struct Sweep {
     pub chunk_units: u64,
     /// Hash of everything that determines the results (hex).
     pub hash: String,
+    /// Noise-free controls computed so far (sweeps with scenario families).
+    pub controls: ControlCache,
 }
 
 /// Errors in a sweep file or the files it references. Each names the file and the key.
@@ -365,9 +386,9 @@ impl Sweep {
         for (i, v) in scene_list.iter().enumerate() {
             let path = ctx.string(&format!("scenes[{i}]"), v)?.to_string();
             let scene_text = resolver.read(&path).map_err(|e| ctx.key(&format!("scenes[{i}]"), e))?;
-            let scene = Scene::from_json(&scene_text, &path).map_err(|e| SweepError::Referenced {
+            let scene = scenario_runs::load_entry(&scene_text, &path).map_err(|e| SweepError::Referenced {
                 file: file.to_string(),
-                source_error: e.to_string(),
+                source_error: e,
             })?;
             hashed.push(scene_text);
             scenes.push((path, scene));
@@ -439,12 +460,16 @@ impl Sweep {
             let a = a
                 .as_table()
                 .ok_or_else(|| ctx.key("axes", "must be a table of axis = values"))?;
-            for (k, v) in a {
+            for (k, v) in scenario_runs::flatten_axes(a) {
                 let key = format!("axes.{k}");
-                let kind = AxisKind::from_name(k).ok_or_else(|| {
+                let kind = AxisKind::from_name(&k).ok_or_else(|| {
                     ctx.key(
                         &key,
-                        format!("unknown axis; accepted: {}", AxisKind::ALL.map(|a| a.name()).join(", ")),
+                        format!(
+                            "unknown axis; accepted: {}; scene parameters of scenario families: {}",
+                            AxisKind::ALL.map(|a| a.name()).join(", "),
+                            ScenarioAxis::all().map(|a| a.name()).collect::<Vec<_>>().join(", ")
+                        ),
                     )
                 })?;
                 let values = axis_values(&ctx, &key, v)?;
@@ -455,6 +480,14 @@ impl Sweep {
                 axes.push(Axis { kind, values });
             }
         }
+        let families: Vec<&Family> = scenes.iter().filter_map(|(_, e)| e.family()).collect();
+        scenario_runs::check_axes(&families, &axes).map_err(|(key, problem)| match problem {
+            Ok(p) => ctx.key(&format!("axes.{key}"), p),
+            Err(e) => SweepError::Referenced {
+                file: file.to_string(),
+                source_error: e,
+            },
+        })?;
         let mut stats = StatsSettings {
             p_max: 0.05,
             alpha: 0.05,
@@ -489,15 +522,23 @@ impl Sweep {
         }
         let scenes = scenes
             .into_iter()
-            .map(|(path, scene)| {
+            .enumerate()
+            .map(|(i, (path, entry))| {
+                let referenced = |e: String| SweepError::Referenced {
+                    file: file.to_string(),
+                    source_error: format!("scene {path}: {e}"),
+                };
+                let (scene, family) = entry.nominal(master_seed, i, profile.hyper.maxt).map_err(referenced)?;
                 let sw = &profile.switches;
                 let road = scene
                     .road(sw.projection, sw.waypoint_filter)
-                    .map_err(|e| SweepError::Referenced {
-                        file: file.to_string(),
-                        source_error: format!("scene {path}: {e}"),
-                    })?;
-                Ok(SweepScene { path, scene, road })
+                    .map_err(|e| referenced(e.to_string()))?;
+                Ok(SweepScene {
+                    path,
+                    scene,
+                    road,
+                    family,
+                })
             })
             .collect::<Result<Vec<_>, SweepError>>()?;
         let refs: Vec<&str> = hashed.iter().map(String::as_str).collect();
@@ -516,6 +557,7 @@ impl Sweep {
             trace_failures_below_replicate,
             chunk_units,
             hash,
+            controls: ControlCache::default(),
         })
     }
 
@@ -599,13 +641,28 @@ pub struct UnitResult {
     pub wall_ms: f64,
     /// The full episode, kept for failures with a small replicate index.
     pub episode: Option<Episode>,
+    /// Values of the `scenario_*` columns (empty without scenario families).
+    pub scenario: Vec<f64>,
+    /// Outcome of the paired noise-free control (None without scenario families).
+    pub control: Option<Outcome>,
 }
 
 /// Runs one episode of a sweep (the seed is (master seed, replicate), whatever the cell).
 pub fn run_episode(sweep: &Sweep, unit: u64, collect_candidates: bool) -> Result<Episode, String> {
     let (cell, replicate) = sweep.unit(unit);
     let params = sweep.cell(cell);
-    let scene = &sweep.scenes[params.scene].scene;
+    let scene = scenario_runs::unit_scene(sweep, &params, replicate)?;
+    run_episode_on(sweep, &scene.scene, &params, replicate, collect_candidates)
+}
+
+/// Runs the episode of `replicate` in the cell `params` on `scene`.
+fn run_episode_on(
+    sweep: &Sweep,
+    scene: &Scene,
+    params: &CellParams,
+    replicate: u64,
+    collect_candidates: bool,
+) -> Result<Episode, String> {
     let seed = EpisodeSeed {
         master: sweep.master_seed,
         replicate,
@@ -630,12 +687,24 @@ pub fn run_episode(sweep: &Sweep, unit: u64, collect_candidates: bool) -> Result
 pub fn run_unit(sweep: &Sweep, unit: u64) -> UnitResult {
     let started = Instant::now();
     let (cell, replicate) = sweep.unit(unit);
-    let scene_index = sweep.cell(cell).scene;
-    let road = sweep.road(scene_index);
-    let scene = &sweep.scenes[scene_index].scene;
-    let outcome = run_episode(sweep, unit, false);
-    let measured = outcome.and_then(|ep| {
+    let params = sweep.cell(cell);
+    let scene_index = params.scene;
+    let families = scenario_runs::has_families(sweep);
+    let unit_scene = scenario_runs::unit_scene(sweep, &params, replicate);
+    let scenario = match (&unit_scene, families) {
+        (_, false) => Vec::new(),
+        (Ok(u), true) => scenario_runs::scenario_values(
+            &scenario_runs::scenario_columns(sweep),
+            sweep.scenes[scene_index].family.as_ref(),
+            u.generated.as_ref(),
+        ),
+        (Err(_), true) => vec![f64::NAN; scenario_runs::scenario_columns(sweep).len()],
+    };
+    let control = families.then(|| scenario_runs::control_outcome(sweep, &params, replicate));
+    let measured = unit_scene.and_then(|u| {
+        let ep = run_episode_on(sweep, &u.scene, &params, replicate, false)?;
         catch_unwind(AssertUnwindSafe(|| {
+            let (scene, road) = (&*u.scene, &*u.road);
             let m = episode_metrics(&ep, scene.lane_width, road.left_edge_offset_m, road.lanes.len());
             let l = lyapunov(
                 &ep,
@@ -662,6 +731,8 @@ pub fn run_unit(sweep: &Sweep, unit: u64) -> UnitResult {
                 error: ep.error.clone(),
                 wall_ms,
                 episode: keep.then_some(ep),
+                scenario,
+                control,
             }
         }
         Err(message) => UnitResult {
@@ -674,6 +745,8 @@ pub fn run_unit(sweep: &Sweep, unit: u64) -> UnitResult {
             error: Some(message),
             wall_ms,
             episode: None,
+            scenario,
+            control,
         },
     }
 }

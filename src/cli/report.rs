@@ -38,7 +38,9 @@ fn worst(
             let Ok(ep) = run_episode(sweep, unit, true) else {
                 continue;
             };
-            if ep.outcome.is_failure() {
+            // An episode that ended before its first frame (no feasible path at the start)
+            // has nothing to draw.
+            if ep.outcome.is_failure() && !ep.records.is_empty() {
                 let params = sweep.cell(cell as u64);
                 let png = dir.join("worst").join(format!("unit-{unit}.png"));
                 let title = format!(
@@ -47,7 +49,9 @@ fn worst(
                     ep.outcome.name(),
                     ep.end_time
                 );
-                driftsweep::render::episode_overview(&png, &ep, sweep.road(params.scene), sweep.mode, &title)
+                let unit_scene = driftsweep::scenario_runs::unit_scene(sweep, &params, unit % sweep.replicates)
+                    .map_err(|e| runtime(anyhow!(e)))?;
+                driftsweep::render::episode_overview(&png, &ep, &unit_scene.road, sweep.mode, &title)
                     .map_err(|e| runtime(anyhow!(e)))?;
                 let bytes = std::fs::read(&png).map_err(|e| runtime(anyhow!("reading {}: {e}", png.display())))?;
                 chosen = (unit, Some(bytes));

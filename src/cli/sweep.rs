@@ -11,6 +11,7 @@ use driftsweep::results::run_dir::{
 };
 use driftsweep::results::table::row_csv;
 use driftsweep::results::{summary_json, trace_csv};
+use driftsweep::scenario_runs;
 use driftsweep::sweep::{run_episode, run_units, Sweep, UnitResult, MAX_UNITS_WITHOUT_FORCE};
 use serde_json::json;
 use std::cell::RefCell;
@@ -558,8 +559,9 @@ pub fn replay(args: ReplayArgs) -> Result<(), Failure> {
     super::prepare_out_dir(&args.out)?;
     let (cell, replicate) = sweep.unit(args.unit);
     let params = sweep.cell(cell);
-    let scene = &sweep.scenes[params.scene].scene;
-    let road = sweep.road(params.scene);
+    let unit_scene = scenario_runs::unit_scene(&sweep, &params, replicate)
+        .map_err(|e| runtime(anyhow!("unit {}: {e}", args.unit)))?;
+    let (scene, road) = (&*unit_scene.scene, &*unit_scene.road);
     let started = Instant::now();
     let ep = run_episode(&sweep, args.unit, args.render).map_err(|e| runtime(anyhow!("unit {}: {e}", args.unit)))?;
     let wall_ms = started.elapsed().as_secs_f64() * 1e3;
@@ -581,8 +583,28 @@ pub fn replay(args: ReplayArgs) -> Result<(), Failure> {
         error: ep.error.clone(),
         wall_ms,
         episode: None,
+        scenario: if scenario_runs::has_families(&sweep) {
+            scenario_runs::scenario_values(
+                &scenario_runs::scenario_columns(&sweep),
+                sweep.scenes[params.scene].family.as_ref(),
+                unit_scene.generated.as_ref(),
+            )
+        } else {
+            Vec::new()
+        },
+        control: scenario_runs::has_families(&sweep)
+            .then(|| scenario_runs::control_outcome(&sweep, &params, replicate)),
     };
     let row = row_csv(&episode_row(&sweep, &result));
+    // A drawn scenario is written as the scene file it is (`run --scene` reproduces the unit).
+    let scene_json = match &unit_scene.generated {
+        Some(g) => {
+            let text = serde_json::to_string(&g.file).map_err(|e| runtime(anyhow!("scene.json: {e}")))?;
+            write_atomic(&args.out.join("scene.json"), text.as_bytes()).map_err(Failure::Runtime)?;
+            ", scene.json"
+        }
+        None => "",
+    };
     let schema = episode_schema(&sweep);
     write_atomic(&args.out.join("trace.csv"), trace_csv(&ep).as_bytes()).map_err(Failure::Runtime)?;
     write_atomic(
@@ -606,7 +628,7 @@ pub fn replay(args: ReplayArgs) -> Result<(), Failure> {
         None => "no stored row to compare (episodes.csv not found)",
     };
     crate::outln!(
-        "unit {} (cell {cell}, replicate {replicate}, scene {}): outcome {} after {} frames; {verdict}. Wrote {}/trace.csv, summary.json, row.csv.",
+        "unit {} (cell {cell}, replicate {replicate}, scene {}): outcome {} after {} frames; {verdict}. Wrote {}/trace.csv, summary.json, row.csv{scene_json}.",
         args.unit,
         scene.name,
         metrics.outcome.name(),

@@ -101,6 +101,7 @@ pub fn axis_title(kind: AxisKind) -> String {
         AxisKind::YawRateDriftQ => "yaw-rate bias drift q [rad/s/√s] (deg/s/√s)".into(),
         AxisKind::SpeedScaleError => "speed scale error [1]".into(),
         AxisKind::YawRateScaleError => "yaw-rate scale error [1]".into(),
+        AxisKind::Scenario(a) => a.title().into(),
     }
 }
 
@@ -116,6 +117,7 @@ pub fn axis_symbol(kind: AxisKind) -> &'static str {
         AxisKind::YawRateDriftQ => "q_ω",
         AxisKind::SpeedScaleError => "s_v",
         AxisKind::YawRateScaleError => "s_ω",
+        AxisKind::Scenario(a) => a.name(),
     }
 }
 

@@ -771,7 +771,7 @@ mod tests {
         // The overlap case: a car in the ego's lane at its start.
         let overlap = base
             .replacen(
-                "lane = 0\nposition = { uniform = [8, 25] }",
+                "lane = 0\nposition = { uniform = [32, 50] }",
                 "lane = 1\nposition = { uniform = [0, 25] }",
                 1,
             )

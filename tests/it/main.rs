@@ -9,6 +9,7 @@ mod golden;
 mod paper;
 mod reliability;
 mod report;
+mod scenario;
 mod snapshot;
 mod support;
 mod sweep;

@@ -79,6 +79,10 @@ fn get_f(row: &[Value], i: usize) -> f64 {
     }
 }
 
+fn get_b(row: &[Value], i: usize) -> bool {
+    matches!(row[i], Value::Bool(true))
+}
+
 fn get_s(row: &[Value], i: usize) -> &str {
     if let Value::Str(v) = &row[i] {
         v
@@ -192,6 +196,9 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
     let cells_schema = cells_schema(sweep);
     let mut cell_rows: Vec<Vec<Value>> = Vec::new();
     let mut current_cell: Vec<EpisodeSummary> = Vec::new();
+    // Scenario families: the control columns of each row, tallied per cell.
+    let control_cols = (schema.index("failure"), schema.index("infeasible_scenario"));
+    let mut tally = crate::scenario_runs::ControlTally::default();
     let (mut failures, mut errors) = (0u64, 0u64);
     for expected in 0..total {
         // The smallest head is the next unit.
@@ -255,14 +262,22 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
             terminal_radius: get_f(&row, cols.radius),
             norms,
         });
+        if let (Some(f), Some(i)) = control_cols {
+            tally.add(get_b(&row, f), get_b(&row, i));
+        }
         parquet.push(&row);
         if parquet.buffered() >= PARQUET_BATCH_ROWS {
             parquet.flush(&schema)?;
         }
         if (unit + 1) % sweep.replicates == 0 {
             let params = sweep.cell(unit / sweep.replicates);
-            cell_rows.push(cells_row(sweep, &params, &cell_stats(&current_cell, sweep.stats.alpha)));
+            let mut cell_row = cells_row(sweep, &params, &cell_stats(&current_cell, sweep.stats.alpha));
+            if control_cols.1.is_some() {
+                cell_row.extend(tally.values(sweep.stats.alpha));
+            }
+            cell_rows.push(cell_row);
             current_cell.clear();
+            tally = crate::scenario_runs::ControlTally::default();
         }
     }
     if let Some((unit, i)) = heads.iter().enumerate().find_map(|(i, h)| h.as_ref().map(|h| (h.0, i))) {

@@ -52,6 +52,7 @@ pub fn episode_schema(sweep: &Sweep) -> Schema {
         s.push(name, Kind::F64);
     }
     s.push("error", Kind::Str);
+    crate::scenario_runs::push_episode_columns(sweep, &mut s);
     s
 }
 
@@ -97,6 +98,7 @@ pub fn episode_row(sweep: &Sweep, r: &UnitResult) -> Vec<Value> {
         Value::f(l.terminal_radius),
     ]);
     row.push(Value::Str(r.error.as_deref().map(sanitize).unwrap_or_default()));
+    crate::scenario_runs::push_episode_values(sweep, r, &mut row);
     row
 }
 
@@ -152,6 +154,7 @@ pub fn cells_schema(sweep: &Sweep) -> Schema {
     for col in ["rate", "cp_lo", "cp_hi"] {
         s.push(format!("heldout_violation_{col}"), Kind::F64);
     }
+    crate::scenario_runs::push_cell_columns(sweep, &mut s);
     s
 }
 

@@ -1,0 +1,322 @@
+//! Scenario families in a sweep (issue 12): the scene of each unit, the paired noise-free
+//! control of each (family, replicate, scene-axis values), and the `scenario_*`, control and
+//! sensor-attributable columns. Everything here is added only when a sweep has a family, so
+//! sweeps of published scenes keep their tables byte for byte.
+//!
+//! Seeding: the scenario of replicate r of the scene at index i is drawn from
+//! `scenario::scenario_rng(master seed, r, i)`, whatever the cell; scene axes (`road.radius`)
+//! override the drawn values after every draw, so the other parameters stay the same.
+//!
+//! Controls: the episode of the same scene with every sensor error zero (same profile,
+//! estimator, mode, frame limit). A control that fails makes that replicate
+//! `infeasible_scenario` in every cell of the same scene-axis values. Each process computes
+//! each control once, on first use (a shard recomputes the controls of the replicates it runs:
+//! at most one extra episode per (family, replicate, scene-axis values)).
+
+use crate::episode::{self, EpisodeConfig, EpisodeSeed, Outcome};
+use crate::results::table::{Kind, Schema, Value};
+use crate::road::Road;
+use crate::scenario::{column_name, scenario_rng, Family, Generated, ScenarioAxis};
+use crate::scene::Scene;
+use crate::sensors::SensorModel;
+use crate::stats::Rate;
+use crate::sweep::{AxisKind, CellParams, Sweep};
+use std::borrow::Cow;
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex, OnceLock};
+
+/// The scene a unit drives: the sweep's own for a scene file, a drawn one for a family.
+#[derive(Debug, Clone)]
+pub struct UnitScene<'a> {
+    pub scene: Cow<'a, Scene>,
+    pub road: Cow<'a, Road>,
+    /// The drawn scenario (None for a scene file).
+    pub generated: Option<Generated>,
+}
+
+/// The scene-axis values of a cell, in the sweep's axis order.
+pub fn overrides(sweep: &Sweep, params: &CellParams) -> Vec<(ScenarioAxis, f64)> {
+    sweep
+        .axes
+        .iter()
+        .zip(&params.values)
+        .filter_map(|(a, &v)| match a.kind {
+            AxisKind::Scenario(s) => Some((s, v)),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The scene of replicate `replicate` in the cell `params`.
+pub fn unit_scene<'a>(sweep: &'a Sweep, params: &CellParams, replicate: u64) -> Result<UnitScene<'a>, String> {
+    let entry = &sweep.scenes[params.scene];
+    let Some(family) = &entry.family else {
+        return Ok(UnitScene {
+            scene: Cow::Borrowed(&entry.scene),
+            road: Cow::Borrowed(sweep.road(params.scene)),
+            generated: None,
+        });
+    };
+    let mut rng = scenario_rng(sweep.master_seed, replicate, params.scene);
+    let generated = family
+        .generate(&mut rng, &overrides(sweep, params), sweep.profile.hyper.maxt)
+        .map_err(|e| e.to_string())?;
+    let sw = &sweep.profile.switches;
+    let road = generated
+        .scene
+        .road(sw.projection, sw.waypoint_filter)
+        .map_err(|e| format!("scenario {}: {e}", family.name))?;
+    Ok(UnitScene {
+        scene: Cow::Owned(generated.scene.clone()),
+        road: Cow::Owned(road),
+        generated: Some(generated),
+    })
+}
+
+/// True when the sweep has at least one family (the scenario columns and controls exist).
+pub fn has_families(sweep: &Sweep) -> bool {
+    sweep.scenes.iter().any(|s| s.family.is_some())
+}
+
+/// Identity of a control: scene index, replicate (0 for a scene file: it never changes) and
+/// the bits of the cell's scene-axis values.
+type ControlKey = (usize, u64, Vec<u64>);
+
+/// The controls computed so far in this process, each once (shared by clones of the sweep).
+#[derive(Debug, Clone, Default)]
+pub struct ControlCache(Arc<Mutex<HashMap<ControlKey, Arc<OnceLock<Outcome>>>>>);
+
+/// The outcome of the noise-free control of replicate `replicate` in the cell `params`.
+pub fn control_outcome(sweep: &Sweep, params: &CellParams, replicate: u64) -> Outcome {
+    let is_family = sweep.scenes[params.scene].family.is_some();
+    let key: ControlKey = (
+        params.scene,
+        if is_family { replicate } else { 0 },
+        overrides(sweep, params).iter().map(|(_, v)| v.to_bits()).collect(),
+    );
+    let slot = {
+        let mut map = match sweep.controls.0.lock() {
+            Ok(m) => m,
+            Err(poisoned) => poisoned.into_inner(),
+        };
+        map.entry(key).or_default().clone()
+    };
+    *slot.get_or_init(|| run_control(sweep, params, replicate))
+}
+
+fn run_control(sweep: &Sweep, params: &CellParams, replicate: u64) -> Outcome {
+    let Ok(unit) = unit_scene(sweep, params, replicate) else {
+        return Outcome::Error;
+    };
+    let config = EpisodeConfig {
+        collect_candidates: false,
+        ..sweep.episode_config(false)
+    };
+    let seed = EpisodeSeed {
+        master: sweep.master_seed,
+        replicate,
+    };
+    let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        episode::run(&unit.scene, &sweep.profile, &SensorModel::default(), &config, seed)
+    }));
+    match run {
+        Ok(Ok(ep)) => ep.outcome,
+        _ => Outcome::Error,
+    }
+}
+
+/// A control that failed: the replicate's scenario is infeasible without any sensor error.
+pub fn is_infeasible(control: Outcome) -> bool {
+    control.is_failure()
+}
+
+/// The `scenario_*` column names of a sweep: every drawn parameter of every family, in scene
+/// order then parameter order, each name once.
+pub fn scenario_columns(sweep: &Sweep) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for f in sweep.scenes.iter().filter_map(|s| s.family.as_ref()) {
+        for p in f.params.iter().filter(|p| p.param.is_random()) {
+            let c = column_name(&p.path);
+            if !out.contains(&c) {
+                out.push(c);
+            }
+        }
+    }
+    out
+}
+
+/// The values of the `scenario_*` columns for one unit (NaN where its scene has no such
+/// parameter).
+pub fn scenario_values(columns: &[String], family: Option<&Family>, generated: Option<&Generated>) -> Vec<f64> {
+    let mut out = vec![f64::NAN; columns.len()];
+    if let (Some(f), Some(g)) = (family, generated) {
+        for (p, &v) in f.params.iter().zip(&g.values) {
+            if let Some(i) = columns.iter().position(|c| *c == column_name(&p.path)) {
+                out[i] = v;
+            }
+        }
+    }
+    out
+}
+
+/// Appends the episode columns of a sweep with families.
+pub fn push_episode_columns(sweep: &Sweep, s: &mut Schema) {
+    if !has_families(sweep) {
+        return;
+    }
+    for c in scenario_columns(sweep) {
+        s.push(c, Kind::F64);
+    }
+    s.push("control_outcome", Kind::Str);
+    s.push("infeasible_scenario", Kind::Bool);
+}
+
+/// Appends the cell columns of a sweep with families.
+pub fn push_cell_columns(sweep: &Sweep, s: &mut Schema) {
+    if !has_families(sweep) {
+        return;
+    }
+    s.push("n_infeasible_scenario", Kind::U64);
+    for col in ["rate", "wilson_lo", "wilson_hi", "cp_lo", "cp_hi"] {
+        s.push(format!("sensor_failure_{col}"), Kind::F64);
+    }
+}
+
+/// The control counts of one cell.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ControlTally {
+    /// Replicates whose control failed.
+    pub infeasible: u64,
+    /// Replicates whose control succeeded.
+    pub feasible: u64,
+    /// Failures of the cell among the feasible replicates (sensor-attributable).
+    pub sensor_failures: u64,
+}
+
+impl ControlTally {
+    pub fn add(&mut self, failure: bool, infeasible: bool) {
+        if infeasible {
+            self.infeasible += 1;
+        } else {
+            self.feasible += 1;
+            self.sensor_failures += failure as u64;
+        }
+    }
+
+    /// The cell columns: infeasible count and the sensor-attributable failure rate (failures
+    /// with a successful control over the replicates with a successful control).
+    pub fn values(&self, alpha: f64) -> Vec<Value> {
+        let r = Rate::new(self.sensor_failures, self.feasible, alpha);
+        vec![
+            Value::U64(self.infeasible),
+            Value::f(r.rate),
+            Value::f(r.wilson.lo),
+            Value::f(r.wilson.hi),
+            Value::f(r.clopper_pearson.lo),
+            Value::f(r.clopper_pearson.hi),
+        ]
+    }
+}
+
+/// One entry of a sweep's `scenes` list: a scene file (`.json`) or a family (`.toml`).
+#[derive(Debug, Clone)]
+pub enum SceneEntry {
+    Fixed(Scene),
+    Family(Family),
+}
+
+/// Reads an entry of `scenes` by its extension: `.toml` is a scenario family, anything else a
+/// scene file. The error is the file's own message (naming it and the key).
+pub fn load_entry(text: &str, path: &str) -> Result<SceneEntry, String> {
+    if path.ends_with(".toml") {
+        Family::from_toml(text, path)
+            .map(SceneEntry::Family)
+            .map_err(|e| e.to_string())
+    } else {
+        Scene::from_json(text, path)
+            .map(SceneEntry::Fixed)
+            .map_err(|e| e.to_string())
+    }
+}
+
+impl SceneEntry {
+    pub fn family(&self) -> Option<&Family> {
+        match self {
+            SceneEntry::Family(f) => Some(f),
+            SceneEntry::Fixed(_) => None,
+        }
+    }
+
+    /// The sweep's scene of this entry (for a family: replicate 0's scenario, no scene axes)
+    /// and its family.
+    pub fn nominal(self, master_seed: u64, index: usize, horizon_s: f64) -> Result<(Scene, Option<Family>), String> {
+        match self {
+            SceneEntry::Fixed(scene) => Ok((scene, None)),
+            SceneEntry::Family(f) => {
+                let g = f
+                    .generate(&mut scenario_rng(master_seed, 0, index), &[], horizon_s)
+                    .map_err(|e| e.to_string())?;
+                Ok((g.scene, Some(f)))
+            }
+        }
+    }
+}
+
+/// The axes of an `[axes]` table with dotted keys flattened: `road.radius = [..]` (a table
+/// `road` holding `radius`) becomes `road.radius`. A table of `start`/`stop`/`step`/`n` stays
+/// an axis.
+pub fn flatten_axes(table: &toml::Table) -> Vec<(String, &toml::Value)> {
+    let mut out = Vec::new();
+    for (k, v) in table {
+        match v {
+            toml::Value::Table(t)
+                if !t.is_empty() && !t.keys().all(|x| ["start", "stop", "step", "n"].contains(&x.as_str())) =>
+            {
+                for (name, value) in flatten_axes(t) {
+                    out.push((format!("{k}.{name}"), value));
+                }
+            }
+            _ => out.push((k.clone(), v)),
+        }
+    }
+    out
+}
+
+/// Checks the scene axes of a sweep against its families: each must set a parameter of at
+/// least one family, and every value must be valid there. Err((axis key, Ok(problem)))
+/// names the sweep's key; Err((key, Err(message))) is the family file's own error.
+pub fn check_axes(families: &[&Family], axes: &[crate::sweep::Axis]) -> Result<(), (String, Result<String, String>)> {
+    for a in axes {
+        let AxisKind::Scenario(s) = a.kind else { continue };
+        let users: Vec<&&Family> = families.iter().filter(|f| f.has_parameter(s)).collect();
+        if users.is_empty() {
+            return Err((
+                s.name().to_string(),
+                Ok(if families.is_empty() {
+                    "a scene parameter needs a scenario family (`scenarios/*.toml`) in `scenes`".to_string()
+                } else {
+                    "no scenario family of this sweep has this parameter".to_string()
+                }),
+            ));
+        }
+        for f in users {
+            for &v in &a.values {
+                f.with_override(s, v)
+                    .map_err(|e| (s.name().to_string(), Err(e.to_string())))?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Appends the episode values of a sweep with families (see [`push_episode_columns`]).
+pub fn push_episode_values(sweep: &Sweep, r: &crate::sweep::UnitResult, row: &mut Vec<Value>) {
+    if !has_families(sweep) {
+        return;
+    }
+    let n = scenario_columns(sweep).len();
+    row.extend((0..n).map(|i| Value::f(r.scenario.get(i).copied().unwrap_or(f64::NAN))));
+    let control = r.control.unwrap_or(Outcome::Error);
+    row.push(Value::Str(control.name().to_string()));
+    row.push(Value::Bool(is_infeasible(control)));
+}
