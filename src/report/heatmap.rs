@@ -518,11 +518,11 @@ mod tests {
             std::fs::read_to_string(format!("{}/sweeps/nightly.toml", env!("CARGO_MANIFEST_DIR"))).expect("nightly");
         let sweep = Sweep::from_toml(&text, "nightly.toml", &resolver).expect("valid");
         let figs = layout(&sweep, METRICS[0]);
-        // 6 pairs of 4 axes, one figure per scene each.
-        assert_eq!(figs.len(), 12);
+        // 6 pairs of 4 axes, one figure per scene (6 scenario families) each.
+        assert_eq!(figs.len(), 36);
         let f = &figs[0];
         assert_eq!((f.rows, f.columns, f.panels.len()), (3, 3, 9));
-        assert!(f.stem.ends_with("__two_lanes"), "{}", f.stem);
+        assert!(f.stem.ends_with("__highway_curve"), "{}", f.stem);
     }
 
     #[test]

@@ -220,6 +220,9 @@ pub fn report_markdown(
             }
         ));
     }
+    if crate::scenario_runs::has_families(sweep) {
+        s.push_str(&scenario_controls_markdown(sweep, cells));
+    }
     s.push_str("\n## Stability limits (grid interpolation)\n\n");
     s.push_str(&format!("The smallest |value| along the axis at which the failure rate exceeds p_max, with every other axis at its smallest |value| (the headline slice; `limits.json` holds all {} slices); in brackets the crossings of the Clopper–Pearson upper and lower bounds.\n\n| scene | axis | limit |\n|---|---|---|\n", limits.len()));
     for l in limits.iter().filter(|l| l.headline) {
@@ -232,6 +235,48 @@ pub fn report_markdown(
     s.push_str("## Heatmaps\n\n");
     for f in figures {
         s.push_str(&format!("![{0}](heatmaps/{0}.png)\n\n", f.stem));
+    }
+    s
+}
+
+/// The scenario-control section of `report.md`: per scene, how many replicates' scenarios the
+/// noise-free control loses (`infeasible_scenario`, the same in every cell without scene axes)
+/// and the range of the sensor-attributable failure rate over its cells.
+fn scenario_controls_markdown(sweep: &Sweep, cells: &TableData) -> String {
+    let mut s = String::from(
+        "\n## Scenario controls\n\nEach (scene, replicate) is also run with zero sensor error. A replicate whose control fails is `infeasible_scenario` in every cell: not a sensor failure. The sensor-attributable failure rate counts failures whose control succeeded, over the replicates whose control succeeded.\n\n| scene | replicates | infeasible scenarios (min–max over cells) | sensor-attributable failure rate (min–max over cells) |\n|---|---|---|---|\n",
+    );
+    for sc in &sweep.scenes {
+        let rows: Vec<usize> = (0..cells.rows.len())
+            .filter(|&i| cells.str(i, "scene") == sc.scene.name)
+            .collect();
+        let range = |col: &str| {
+            let v: Vec<f64> = rows
+                .iter()
+                .map(|&i| cells.f64(i, col))
+                .filter(|x| x.is_finite())
+                .collect();
+            let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            (lo, hi, v.is_empty())
+        };
+        let (ilo, ihi, _) = range("n_infeasible_scenario");
+        let (rlo, rhi, none) = range("sensor_failure_rate");
+        s.push_str(&format!(
+            "| {} | {} | {} | {} |\n",
+            sc.scene.name,
+            sweep.replicates,
+            if ilo == ihi {
+                format!("{ilo}")
+            } else {
+                format!("{ilo}–{ihi}")
+            },
+            if none {
+                "–".to_string()
+            } else {
+                format!("{rlo:.3}–{rhi:.3}")
+            }
+        ));
     }
     s
 }

@@ -13,14 +13,15 @@ fn json(p: &Path) -> serde_json::Value {
 }
 
 #[test]
-fn the_nightly_grids_report_shows_all_450_cells() {
-    // The nightly grid (2 scenes × 5 × 5 × 3 × 3 = 450 cells) with one replicate of 3 frames:
-    // the real sweep and report code, without 3600 full episodes.
+fn the_nightly_grids_report_shows_all_1350_cells() {
+    // The nightly grid (6 scenario families × 5 × 5 × 3 × 3 = 1350 cells) with one replicate of
+    // 3 frames: the real sweep and report code, without 4050 full episodes.
     let dir = scratch("nightly-grid");
     let text = std::fs::read_to_string(root().join("sweeps/nightly.toml"))
         .expect("nightly")
-        .replace("\"scenes/", &format!("\"{}/sweeps/scenes/", root().display()))
-        .replace("replicates = 8", "replicates = 1")
+        .replace("\"scenarios/", &format!("\"{}/sweeps/scenarios/", root().display()))
+        .replace("\"planners/", &format!("\"{}/sweeps/planners/", root().display()))
+        .replace("replicates = 3", "replicates = 1")
         .replace("frame_limit = 200", "frame_limit = 3");
     let file = dir.join("nightly.toml");
     std::fs::write(&file, text).expect("write");
@@ -36,10 +37,10 @@ fn the_nightly_grids_report_shows_all_450_cells() {
         "nightly grid",
     );
     let index = json(&out.join("heatmaps/figures.json"));
-    assert_eq!(index["cells_in_grid"], 450);
+    assert_eq!(index["cells_in_grid"], 1350);
     let figures = index["figures"].as_array().expect("figures");
     let failure: Vec<&serde_json::Value> = figures.iter().filter(|f| f["metric"] == "failure_rate").collect();
-    assert_eq!(failure.len(), 12, "6 pairs of 4 axes, a figure per scene");
+    assert_eq!(failure.len(), 36, "6 pairs of 4 axes, a figure per scene");
     // Every pair of axes shows every cell, each exactly once.
     let mut pairs: BTreeSet<(String, String)> = BTreeSet::new();
     for f in &failure {
@@ -60,7 +61,7 @@ fn the_nightly_grids_report_shows_all_450_cells() {
             })
             .collect();
         cells.sort();
-        assert_eq!(cells, (0..450).collect::<Vec<_>>(), "{x} vs {y}");
+        assert_eq!(cells, (0..1350).collect::<Vec<_>>(), "{x} vs {y}");
     }
     // And the pictures themselves: one "n=1" label per cell in the SVGs of one pair.
     let labels: usize = failure
@@ -71,15 +72,15 @@ fn the_nightly_grids_report_shows_all_450_cells() {
             svg.matches(">\nn=1\n</text>").count()
         })
         .sum();
-    assert_eq!(labels, 450);
-    // Limits per slice: along speed_offset 5·3·3 slices, yaw 5·3·3, each sigma 5·5·3; 2 scenes.
+    assert_eq!(labels, 1350);
+    // Limits per slice: along speed_offset 5·3·3 slices, yaw 5·3·3, each sigma 5·5·3; 6 scenes.
     let limits = json(&out.join("limits.json"));
     assert_eq!(
         limits["limits"].as_array().expect("limits").len(),
-        2 * (45 + 45 + 75 + 75)
+        6 * (45 + 45 + 75 + 75)
     );
     let html = std::fs::read_to_string(out.join("report.html")).expect("report.html");
-    assert!(html.matches("data:image/svg+xml;base64,").count() >= 12);
+    assert!(html.matches("data:image/svg+xml;base64,").count() >= 36);
 }
 
 /// Sets the `started` time of a results folder's manifest (the nightly date of the trend).
