@@ -262,26 +262,6 @@ impl SceneEntry {
     }
 }
 
-/// The axes of an `[axes]` table with dotted keys flattened: `road.radius = [..]` (a table
-/// `road` holding `radius`) becomes `road.radius`. A table of `start`/`stop`/`step`/`n` stays
-/// an axis.
-pub fn flatten_axes(table: &toml::Table) -> Vec<(String, &toml::Value)> {
-    let mut out = Vec::new();
-    for (k, v) in table {
-        match v {
-            toml::Value::Table(t)
-                if !t.is_empty() && !t.keys().all(|x| ["start", "stop", "step", "n"].contains(&x.as_str())) =>
-            {
-                for (name, value) in flatten_axes(t) {
-                    out.push((format!("{k}.{name}"), value));
-                }
-            }
-            _ => out.push((k.clone(), v)),
-        }
-    }
-    out
-}
-
 /// Checks the scene axes of a sweep against its families: each must set a parameter of at
 /// least one family, and every value must be valid there. Err((axis key, Ok(problem)))
 /// names the sweep's key; Err((key, Err(message))) is the family file's own error.
