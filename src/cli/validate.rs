@@ -200,7 +200,16 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
             .map_err(|e| runtime(anyhow!("worst point, unit {unit}: {e}")))?;
         let pictures = out.join("worst-episode");
         super::prepare_out_dir(&pictures)?;
-        super::render(&pictures, &ep, sweep.road(0), sweep.mode, &sweep.scenes[0].scene.name)?;
+        let (cell, replicate) = sweep.unit(unit);
+        let unit_scene = driftsweep::scenario_runs::unit_scene(sweep, &sweep.cell(cell), replicate)
+            .map_err(|e| runtime(anyhow!("worst point, unit {unit}: {e}")))?;
+        super::render(
+            &pictures,
+            &ep,
+            &unit_scene.road,
+            sweep.mode,
+            &sweep.scenes[0].scene.name,
+        )?;
     }
     let report = report_json(&spec, &mode, &v, &replay, unit, &values, wall_s);
     write_json(&out.join("validate.json"), &report)?;
