@@ -15,6 +15,8 @@ pub mod render;
 pub mod report;
 pub mod results;
 pub mod road;
+pub mod scenario;
+pub mod scenario_runs;
 pub mod scene;
 pub mod sensors;
 pub mod stats;

@@ -10,6 +10,7 @@ use driftsweep::results::run_dir::{
 };
 use driftsweep::results::table::row_csv;
 use driftsweep::results::{summary_json, trace_csv};
+use driftsweep::scenario_runs;
 use driftsweep::sweep::{measure_unit, run_units, Sweep, SweepSpec, UnitResult, MAX_UNITS_WITHOUT_FORCE};
 use serde_json::json;
 use std::cell::RefCell;
@@ -518,8 +519,9 @@ pub fn replay(args: ReplayArgs) -> Result<(), Failure> {
     super::prepare_out_dir(&args.out)?;
     let (cell, replicate) = sweep.unit(args.unit);
     let params = sweep.cell(cell);
-    let scene = &sweep.scenes[params.scene].scene;
-    let road = sweep.road(params.scene);
+    let unit_scene = scenario_runs::unit_scene(&sweep, &params, replicate)
+        .map_err(|e| runtime(anyhow!("unit {}: {e}", args.unit)))?;
+    let (scene, road) = (&*unit_scene.scene, &*unit_scene.road);
     let (result, episode) = measure_unit(&sweep, args.unit, args.render);
     let ep = match episode {
         Some(ep) => ep,
@@ -530,6 +532,15 @@ pub fn replay(args: ReplayArgs) -> Result<(), Failure> {
     };
     let metrics = &result.metrics;
     let row = row_csv(&episode_row(&sweep, &result));
+    // A drawn scenario is written as the scene file it is (`run --scene` reproduces the unit).
+    let scene_json = match &unit_scene.generated {
+        Some(g) => {
+            let text = serde_json::to_string(&g.file).map_err(|e| runtime(anyhow!("scene.json: {e}")))?;
+            write_atomic(&args.out.join("scene.json"), text.as_bytes()).map_err(Failure::Runtime)?;
+            ", scene.json"
+        }
+        None => "",
+    };
     let schema = episode_schema(&sweep);
     write_atomic(&args.out.join("trace.csv"), trace_csv(&ep).as_bytes()).map_err(Failure::Runtime)?;
     write_atomic(
@@ -553,7 +564,7 @@ pub fn replay(args: ReplayArgs) -> Result<(), Failure> {
         None => "no stored row to compare (episodes.csv not found)",
     };
     crate::outln!(
-        "unit {} (cell {cell}, replicate {replicate}, scene {}): outcome {} after {} frames; {verdict}. Wrote {}/trace.csv, summary.json, row.csv.",
+        "unit {} (cell {cell}, replicate {replicate}, scene {}): outcome {} after {} frames; {verdict}. Wrote {}/trace.csv, summary.json, row.csv{scene_json}.",
         args.unit,
         scene.name,
         metrics.outcome.name(),

@@ -11,9 +11,11 @@
 
 use super::spec::{ranges, AxisRange, AxisValues, Ctx};
 use super::SweepError;
+use crate::scenario::ScenarioAxis;
 use crate::sensors::SensorModel;
 
-/// A sensor-error parameter that a sweep can vary.
+/// A sensor-error parameter that a sweep can vary, or a scene parameter of scenario families
+/// (a dotted key such as `road.radius`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum AxisKind {
     SpeedOffset,
@@ -24,6 +26,8 @@ pub enum AxisKind {
     YawRateDriftQ,
     SpeedScaleError,
     YawRateScaleError,
+    /// A scene parameter of the sweep's scenario families (issue 12; `scenario::ScenarioAxis`).
+    Scenario(ScenarioAxis),
 }
 
 impl AxisKind {
@@ -49,6 +53,7 @@ impl AxisKind {
             AxisKind::YawRateDriftQ => "yaw_rate_drift_q",
             AxisKind::SpeedScaleError => "speed_scale_error",
             AxisKind::YawRateScaleError => "yaw_rate_scale_error",
+            AxisKind::Scenario(a) => a.name(),
         }
     }
 
@@ -60,6 +65,7 @@ impl AxisKind {
             AxisKind::SpeedDriftQ => "m/s/√s",
             AxisKind::YawRateDriftQ => "rad/s/√s",
             AxisKind::SpeedScaleError | AxisKind::YawRateScaleError => "1",
+            AxisKind::Scenario(a) => a.unit(),
         }
     }
 
@@ -74,13 +80,20 @@ impl AxisKind {
     /// Accepted range (inclusive) and its description: of the sweep-file key, of `run`'s flag of
     /// the same name and of a spec's bound.
     pub fn range(self) -> (f64, f64, &'static str) {
+        if let AxisKind::Scenario(_) = self {
+            // Checked against each family's own rules (`scenario_runs::check_axes`).
+            return (f64::NEG_INFINITY, f64::INFINITY, "the family's range");
+        }
         let (lo, hi, text) =
             crate::sensors::parameter_range(self.name()).unwrap_or((0.0, 0.0, "not a sensor parameter"));
         (lo, hi, text.strip_prefix("in ").unwrap_or(text))
     }
 
     pub(super) fn from_name(name: &str) -> Option<AxisKind> {
-        AxisKind::ALL.into_iter().find(|a| a.name() == name)
+        AxisKind::ALL
+            .into_iter()
+            .find(|a| a.name() == name)
+            .or_else(|| ScenarioAxis::from_name(name).map(AxisKind::Scenario))
     }
 
     pub(super) fn apply(self, model: &mut SensorModel, value: f64) {
@@ -93,6 +106,7 @@ impl AxisKind {
             AxisKind::YawRateDriftQ => model.yaw_rate.drift_q = value,
             AxisKind::SpeedScaleError => model.speed.scale_error = value,
             AxisKind::YawRateScaleError => model.yaw_rate.scale_error = value,
+            AxisKind::Scenario(_) => {}
         }
     }
 }
@@ -111,7 +125,11 @@ impl Axis {
         let kind = AxisKind::from_name(key).ok_or_else(|| {
             ctx.key(
                 &full,
-                format!("unknown axis; accepted: {}", AxisKind::ALL.map(|a| a.name()).join(", ")),
+                format!(
+                    "unknown axis; accepted: {}; scene parameters of scenario families: {}",
+                    AxisKind::ALL.map(|a| a.name()).join(", "),
+                    ScenarioAxis::all().map(|a| a.name()).collect::<Vec<_>>().join(", ")
+                ),
             )
         })?;
         let values = expand(ctx, &full, values)?;

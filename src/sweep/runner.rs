@@ -2,9 +2,11 @@
 //! pool. This is the only user of rayon. Results come back in unit order whatever the thread
 //! count.
 
-use super::Sweep;
-use crate::episode::{self, Episode, EpisodeSeed, PlanningMode};
+use super::{CellParams, Sweep};
+use crate::episode::{self, Episode, EpisodeSeed, Outcome, PlanningMode};
 use crate::metrics::{episode_metrics, lyapunov, EpisodeMetrics, Lyapunov};
+use crate::scenario_runs;
+use crate::scene::Scene;
 use rayon::prelude::*;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::time::Instant;
@@ -24,13 +26,28 @@ pub struct UnitResult {
     pub wall_ms: f64,
     /// The full episode, kept for failures with a small replicate index.
     pub episode: Option<Episode>,
+    /// Values of the `scenario_*` columns (empty without scenario families).
+    pub scenario: Vec<f64>,
+    /// Outcome of the paired noise-free control (None without scenario families).
+    pub control: Option<Outcome>,
 }
 
 /// Runs one episode of a sweep (the seed is (master seed, replicate), whatever the cell).
 pub fn run_episode(sweep: &Sweep, unit: u64, collect_candidates: bool) -> Result<Episode, String> {
     let (cell, replicate) = sweep.unit(unit);
     let params = sweep.cell(cell);
-    let scene = &sweep.scenes[params.scene].scene;
+    let scene = scenario_runs::unit_scene(sweep, &params, replicate)?;
+    run_episode_on(sweep, &scene.scene, &params, replicate, collect_candidates)
+}
+
+/// Runs the episode of `replicate` in the cell `params` on `scene`.
+fn run_episode_on(
+    sweep: &Sweep,
+    scene: &Scene,
+    params: &CellParams,
+    replicate: u64,
+    collect_candidates: bool,
+) -> Result<Episode, String> {
     let seed = EpisodeSeed {
         master: sweep.master_seed,
         replicate,
@@ -51,19 +68,32 @@ pub fn run_episode(sweep: &Sweep, unit: u64, collect_candidates: bool) -> Result
     }
 }
 
-/// Runs and measures one unit: the episode, its metrics and Lyapunov quantities, as the row of
-/// `episodes.csv` records them. The one measurement of a unit, shared by the sweep runner
-/// ([`run_unit`]) and `replay`. An error or panic becomes a result with outcome `error` and no
-/// episode; otherwise the episode is handed back (the result's `episode` is left `None`).
+/// Runs and measures one unit: the episode, its metrics and Lyapunov quantities, the scenario
+/// columns and the paired control, as the row of `episodes.csv` records them. The one
+/// measurement of a unit, shared by the sweep runner ([`run_unit`]) and `replay`. An error or
+/// panic becomes a result with outcome `error` and no episode; otherwise the episode is handed
+/// back (the result's `episode` is left `None`).
 pub fn measure_unit(sweep: &Sweep, unit: u64, collect_candidates: bool) -> (UnitResult, Option<Episode>) {
     let started = Instant::now();
     let (cell, replicate) = sweep.unit(unit);
-    let scene_index = sweep.cell(cell).scene;
-    let road = sweep.road(scene_index);
-    let scene = &sweep.scenes[scene_index].scene;
-    let outcome = run_episode(sweep, unit, collect_candidates);
-    let measured = outcome.and_then(|ep| {
+    let params = sweep.cell(cell);
+    let scene_index = params.scene;
+    let families = scenario_runs::has_families(sweep);
+    let unit_scene = scenario_runs::unit_scene(sweep, &params, replicate);
+    let scenario = match (&unit_scene, families) {
+        (_, false) => Vec::new(),
+        (Ok(u), true) => scenario_runs::scenario_values(
+            &scenario_runs::scenario_columns(sweep),
+            sweep.scenes[scene_index].family.as_ref(),
+            u.generated.as_ref(),
+        ),
+        (Err(_), true) => vec![f64::NAN; scenario_runs::scenario_columns(sweep).len()],
+    };
+    let control = families.then(|| scenario_runs::control_outcome(sweep, &params, replicate));
+    let measured = unit_scene.and_then(|u| {
+        let ep = run_episode_on(sweep, &u.scene, &params, replicate, collect_candidates)?;
         catch_unwind(AssertUnwindSafe(|| {
+            let (scene, road) = (&*u.scene, &*u.road);
             let m = episode_metrics(&ep, scene.lane_width, road.left_edge_offset_m, road.lanes.len());
             let l = lyapunov(
                 &ep,
@@ -87,6 +117,8 @@ pub fn measure_unit(sweep: &Sweep, unit: u64, collect_candidates: bool) -> (Unit
         error,
         wall_ms,
         episode: None,
+        scenario,
+        control,
     };
     match measured {
         Ok((ep, metrics, lyapunov)) => (result(metrics, lyapunov, ep.error.clone()), Some(ep)),
