@@ -6,6 +6,10 @@
 //! the episode and derived from (master seed, replicate, stream); the cell never enters the seed,
 //! so replicate r sees the same z in every cell (common random numbers).
 
+pub mod datasheet;
+pub mod noise;
+pub mod sampled;
+
 use crate::geometry::{wrap_angle, Pose2};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -21,6 +25,40 @@ pub enum NoiseStream {
     YawRateNoise = 1,
     SpeedDrift = 2,
     YawRateDrift = 3,
+    /// Datasheet channels (issue 13), three streams each: white, Gauss–Markov, random walk.
+    GyroWhite = 8,
+    GyroMarkov = 9,
+    GyroWalk = 10,
+    WheelWhite = 11,
+    WheelMarkov = 12,
+    WheelWalk = 13,
+    AccelXWhite = 14,
+    AccelXMarkov = 15,
+    AccelXWalk = 16,
+    AccelYWhite = 17,
+    AccelYMarkov = 18,
+    AccelYWalk = 19,
+}
+
+impl NoiseStream {
+    /// The datasheet stream with number `index` (8..=19; others give the last one).
+    pub fn from_index(index: u64) -> Self {
+        use NoiseStream::*;
+        [
+            GyroWhite,
+            GyroMarkov,
+            GyroWalk,
+            WheelWhite,
+            WheelMarkov,
+            WheelWalk,
+            AccelXWhite,
+            AccelXMarkov,
+            AccelXWalk,
+            AccelYWhite,
+            AccelYMarkov,
+            AccelYWalk,
+        ][(index.saturating_sub(8) as usize).min(11)]
+    }
 }
 
 /// SplitMix64 step: a well-mixed 64-bit hash used to expand seeds.
@@ -206,14 +244,18 @@ pub enum Estimator {
     DeadReckoningArc,
     /// The paper's equation with 50 Euler sub-steps of 0.002 s.
     DeadReckoningEuler,
+    /// The paper's accelerometer form on datasheet samples (tracked truth only): a_x, a_y
+    /// rotated by the gyro heading, integrated twice from the measured speed at the frame start.
+    Accelerometer,
 }
 
 impl Estimator {
     /// Every estimator, in the order messages list them.
-    pub const ALL: [Estimator; 3] = [
+    pub const ALL: [Estimator; 4] = [
         Estimator::PlannedPlusNoise,
         Estimator::DeadReckoningArc,
         Estimator::DeadReckoningEuler,
+        Estimator::Accelerometer,
     ];
 
     /// The estimator's name in files, flags and outputs.
@@ -222,6 +264,7 @@ impl Estimator {
             Estimator::PlannedPlusNoise => "planned_plus_noise",
             Estimator::DeadReckoningArc => "dead_reckoning",
             Estimator::DeadReckoningEuler => "dead_reckoning_euler",
+            Estimator::Accelerometer => "accelerometer",
         }
     }
 
@@ -274,7 +317,7 @@ pub fn estimate_pose_change(
                 estimate: Pose2::new(true_change.x + dx, true_change.y + dy, true_change.yaw + th),
             }
         }
-        Estimator::DeadReckoningArc | Estimator::DeadReckoningEuler => {
+        Estimator::DeadReckoningArc | Estimator::DeadReckoningEuler | Estimator::Accelerometer => {
             let chord = true_change.x.hypot(true_change.y);
             let true_speed = if true_change.x < 0.0 { -chord } else { chord } / dt_s;
             let true_yaw_rate = wrap_angle(true_change.yaw) / dt_s;
