@@ -13,7 +13,10 @@ use crate::planner::{
 use crate::profile::{InitialHeading, LeaderSpeed, ObstaclePrediction, PoseUpdate, Profile};
 use crate::road::{first_chord_heading, points_to_local, CartesianState, Road, RoadError, Spline2d};
 use crate::scene::{Obstacle, PredictionSettings, Scene};
-use crate::sensors::{estimate_pose_change, Estimator, SensorModel, SensorParamError, Sensors, StepEstimate};
+use crate::sensors::datasheet::DatasheetError;
+use crate::sensors::{estimate_pose_change, Estimator, Reading, SensorModel, SensorParamError, Sensors, StepEstimate};
+use crate::vehicle::tracked::{Tracked, TrackingError};
+use crate::vehicle::Truth;
 
 /// Goal radius around a lane's last waypoint [m] (planner-spec 1.4).
 const GOAL_RADIUS_M: f64 = 10.0;
@@ -178,6 +181,8 @@ pub struct FrameRecord {
     pub obstacles_nan: usize,
     /// Planned next state (in the planning frame).
     pub planned_next: CartesianState,
+    /// With the tracked truth: how the controller followed the plan in the step into this frame.
+    pub tracking: Option<TrackingError>,
 }
 
 /// An obstacle at one frame, in the scene frame G (for pictures).
@@ -234,6 +239,10 @@ pub enum EpisodeError {
     Sensor(#[from] SensorParamError),
     #[error("frame_limit must be in [1, {max}], got {0}", max = MAX_FRAME_LIMIT)]
     FrameLimit(usize),
+    #[error(transparent)]
+    Datasheet(#[from] DatasheetError),
+    #[error("estimator `{0}` runs on sensor samples and needs truth = \"tracked\"")]
+    NeedsTrackedTruth(&'static str),
 }
 
 /// The truth monitors of one frame (engine.md §3).
@@ -288,6 +297,8 @@ struct CarriedStep {
     eps: Pose2,
     /// True pose change, in the frame of the step's start.
     true_change: Pose2,
+    /// With the tracked truth: the tracking error of the step.
+    tracking: Option<TrackingError>,
 }
 
 /// What stays fixed during an episode.
@@ -304,6 +315,8 @@ struct Context<'a> {
 struct LoopState {
     obstacles: Vec<Obstacle>,
     sensors: Sensors,
+    /// The vehicle and its sampled sensors under the tracked truth.
+    tracked: Option<Tracked>,
     /// True ego state in the scene frame G.
     truth: CartesianState,
     /// Planning start state in the planning frame (estimated in local mode).
@@ -324,7 +337,7 @@ struct Ending {
     first_off_road_time: Option<f64>,
 }
 
-/// Runs one episode.
+/// Runs one episode with the executed truth.
 pub fn run(
     scene: &Scene,
     profile: &Profile,
@@ -332,10 +345,37 @@ pub fn run(
     config: &EpisodeConfig,
     seed: EpisodeSeed,
 ) -> Result<Episode, EpisodeError> {
+    run_with_truth(scene, profile, sensor_model, config, seed, &Truth::Executed)
+}
+
+/// Runs one episode with the truth `truth`. `sensor_model` is the per-frame model of the
+/// `planned_plus_noise` and executed-truth estimators; the tracked truth's sensors are its own.
+pub fn run_with_truth(
+    scene: &Scene,
+    profile: &Profile,
+    sensor_model: &SensorModel,
+    config: &EpisodeConfig,
+    seed: EpisodeSeed,
+    truth: &Truth,
+) -> Result<Episode, EpisodeError> {
     sensor_model.validate()?;
     check_frame_limit(config.frame_limit)?;
     let ctx = Context::new(scene, profile, config)?;
     let mut state = ctx.initial_state(sensor_model, seed);
+    state.tracked = match truth {
+        Truth::Executed if config.estimator == Estimator::Accelerometer => {
+            return Err(EpisodeError::NeedsTrackedTruth(config.estimator.name()))
+        }
+        Truth::Executed => None,
+        Truth::Tracked(setup) => Some(Tracked::new(
+            setup,
+            (seed.master, seed.replicate),
+            profile.hyper.dt,
+            state.truth.twist.vx,
+            state.truth.twist.yaw_rate,
+            config.estimator == Estimator::Accelerometer,
+        )?),
+    };
     let mut plan_scratch = PlanScratch::default();
     let mut records: Vec<FrameRecord> = Vec::with_capacity(config.frame_limit);
     let mut ending = Ending::default();
@@ -382,7 +422,11 @@ pub fn run(
             break;
         }
         records.push(ctx.record(frame, &state, &plans, best, &mon, planned_next));
-        ctx.execute(&mut state, planned_next, best.lane_id);
+        if state.tracked.is_some() {
+            ctx.execute_tracked(&mut state, planned_next, best);
+        } else {
+            ctx.execute(&mut state, planned_next, best.lane_id);
+        }
     }
     Ok(ctx.finish(state, records, ending))
 }
@@ -471,6 +515,7 @@ impl<'a> Context<'a> {
         LoopState {
             obstacles,
             sensors,
+            tracked: None,
             truth,
             start,
             previous_lane: start_lane,
@@ -638,6 +683,7 @@ impl<'a> Context<'a> {
             d_ref,
             obstacles_nan: mon.nan_obstacles,
             planned_next,
+            tracking: state.carried.tracking,
         }
     }
 
@@ -667,6 +713,80 @@ impl<'a> Context<'a> {
             pose: next_truth,
             ..s_next
         };
+        self.carry_over(state, s_next, lane_id, step, true_change, None);
+    }
+
+    /// Executes the plan with the tracked truth: the obstacles advance, the vehicle drives the
+    /// frame along `best` under its controller, the estimator runs on the sensor samples (or, for
+    /// `planned_plus_noise`, on the true change), and the next start state is carried over as in
+    /// [`Context::execute`].
+    fn execute_tracked(&self, state: &mut LoopState, s_next: CartesianState, best: &Path) {
+        let dt = self.profile.hyper.dt;
+        state.t += dt;
+        for ob in state.obstacles.iter_mut() {
+            ob.advance();
+        }
+        let truth = state.truth;
+        let (origin, planned_local) = match self.config.mode {
+            PlanningMode::Local => (None, s_next.pose),
+            PlanningMode::Global => (Some(truth.pose), s_next.pose.to_local(&truth.pose)),
+        };
+        let Some(tracked) = state.tracked.as_mut() else {
+            return;
+        };
+        let f = tracked.frame(best, state.start.twist.vx, origin.as_ref(), &planned_local);
+        let estimate = match self.config.estimator {
+            Estimator::PlannedPlusNoise => {
+                let e = estimate_pose_change(
+                    Estimator::PlannedPlusNoise,
+                    &mut state.sensors,
+                    &f.true_change,
+                    f.true_speed,
+                    f.true_yaw_rate,
+                    dt,
+                );
+                e.estimate
+            }
+            Estimator::Accelerometer => f.odometry.accel,
+            Estimator::DeadReckoningArc | Estimator::DeadReckoningEuler => f.odometry.dead_reckoning,
+        };
+        let step = StepEstimate {
+            reading: Reading {
+                speed_meas: f.speed_meas,
+                yaw_rate_meas: f.yaw_rate_meas,
+                speed_error: f.speed_meas - f.true_speed,
+                yaw_rate_error: f.yaw_rate_meas - f.true_yaw_rate,
+            },
+            true_speed: f.true_speed,
+            true_yaw_rate: f.true_yaw_rate,
+            estimate,
+        };
+        state.truth = CartesianState {
+            pose: f.true_change.to_global(&truth.pose),
+            twist: crate::road::Twist {
+                vx: f.end_speed,
+                vy: 0.0,
+                yaw_rate: f.end_yaw_rate,
+            },
+            accel: crate::road::Accel {
+                ax: f.end_accel,
+                ..Default::default()
+            },
+        };
+        self.carry_over(state, s_next, best.lane_id, step, f.true_change, Some(f.tracking));
+    }
+
+    /// The next start state: the planned next state carried over by the estimated pose change
+    /// (local mode), and the step's ε (true minus estimated change) carried into the next row.
+    fn carry_over(
+        &self,
+        state: &mut LoopState,
+        s_next: CartesianState,
+        lane_id: usize,
+        step: StepEstimate,
+        true_change: Pose2,
+        tracking: Option<TrackingError>,
+    ) {
         state.start = s_next;
         let eps = match self.config.mode {
             PlanningMode::Local => {
@@ -685,7 +805,12 @@ impl<'a> Context<'a> {
             }
             PlanningMode::Global => Pose2::default(),
         };
-        state.carried = CarriedStep { step, eps, true_change };
+        state.carried = CarriedStep {
+            step,
+            eps,
+            true_change,
+            tracking,
+        };
         state.previous_lane = Some(lane_id);
     }
 

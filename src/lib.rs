@@ -21,3 +21,4 @@ pub mod stats;
 pub mod sweep;
 pub mod trend;
 pub mod validation;
+pub mod vehicle;

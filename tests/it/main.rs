@@ -12,4 +12,5 @@ mod report;
 mod snapshot;
 mod support;
 mod sweep;
+mod tracked;
 mod validation;
