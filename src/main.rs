@@ -71,6 +71,16 @@ enum EstimatorArg {
     DeadReckoning,
     /// The paper's equation with 50 Euler sub-steps.
     DeadReckoningEuler,
+    /// The paper's accelerometer form on datasheet samples (needs --truth tracked).
+    Accelerometer,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum TruthArg {
+    /// The ego jumps to the planned next state (the paper's simplification).
+    Executed,
+    /// A kinematic bicycle under a tracking controller, sensors sampled from its motion.
+    Tracked,
 }
 
 #[derive(clap::Args, Debug)]
@@ -101,6 +111,17 @@ struct RunArgs {
     paper_baseline: bool,
     #[arg(long, value_enum, default_value = "planned_plus_noise")]
     estimator: EstimatorArg,
+    /// How the true ego moves: `executed` (jumps to the planned state) or `tracked` (a vehicle
+    /// follows the plan).
+    #[arg(long, value_enum, default_value = "executed")]
+    truth: TruthArg,
+    /// Vehicle file (sweeps/vehicles/*.toml) of the tracked truth; default the bundled mid-size car.
+    #[arg(long, value_name = "FILE")]
+    vehicle: Option<PathBuf>,
+    /// Datasheet sensor file (sweeps/sensors/*.toml); without it and without error flags the
+    /// sensors are ideal.
+    #[arg(long, value_name = "FILE")]
+    sensors: Option<PathBuf>,
     /// Master seed of the noise streams.
     #[arg(long, default_value_t = 0)]
     seed: u64,

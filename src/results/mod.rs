@@ -52,6 +52,12 @@ pub const TRACE_COLUMNS: &[&str] = &[
     "obstacles_nan",
 ];
 
+/// Columns appended to `trace.csv` for the tracked truth only (executed traces keep their
+/// columns byte for byte): the truth against the planned next state at the step's end
+/// (along, lateral [m], heading [rad]) and the actuators' steering angle [rad] and acceleration
+/// [m/s²].
+pub const TRACKING_COLUMNS: &[&str] = &["track_lon_m", "track_lat_m", "track_yaw_rad", "steer_rad", "accel_m_s2"];
+
 /// A float as the shortest text that reads back to the same bits; empty for ±∞ and NaN.
 fn num(v: f64) -> String {
     if v.is_finite() {
@@ -63,7 +69,12 @@ fn num(v: f64) -> String {
 
 /// The per-frame trace: one row per planning frame (the goal frame is not a row).
 pub fn trace_csv(ep: &Episode) -> String {
+    let tracked = ep.records.iter().any(|r| r.tracking.is_some());
     let mut out = TRACE_COLUMNS.join(",");
+    if tracked {
+        out.push(',');
+        out.push_str(&TRACKING_COLUMNS.join(","));
+    }
     out.push('\n');
     for r in &ep.records {
         let nearest = if r.nearest_obstacle == usize::MAX {
@@ -108,7 +119,14 @@ pub fn trace_csv(ep: &Episode) -> String {
             num(r.d_ref),
             r.obstacles_nan.to_string(),
         ];
-        let _ = writeln!(out, "{}", fields.join(","));
+        let _ = write!(out, "{}", fields.join(","));
+        if tracked {
+            let t = r.tracking.unwrap_or_default();
+            for v in [t.lon_m, t.lat_m, t.yaw_rad, t.steer_rad, t.accel_m_s2] {
+                let _ = write!(out, ",{}", num(v));
+            }
+        }
+        out.push('\n');
     }
     out
 }

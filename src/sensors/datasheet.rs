@@ -562,6 +562,26 @@ mod tests {
     }
 
     #[test]
+    fn bundled_sensor_files_parse_and_the_paper_file_is_the_paper_model() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/sweeps/sensors");
+        for name in ["paper", "paper_100hz", "automotive_esc", "consumer_mems"] {
+            let path = format!("{dir}/{name}.toml");
+            let text = std::fs::read_to_string(&path).expect("bundled file");
+            let s = parse_sensor_file(&text, &path, 0.1).expect("valid");
+            let m = s.frame_equivalent(0.1);
+            match name {
+                "paper" => assert_eq!(m, SensorModel::paper_baseline()),
+                "paper_100hz" => {
+                    let p = SensorModel::paper_baseline();
+                    assert!((m.yaw_rate.sigma - p.yaw_rate.sigma).abs() < 1e-15);
+                    assert!((m.speed.sigma - p.speed.sigma).abs() < 1e-15);
+                }
+                _ => assert!(s.gyro.bias > 0.0 && s.wheel_speed.teeth == 48.0),
+            }
+        }
+    }
+
+    #[test]
     fn frame_parameters_round_trip_through_the_datasheet_form() {
         let mut s = SensorSuite::ideal();
         for (name, v) in [
