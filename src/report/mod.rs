@@ -101,6 +101,9 @@ pub fn axis_title(kind: AxisKind) -> String {
         AxisKind::YawRateDriftQ => "yaw-rate bias drift q [rad/s/√s] (deg/s/√s)".into(),
         AxisKind::SpeedScaleError => "speed scale error [1]".into(),
         AxisKind::YawRateScaleError => "yaw-rate scale error [1]".into(),
+        AxisKind::Sensor(_) if kind.unit().starts_with("deg/s") => format!("{} [{}] (rad/s)", kind.name(), kind.unit()),
+        AxisKind::Sensor(_) if kind.is_yaw_rate() => format!("{} [{}] (deg/s)", kind.name(), kind.unit()),
+        AxisKind::Sensor(_) => format!("{} [{}]", kind.name(), kind.unit()),
     }
 }
 
@@ -116,6 +119,7 @@ pub fn axis_symbol(kind: AxisKind) -> &'static str {
         AxisKind::YawRateDriftQ => "q_ω",
         AxisKind::SpeedScaleError => "s_v",
         AxisKind::YawRateScaleError => "s_ω",
+        AxisKind::Sensor(_) => kind.name(),
     }
 }
 

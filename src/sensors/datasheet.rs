@@ -210,11 +210,27 @@ pub enum Field {
     TyreRadius,
 }
 
+macro_rules! section {
+    (Gyro) => {
+        "gyro"
+    };
+    (WheelSpeed) => {
+        "wheel_speed"
+    };
+    (Accel) => {
+        "accel"
+    };
+}
+
 /// One file key: its channel, field, the factor from the file's unit to SI, the accepted range
 /// in the file's unit, and the unit as text.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Parameter {
     pub channel: Channel,
+    /// `section.key`, the name of the sweep axis and spec bound.
+    pub dotted: &'static str,
+    /// The accepted range with its unit, as text.
+    pub range_text: &'static str,
     pub key: &'static str,
     pub field: Field,
     pub to_si: f64,
@@ -226,9 +242,11 @@ pub struct Parameter {
 const DEG: f64 = std::f64::consts::PI / 180.0;
 
 macro_rules! p {
-    ($c:ident, $key:literal, $field:ident, $f:expr, $lo:expr, $hi:expr, $unit:literal) => {
+    ($c:ident, $key:literal, $field:ident, $f:expr, $lo:literal, $hi:literal, $unit:literal) => {
         Parameter {
             channel: Channel::$c,
+            dotted: concat!(section!($c), ".", $key),
+            range_text: concat!("[", stringify!($lo), ", ", stringify!($hi), "] ", $unit),
             key: $key,
             field: Field::$field,
             to_si: $f,
@@ -242,7 +260,7 @@ macro_rules! p {
 /// Every sensor-file parameter. A yaw-rate quantity may be given in deg/s or rad/s (one of
 /// the two); ranges are in the key's unit.
 pub const PARAMETERS: &[Parameter] = &[
-    p!(Gyro, "rate_hz", RateHz, 1.0, 1.0, 10_000.0, "Hz"),
+    p!(Gyro, "rate_hz", RateHz, 1.0, 1.0, 10000.0, "Hz"),
     p!(Gyro, "turn_on_bias_deg_s", Bias, DEG, -286.0, 286.0, "deg/s"),
     p!(Gyro, "turn_on_bias_rad_s", Bias, 1.0, -5.0, 5.0, "rad/s"),
     p!(
@@ -267,7 +285,7 @@ pub const PARAMETERS: &[Parameter] = &[
     p!(Gyro, "white_sigma_rad_s", WhiteSigma, 1.0, 0.0, 5.0, "rad/s"),
     p!(Gyro, "bias_instability_deg_s", GmSigma, DEG, 0.0, 286.0, "deg/s"),
     p!(Gyro, "bias_instability_rad_s", GmSigma, 1.0, 0.0, 5.0, "rad/s"),
-    p!(Gyro, "bias_tau_s", GmTau, 1.0, 1e-3, 1e7, "s"),
+    p!(Gyro, "bias_tau_s", GmTau, 1.0, 0.001, 1e7, "s"),
     p!(
         Gyro,
         "bias_random_walk_deg_s_rts",
@@ -290,7 +308,7 @@ pub const PARAMETERS: &[Parameter] = &[
     p!(Gyro, "quantisation_deg_s", Quantisation, DEG, 0.0, 286.0, "deg/s"),
     p!(Gyro, "quantisation_rad_s", Quantisation, 1.0, 0.0, 5.0, "rad/s"),
     p!(Gyro, "latency_s", Latency, 1.0, 0.0, 10.0, "s"),
-    p!(WheelSpeed, "rate_hz", RateHz, 1.0, 1.0, 10_000.0, "Hz"),
+    p!(WheelSpeed, "rate_hz", RateHz, 1.0, 1.0, 10000.0, "Hz"),
     p!(WheelSpeed, "offset_m_s", Bias, 1.0, -50.0, 50.0, "m/s"),
     p!(
         WheelSpeed,
@@ -303,7 +321,7 @@ pub const PARAMETERS: &[Parameter] = &[
     ),
     p!(WheelSpeed, "white_sigma_m_s", WhiteSigma, 1.0, 0.0, 50.0, "m/s"),
     p!(WheelSpeed, "bias_instability_m_s", GmSigma, 1.0, 0.0, 50.0, "m/s"),
-    p!(WheelSpeed, "bias_tau_s", GmTau, 1.0, 1e-3, 1e7, "s"),
+    p!(WheelSpeed, "bias_tau_s", GmTau, 1.0, 0.001, 1e7, "s"),
     p!(
         WheelSpeed,
         "bias_random_walk_m_s_rts",
@@ -330,11 +348,11 @@ pub const PARAMETERS: &[Parameter] = &[
         Teeth,
         1.0,
         0.0,
-        10_000.0,
+        10000.0,
         "teeth per revolution (0 = none)"
     ),
     p!(WheelSpeed, "tyre_radius_m", TyreRadius, 1.0, 0.05, 2.0, "m"),
-    p!(Accel, "rate_hz", RateHz, 1.0, 1.0, 10_000.0, "Hz"),
+    p!(Accel, "rate_hz", RateHz, 1.0, 1.0, 10000.0, "Hz"),
     p!(Accel, "bias_m_s2", Bias, 1.0, -50.0, 50.0, "m/s²"),
     p!(
         Accel,
@@ -347,7 +365,7 @@ pub const PARAMETERS: &[Parameter] = &[
     ),
     p!(Accel, "white_sigma_m_s2", WhiteSigma, 1.0, 0.0, 50.0, "m/s²"),
     p!(Accel, "bias_instability_m_s2", GmSigma, 1.0, 0.0, 50.0, "m/s²"),
-    p!(Accel, "bias_tau_s", GmTau, 1.0, 1e-3, 1e7, "s"),
+    p!(Accel, "bias_tau_s", GmTau, 1.0, 0.001, 1e7, "s"),
     p!(
         Accel,
         "bias_random_walk_m_s2_rts",
@@ -386,9 +404,9 @@ pub struct DatasheetError {
 }
 
 impl Parameter {
-    /// The dotted name.
-    pub fn name(&self) -> String {
-        format!("{}.{}", self.channel.name(), self.key)
+    /// The index of the parameter named `dotted` in [`PARAMETERS`].
+    pub fn index_of(dotted: &str) -> Option<usize> {
+        PARAMETERS.iter().position(|p| p.dotted == dotted)
     }
 
     /// Checks `value` (in the key's unit) against the range.

@@ -24,6 +24,9 @@ pub enum AxisKind {
     YawRateDriftQ,
     SpeedScaleError,
     YawRateScaleError,
+    /// A dotted datasheet-sensor parameter (`gyro.turn_on_bias_deg_s`): the index into
+    /// `sensors::datasheet::PARAMETERS`, which has its name, unit and range (issue 13).
+    Sensor(u16),
 }
 
 impl AxisKind {
@@ -49,6 +52,7 @@ impl AxisKind {
             AxisKind::YawRateDriftQ => "yaw_rate_drift_q",
             AxisKind::SpeedScaleError => "speed_scale_error",
             AxisKind::YawRateScaleError => "yaw_rate_scale_error",
+            AxisKind::Sensor(i) => sensor_parameter(i).dotted,
         }
     }
 
@@ -60,26 +64,37 @@ impl AxisKind {
             AxisKind::SpeedDriftQ => "m/s/√s",
             AxisKind::YawRateDriftQ => "rad/s/√s",
             AxisKind::SpeedScaleError | AxisKind::YawRateScaleError => "1",
+            AxisKind::Sensor(i) => sensor_parameter(i).unit,
         }
     }
 
     /// True for yaw-rate axes (reports show deg/s too).
     pub fn is_yaw_rate(self) -> bool {
-        matches!(
-            self,
-            AxisKind::YawRateOffset | AxisKind::YawRateSigma | AxisKind::YawRateDriftQ
-        )
+        match self {
+            AxisKind::Sensor(i) => sensor_parameter(i).unit.starts_with("rad/s"),
+            _ => matches!(
+                self,
+                AxisKind::YawRateOffset | AxisKind::YawRateSigma | AxisKind::YawRateDriftQ
+            ),
+        }
     }
 
     /// Accepted range (inclusive) and its description: of the sweep-file key, of `run`'s flag of
     /// the same name and of a spec's bound.
     pub fn range(self) -> (f64, f64, &'static str) {
+        if let AxisKind::Sensor(i) = self {
+            let p = sensor_parameter(i);
+            return (p.lo, p.hi, p.range_text);
+        }
         let (lo, hi, text) =
             crate::sensors::parameter_range(self.name()).unwrap_or((0.0, 0.0, "not a sensor parameter"));
         (lo, hi, text.strip_prefix("in ").unwrap_or(text))
     }
 
     pub(super) fn from_name(name: &str) -> Option<AxisKind> {
+        if name.contains('.') {
+            return crate::sensors::datasheet::Parameter::index_of(name).map(|i| AxisKind::Sensor(i as u16));
+        }
         AxisKind::ALL.into_iter().find(|a| a.name() == name)
     }
 
@@ -93,8 +108,16 @@ impl AxisKind {
             AxisKind::YawRateDriftQ => model.yaw_rate.drift_q = value,
             AxisKind::SpeedScaleError => model.speed.scale_error = value,
             AxisKind::YawRateScaleError => model.yaw_rate.scale_error = value,
+            // Datasheet parameters act on the sensor suite (vehicle::TruthSettings::cell).
+            AxisKind::Sensor(_) => {}
         }
     }
+}
+
+/// The datasheet parameter of a `Sensor` axis (indices come from `Parameter::index_of`).
+fn sensor_parameter(i: u16) -> &'static crate::sensors::datasheet::Parameter {
+    let all = crate::sensors::datasheet::PARAMETERS;
+    &all[(i as usize).min(all.len() - 1)]
 }
 
 /// One swept axis and its values, in file order.
@@ -111,7 +134,10 @@ impl Axis {
         let kind = AxisKind::from_name(key).ok_or_else(|| {
             ctx.key(
                 &full,
-                format!("unknown axis; accepted: {}", AxisKind::ALL.map(|a| a.name()).join(", ")),
+                format!(
+                    "unknown axis; accepted: {}, or a datasheet sensor parameter such as gyro.turn_on_bias_deg_s",
+                    AxisKind::ALL.map(|a| a.name()).join(", ")
+                ),
             )
         })?;
         let values = expand(ctx, &full, values)?;

@@ -71,6 +71,8 @@ pub struct Sweep {
     pub hash: String,
     /// The specification it was built from (as written).
     pub spec: SweepSpec,
+    /// `truth`, `vehicle` and `sensors` (issue 13).
+    pub truth: crate::vehicle::TruthSettings,
 }
 
 /// Errors in a sweep file or the files it references. Each names the file and the key.
@@ -170,6 +172,19 @@ impl Sweep {
             .map(|a| Axis::from_spec(&ctx, &a.key, &a.values))
             .collect::<Result<Vec<_>, _>>()?;
         let stats = check_statistics(&ctx, spec.statistics.as_ref(), profile.hyper.dt)?;
+        let read = |path: &str| resolver.read(path);
+        let (truth, texts) = crate::vehicle::TruthSettings::from_keys(
+            spec.truth.as_deref(),
+            spec.vehicle.as_deref(),
+            spec.sensors.as_deref(),
+            &read,
+            profile.hyper.dt,
+        )
+        .map_err(|(key, problem)| ctx.key(&key, problem))?;
+        if estimator == Estimator::Accelerometer && !truth.tracked {
+            return Err(ctx.key("estimator", "accelerometer runs on sensor samples: it needs truth = \"tracked\""));
+        }
+        hashed.extend(texts);
         let scenes = build_roads(&ctx, scenes, &profile)?;
         let refs: Vec<&str> = hashed.iter().map(String::as_str).collect();
         let hash = content_hash(&refs);
@@ -188,6 +203,7 @@ impl Sweep {
             chunk_units,
             hash,
             spec,
+            truth,
         })
     }
 }
@@ -335,15 +351,32 @@ impl Sweep {
             values[i] = axis.values[(rest % n) as usize];
             rest /= n;
         }
-        let mut sensors = SensorModel::default();
-        for (axis, &v) in self.axes.iter().zip(&values) {
-            axis.kind.apply(&mut sensors, v);
-        }
+        let (sensors, truth) = if self.truth == crate::vehicle::TruthSettings::executed()
+            && !self.axes.iter().any(|a| matches!(a.kind, AxisKind::Sensor(_)))
+        {
+            // Today's path, bit for bit: the per-frame model from zero.
+            let mut sensors = SensorModel::default();
+            for (axis, &v) in self.axes.iter().zip(&values) {
+                axis.kind.apply(&mut sensors, v);
+            }
+            (sensors, crate::vehicle::Truth::Executed)
+        } else {
+            let mut dotted = Vec::new();
+            let mut frame = Vec::new();
+            for (axis, &v) in self.axes.iter().zip(&values) {
+                match axis.kind {
+                    AxisKind::Sensor(i) => dotted.push((i as usize, v)),
+                    kind => frame.push((kind.name(), v)),
+                }
+            }
+            self.truth.cell(&dotted, &frame, self.profile.hyper.dt)
+        };
         CellParams {
             cell,
             scene: rest as usize,
             values,
             sensors,
+            truth,
         }
     }
 
@@ -376,6 +409,8 @@ pub struct CellParams {
     /// Axis values in the sweep's axis order.
     pub values: Vec<f64>,
     pub sensors: SensorModel,
+    /// The cell's truth (its datasheet sensors after the axes, under the tracked truth).
+    pub truth: crate::vehicle::Truth,
 }
 
 #[cfg(test)]

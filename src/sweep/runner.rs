@@ -37,7 +37,7 @@ pub fn run_episode(sweep: &Sweep, unit: u64, collect_candidates: bool) -> Result
     };
     let config = sweep.episode_config(collect_candidates);
     match catch_unwind(AssertUnwindSafe(|| {
-        episode::run(scene, &sweep.profile, &params.sensors, &config, seed)
+        episode::run_with_truth(scene, &sweep.profile, &params.sensors, &config, seed, &params.truth)
     })) {
         Ok(Ok(ep)) => Ok(ep),
         Ok(Err(e)) => Err(e.to_string()),

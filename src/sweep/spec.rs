@@ -43,6 +43,15 @@ pub struct SweepSpec {
     pub trace_failures_below_replicate: Option<u64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub chunk_units: Option<u64>,
+    /// `executed` (default) or `tracked` (issue 13).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub truth: Option<String>,
+    /// Vehicle file of the tracked truth (relative to the sweep file).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vehicle: Option<String>,
+    /// Datasheet sensor file (relative to the sweep file).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensors: Option<String>,
 }
 
 /// One `[axes]` entry: the key as written (`speed_offset`, later dotted overrides) and its values.
@@ -132,6 +141,9 @@ pub fn top_keys() -> Vec<String> {
         frame_limit: Some(0),
         trace_failures_below_replicate: Some(0),
         chunk_units: Some(0),
+        truth: Some(String::new()),
+        vehicle: Some(String::new()),
+        sensors: Some(String::new()),
         axes: vec![AxisSpec {
             key: "x".into(),
             values: AxisValues::List(vec![0.0]),
@@ -275,6 +287,9 @@ impl SweepSpec {
                 .transpose()?
                 .unwrap_or_default(),
             statistics: table.get("statistics").map(|s| read_statistics(ctx, s)).transpose()?,
+            truth: string("truth")?,
+            vehicle: string("vehicle")?,
+            sensors: string("sensors")?,
         })
     }
 

@@ -12,6 +12,8 @@ pub mod controller;
 pub mod tracked;
 
 use crate::geometry::Pose2;
+use crate::sensors::datasheet::{SensorSuite, PARAMETERS};
+use crate::sensors::SensorModel;
 
 /// How the true ego moves between frames.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -245,6 +247,127 @@ impl VehicleState {
     /// Yaw rate [rad/s] of the current state.
     pub fn yaw_rate(&self, v: &Vehicle) -> f64 {
         self.speed * self.steer.tan() / v.wheelbase_m
+    }
+}
+
+/// The truth of a sweep as its file sets it (`truth`, `vehicle`, `sensors`), and the per-cell
+/// overrides of its axes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TruthSettings {
+    pub tracked: bool,
+    pub vehicle: Vehicle,
+    /// The sensor file's suite (None: ideal sensors and, under the executed truth, today's
+    /// all-zero per-frame model).
+    pub sensors: Option<SensorSuite>,
+}
+
+impl TruthSettings {
+    /// Today's behaviour: executed truth, no sensor file.
+    pub fn executed() -> Self {
+        TruthSettings {
+            tracked: false,
+            vehicle: Vehicle::midsize(),
+            sensors: None,
+        }
+    }
+
+    /// Reads `truth`, `vehicle` and `sensors` of a sweep or spec file; `read` resolves a path
+    /// as written. Errors are (key, problem).
+    pub fn from_keys(
+        truth: Option<&str>,
+        vehicle: Option<&str>,
+        sensors: Option<&str>,
+        read: &dyn Fn(&str) -> Result<String, String>,
+        frame_s: f64,
+    ) -> Result<(TruthSettings, Vec<String>), (String, String)> {
+        let mut texts = Vec::new();
+        let tracked = match truth.unwrap_or("executed") {
+            "executed" => false,
+            "tracked" => true,
+            other => {
+                return Err((
+                    "truth".into(),
+                    format!("unknown \"{other}\"; accepted: {}", Truth::NAMES.join(", ")),
+                ))
+            }
+        };
+        let vehicle = match vehicle {
+            Some(_) if !tracked => {
+                return Err(("vehicle".into(), "only with truth = \"tracked\"".into()));
+            }
+            Some(path) => {
+                let text = read(path).map_err(|e| ("vehicle".to_string(), e))?;
+                let v = parse_vehicle_file(&text, path, frame_s).map_err(|e| ("vehicle".to_string(), e.to_string()))?;
+                texts.push(text);
+                v
+            }
+            None => Vehicle::midsize(),
+        };
+        let sensors = match sensors {
+            Some(path) => {
+                let text = read(path).map_err(|e| ("sensors".to_string(), e))?;
+                let s = crate::sensors::datasheet::parse_sensor_file(&text, path, frame_s)
+                    .map_err(|e| ("sensors".to_string(), e.to_string()))?;
+                texts.push(text);
+                Some(s)
+            }
+            None => None,
+        };
+        Ok((TruthSettings { tracked, vehicle, sensors }, texts))
+    }
+
+    /// The per-frame model and the truth of one cell: dotted axes (`(index into PARAMETERS,
+    /// value)`) set datasheet parameters, then the undotted per-frame axes (`(name, value)`) set
+    /// theirs — on the per-frame model, and under the tracked truth as datasheet equivalents.
+    /// Without a sensor file and dotted axes the model starts from zero, as before issue 13.
+    pub fn cell(
+        &self,
+        dotted: &[(usize, f64)],
+        frame: &[(&str, f64)],
+        frame_s: f64,
+    ) -> (SensorModel, Truth) {
+        let mut suite = self.sensors.unwrap_or_else(SensorSuite::ideal);
+        for &(i, v) in dotted {
+            if let Some(p) = PARAMETERS.get(i) {
+                let _ = p.set(&mut suite, v);
+            }
+        }
+        let mut model = if self.sensors.is_some() || !dotted.is_empty() {
+            suite.frame_equivalent(frame_s)
+        } else {
+            SensorModel::default()
+        };
+        for &(name, v) in frame {
+            set_frame_model(&mut model, name, v);
+            suite.set_frame_parameter(name, v, frame_s);
+        }
+        let truth = if self.tracked {
+            Truth::Tracked(tracked::TrackedSetup {
+                vehicle: self.vehicle,
+                sensors: suite,
+            })
+        } else {
+            Truth::Executed
+        };
+        (model, truth)
+    }
+}
+
+/// Sets the per-frame parameter `name` (`speed_offset`, ...) of `model`.
+fn set_frame_model(model: &mut SensorModel, name: &str, v: f64) {
+    let (e, field) = match name.strip_prefix("speed_") {
+        Some(f) => (&mut model.speed, f),
+        None => match name.strip_prefix("yaw_rate_") {
+            Some(f) => (&mut model.yaw_rate, f),
+            None => return,
+        },
+    };
+    match field {
+        "offset" => e.offset = v,
+        "sigma" => e.sigma = v,
+        "drift_q" => e.drift_q = v,
+        "scale_error" => e.scale_error = v,
+        _ => {}
     }
 }
 
