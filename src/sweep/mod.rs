@@ -470,6 +470,31 @@ speed_offset = [-1.0, -0.1]
     }
 
     #[test]
+    fn truth_vehicle_sensors_and_dotted_axes_issue13() {
+        let text = "name = \"t\"\nscenes = [\"scenes/two_lanes.json\"]\nreplicates = 3\ntruth = \"tracked\"\n\
+                    vehicle = \"vehicles/midsize.toml\"\nsensors = \"sensors/automotive_esc.toml\"\n\
+                    [axes]\nspeed_offset = [-1.0, -0.1]\n\"gyro.turn_on_bias_deg_s\" = [0.5, 5.0]\n";
+        let s = Sweep::from_toml(text, "t.toml", &resolver).expect("valid");
+        assert_eq!(s.cells(), 4);
+        let c = s.cell(3);
+        let crate::vehicle::Truth::Tracked(setup) = c.truth else { panic!("tracked") };
+        assert!((setup.sensors.gyro.bias - 5.0_f64.to_radians()).abs() < 1e-15);
+        assert_eq!(setup.sensors.wheel_speed.bias, -0.1, "speed_offset = -0.1 of this cell");
+        let cases = [
+            (BASE.replace("replicates = 3", "replicates = 3\ntruth = \"sideways\""), "`truth`"),
+            (BASE.replace("replicates = 3", "replicates = 3\nvehicle = \"vehicles/midsize.toml\""), "`vehicle`"),
+            (BASE.replace("replicates = 3", "replicates = 3\nsensors = \"nope.toml\""), "`sensors`"),
+            (BASE.replace("speed_offset", "\"gyro.colour\""), "unknown axis"),
+            (BASE.replace("speed_offset = [-1.0, -0.1]", "\"gyro.noise_density_deg_s_rthz\" = [-1.0]"), "[0.0, 286.0]"),
+            (BASE.replace("replicates = 3", "replicates = 3\nestimator = \"accelerometer\""), "tracked"),
+        ];
+        for (text, needle) in cases {
+            let e = Sweep::from_toml(&text, "t.toml", &resolver).expect_err(needle).to_string();
+            assert!(e.contains("t.toml") && e.contains(needle), "{needle}: {e}");
+        }
+    }
+
+    #[test]
     fn unknown_mode_or_estimator_names_every_accepted_one() {
         for (key, all) in [
             ("mode", PlanningMode::ALL.map(PlanningMode::name).to_vec()),
@@ -481,7 +506,9 @@ speed_offset = [-1.0, -0.1]
                 .to_string();
             assert!(e.contains(&format!("accepted: {}", all.join(", "))), "{key}: {e}");
             for name in all {
-                let text = BASE.replace("replicates = 3", &format!("replicates = 3\n{key} = \"{name}\""));
+                // The accelerometer estimator runs on sensor samples: it needs the tracked truth.
+                let truth = if name == "accelerometer" { "\ntruth = \"tracked\"" } else { "" };
+                let text = BASE.replace("replicates = 3", &format!("replicates = 3\n{key} = \"{name}\"{truth}"));
                 assert!(Sweep::from_toml(&text, "t.toml", &resolver).is_ok(), "{key} = {name}");
             }
         }
@@ -508,7 +535,7 @@ speed_offset = [-1.0, -0.1]
         assert_eq!(
             spec::top_keys().join(", "),
             "name, scenes, profile, estimator, mode, replicates, master_seed, frame_limit, axes, \
-             statistics, trace_failures_below_replicate, chunk_units"
+             statistics, trace_failures_below_replicate, chunk_units, truth, vehicle, sensors"
         );
         assert_eq!(
             spec::statistics_keys().join(", "),

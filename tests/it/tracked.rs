@@ -80,3 +80,90 @@ fn ideal_sensors_and_dead_reckoning_reach_the_goal_and_stop_issue13() {
         }
     }
 }
+
+fn bin(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_driftsweep"))
+        .args(args)
+        .current_dir(crate::support::root())
+        .output()
+        .expect("the binary runs")
+}
+
+fn out_dir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("driftsweep-it-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+#[test]
+fn the_paper_sensor_file_under_the_executed_truth_is_todays_paper_baseline_issue13() {
+    let (a, b) = (out_dir("paper-file"), out_dir("paper-flag"));
+    let scene = "sweeps/scenes/two_lanes.json";
+    let file = bin(&["run", "--scene", scene, "--sensors", "sweeps/sensors/paper.toml", "--out", a.to_str().unwrap()]);
+    let flag = bin(&["run", "--scene", scene, "--paper-baseline", "--out", b.to_str().unwrap()]);
+    assert!(file.status.success() && flag.status.success());
+    let read = |d: &std::path::Path| std::fs::read(d.join("trace.csv")).expect("trace");
+    assert_eq!(read(&a), read(&b), "byte-identical traces");
+    let header = String::from_utf8(read(&a)).expect("utf-8");
+    assert!(!header.lines().next().unwrap_or("").contains("track_"), "no tracking columns when executed");
+}
+
+#[test]
+fn bad_sensor_and_vehicle_files_exit_2_naming_file_and_key_issue13() {
+    let dir = out_dir("bad-files");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let cases = [
+        ("sensors", "[gyro]\nnoise_density_deg_s_rthz = -0.1\n", "gyro.noise_density_deg_s_rthz"),
+        ("sensors", "[gyro]\nbias_instability_deg_s = 0.1\nbias_tau_s = 0\n", "gyro.bias_tau_s"),
+        ("sensors", "[wheel_speed]\nrate_hz = 15\n", "wheel_speed.rate_hz"),
+        ("sensors", "[gyro]\nlatency_s = 0.5\n", "gyro.latency_s"),
+        ("vehicle", "wheelbase_m = 0\n", "wheelbase_m"),
+    ];
+    for (i, (flag, text, key)) in cases.iter().enumerate() {
+        let file = dir.join(format!("bad{i}.toml"));
+        std::fs::write(&file, text).expect("write");
+        let out = dir.join(format!("out{i}"));
+        let o = bin(&[
+            "run",
+            "--scene",
+            "sweeps/scenes/two_lanes.json",
+            "--truth",
+            "tracked",
+            &format!("--{flag}"),
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{key}: {err}");
+        assert!(err.contains(&format!("bad{i}.toml")) && err.contains(key), "{key}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}
+
+#[test]
+fn tracked_runs_append_the_tracking_columns_issue13() {
+    let out = out_dir("tracked-columns");
+    let o = bin(&[
+        "run",
+        "--scene",
+        "sweeps/scenes/paper_stop.json",
+        "--truth",
+        "tracked",
+        "--sensors",
+        "sweeps/sensors/automotive_esc.toml",
+        "--estimator",
+        "accelerometer",
+        "--frame-limit",
+        "30",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = crate::support::read_csv(&out.join("trace.csv"));
+    assert_eq!(rows.len(), 30);
+    for col in driftsweep::results::TRACKING_COLUMNS {
+        assert!(rows[5].contains_key(*col), "{col}");
+    }
+    assert!(crate::support::f(&rows[5], "track_lat_m").abs() < 0.5);
+}
