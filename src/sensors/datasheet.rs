@@ -170,7 +170,7 @@ impl SensorSuite {
     /// [`SensorSuite::frame_equivalent`]: `run`'s error flags and the undotted sweep axes under
     /// the tracked truth. False for an unknown name.
     pub fn set_frame_parameter(&mut self, name: &str, value: f64, frame_s: f64) -> bool {
-        let (channel, field) = match name.split_once('_').map(|(a, b)| (a, b)) {
+        let (channel, field) = match name.split_once('_') {
             Some(("speed", f)) => (Channel::WheelSpeed, f),
             Some(("yaw", f)) => match f.strip_prefix("rate_") {
                 Some(f) => (Channel::Gyro, f),

@@ -182,7 +182,10 @@ impl Sweep {
         )
         .map_err(|(key, problem)| ctx.key(&key, problem))?;
         if estimator == Estimator::Accelerometer && !truth.tracked {
-            return Err(ctx.key("estimator", "accelerometer runs on sensor samples: it needs truth = \"tracked\""));
+            return Err(ctx.key(
+                "estimator",
+                "accelerometer runs on sensor samples: it needs truth = \"tracked\"",
+            ));
         }
         hashed.extend(texts);
         let scenes = build_roads(&ctx, scenes, &profile)?;
@@ -477,19 +480,41 @@ speed_offset = [-1.0, -0.1]
         let s = Sweep::from_toml(text, "t.toml", &resolver).expect("valid");
         assert_eq!(s.cells(), 4);
         let c = s.cell(3);
-        let crate::vehicle::Truth::Tracked(setup) = c.truth else { panic!("tracked") };
+        let crate::vehicle::Truth::Tracked(setup) = c.truth else {
+            panic!("tracked")
+        };
         assert!((setup.sensors.gyro.bias - 5.0_f64.to_radians()).abs() < 1e-15);
         assert_eq!(setup.sensors.wheel_speed.bias, -0.1, "speed_offset = -0.1 of this cell");
         let cases = [
-            (BASE.replace("replicates = 3", "replicates = 3\ntruth = \"sideways\""), "`truth`"),
-            (BASE.replace("replicates = 3", "replicates = 3\nvehicle = \"vehicles/midsize.toml\""), "`vehicle`"),
-            (BASE.replace("replicates = 3", "replicates = 3\nsensors = \"nope.toml\""), "`sensors`"),
+            (
+                BASE.replace("replicates = 3", "replicates = 3\ntruth = \"sideways\""),
+                "`truth`",
+            ),
+            (
+                BASE.replace("replicates = 3", "replicates = 3\nvehicle = \"vehicles/midsize.toml\""),
+                "`vehicle`",
+            ),
+            (
+                BASE.replace("replicates = 3", "replicates = 3\nsensors = \"nope.toml\""),
+                "`sensors`",
+            ),
             (BASE.replace("speed_offset", "\"gyro.colour\""), "unknown axis"),
-            (BASE.replace("speed_offset = [-1.0, -0.1]", "\"gyro.noise_density_deg_s_rthz\" = [-1.0]"), "[0.0, 286.0]"),
-            (BASE.replace("replicates = 3", "replicates = 3\nestimator = \"accelerometer\""), "tracked"),
+            (
+                BASE.replace(
+                    "speed_offset = [-1.0, -0.1]",
+                    "\"gyro.noise_density_deg_s_rthz\" = [-1.0]",
+                ),
+                "[0.0, 286.0]",
+            ),
+            (
+                BASE.replace("replicates = 3", "replicates = 3\nestimator = \"accelerometer\""),
+                "tracked",
+            ),
         ];
         for (text, needle) in cases {
-            let e = Sweep::from_toml(&text, "t.toml", &resolver).expect_err(needle).to_string();
+            let e = Sweep::from_toml(&text, "t.toml", &resolver)
+                .expect_err(needle)
+                .to_string();
             assert!(e.contains("t.toml") && e.contains(needle), "{needle}: {e}");
         }
     }
@@ -507,7 +532,11 @@ speed_offset = [-1.0, -0.1]
             assert!(e.contains(&format!("accepted: {}", all.join(", "))), "{key}: {e}");
             for name in all {
                 // The accelerometer estimator runs on sensor samples: it needs the tracked truth.
-                let truth = if name == "accelerometer" { "\ntruth = \"tracked\"" } else { "" };
+                let truth = if name == "accelerometer" {
+                    "\ntruth = \"tracked\""
+                } else {
+                    ""
+                };
                 let text = BASE.replace("replicates = 3", &format!("replicates = 3\n{key} = \"{name}\"{truth}"));
                 assert!(Sweep::from_toml(&text, "t.toml", &resolver).is_ok(), "{key} = {name}");
             }

@@ -120,6 +120,9 @@ const TOP_KEYS: &[&str] = &[
     "budget",
     "search",
     "fleet",
+    "truth",
+    "vehicle",
+    "sensors",
 ];
 const REQUIREMENT_KEYS: &[&str] = &["p_max", "confidence", "indifference"];
 const BUDGET_KEYS: &[&str] = &["interior_points", "batch", "max_episodes", "max_minutes"];
@@ -128,6 +131,12 @@ const FLEET_KEYS: &[&str] = &["distribution", "three_sigma"];
 
 /// True for the axes whose box is [−B, B] (offsets and scale errors); the others are [0, B].
 pub fn is_signed(kind: AxisKind) -> bool {
+    if let AxisKind::Sensor(i) = kind {
+        use crate::sensors::datasheet::{Field, PARAMETERS};
+        return PARAMETERS
+            .get(i as usize)
+            .is_some_and(|p| matches!(p.field, Field::Bias | Field::ScaleError));
+    }
     matches!(
         kind,
         AxisKind::SpeedOffset | AxisKind::YawRateOffset | AxisKind::SpeedScaleError | AxisKind::YawRateScaleError
@@ -270,16 +279,21 @@ pub fn parse(text: &str, file: &str, base: &Path, overrides: &Overrides) -> Resu
         ("profile", &mut sweep.profile),
         ("estimator", &mut sweep.estimator),
         ("planning_mode", &mut sweep.mode),
+        ("truth", &mut sweep.truth),
+        ("vehicle", &mut sweep.vehicle),
+        ("sensors", &mut sweep.sensors),
     ] {
         if let Some(v) = top.get(key) {
             let s = v
                 .as_str()
                 .ok_or_else(|| ctx.key_err(key, format!("must be a string, got {}", v.type_str())))?;
-            *field = Some(if key == "profile" && s.ends_with(".toml") {
-                join(base, s)
-            } else {
-                s.to_string()
-            });
+            *field = Some(
+                if (key == "profile" || key == "vehicle" || key == "sensors") && s.ends_with(".toml") {
+                    join(base, s)
+                } else {
+                    s.to_string()
+                },
+            );
         }
     }
     if let Some(v) = top.get("frame_limit") {
@@ -384,16 +398,25 @@ fn parse_box(ctx: &Ctx<'_>, top: &toml::Table) -> Result<Vec<(AxisKind, f64)>, S
     let mut bounds = Vec::new();
     for (k, v) in bx {
         let key = format!("box.{k}");
-        let kind = AxisKind::ALL.into_iter().find(|a| a.name() == k).ok_or_else(|| {
-            ctx.key_err(
-                &key,
-                format!(
-                    "unknown parameter; accepted: {}",
+        let datasheet = crate::sensors::datasheet::Parameter::index_of(k).map(|i| AxisKind::Sensor(i as u16));
+        let kind = AxisKind::ALL
+            .into_iter()
+            .find(|a| a.name() == k)
+            .or(datasheet)
+            .ok_or_else(|| {
+                ctx.key_err(
+                    &key,
+                    format!(
+                    "unknown parameter; accepted: {}, or a datasheet sensor parameter such as gyro.turn_on_bias_deg_s",
                     AxisKind::ALL.map(|a| a.name()).join(", ")
                 ),
-            )
-        })?;
-        let hi = if kind.is_yaw_rate() { 5.0 } else { 10.0 };
+                )
+            })?;
+        let hi = match kind {
+            AxisKind::Sensor(_) => kind.range().1,
+            _ if kind.is_yaw_rate() => 5.0,
+            _ => 10.0,
+        };
         let hi = if matches!(kind, AxisKind::SpeedScaleError | AxisKind::YawRateScaleError) {
             0.99
         } else {

@@ -16,6 +16,9 @@ use crate::sensors::datasheet::{SensorSuite, PARAMETERS};
 use crate::sensors::SensorModel;
 
 /// How the true ego moves between frames.
+// One value per cell or run, built once per episode: a Copy enum keeps the cell parameters
+// plain values; boxing the datasheet setup would buy nothing measurable.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Truth {
     /// The paper's and the published code's simplification: the ego jumps to the planned next
@@ -313,19 +316,21 @@ impl TruthSettings {
             }
             None => None,
         };
-        Ok((TruthSettings { tracked, vehicle, sensors }, texts))
+        Ok((
+            TruthSettings {
+                tracked,
+                vehicle,
+                sensors,
+            },
+            texts,
+        ))
     }
 
     /// The per-frame model and the truth of one cell: dotted axes (`(index into PARAMETERS,
     /// value)`) set datasheet parameters, then the undotted per-frame axes (`(name, value)`) set
     /// theirs — on the per-frame model, and under the tracked truth as datasheet equivalents.
     /// Without a sensor file and dotted axes the model starts from zero, as before issue 13.
-    pub fn cell(
-        &self,
-        dotted: &[(usize, f64)],
-        frame: &[(&str, f64)],
-        frame_s: f64,
-    ) -> (SensorModel, Truth) {
+    pub fn cell(&self, dotted: &[(usize, f64)], frame: &[(&str, f64)], frame_s: f64) -> (SensorModel, Truth) {
         let mut suite = self.sensors.unwrap_or_else(SensorSuite::ideal);
         for &(i, v) in dotted {
             if let Some(p) = PARAMETERS.get(i) {

@@ -99,13 +99,31 @@ fn out_dir(name: &str) -> std::path::PathBuf {
 fn the_paper_sensor_file_under_the_executed_truth_is_todays_paper_baseline_issue13() {
     let (a, b) = (out_dir("paper-file"), out_dir("paper-flag"));
     let scene = "sweeps/scenes/two_lanes.json";
-    let file = bin(&["run", "--scene", scene, "--sensors", "sweeps/sensors/paper.toml", "--out", a.to_str().unwrap()]);
-    let flag = bin(&["run", "--scene", scene, "--paper-baseline", "--out", b.to_str().unwrap()]);
+    let file = bin(&[
+        "run",
+        "--scene",
+        scene,
+        "--sensors",
+        "sweeps/sensors/paper.toml",
+        "--out",
+        a.to_str().unwrap(),
+    ]);
+    let flag = bin(&[
+        "run",
+        "--scene",
+        scene,
+        "--paper-baseline",
+        "--out",
+        b.to_str().unwrap(),
+    ]);
     assert!(file.status.success() && flag.status.success());
     let read = |d: &std::path::Path| std::fs::read(d.join("trace.csv")).expect("trace");
     assert_eq!(read(&a), read(&b), "byte-identical traces");
     let header = String::from_utf8(read(&a)).expect("utf-8");
-    assert!(!header.lines().next().unwrap_or("").contains("track_"), "no tracking columns when executed");
+    assert!(
+        !header.lines().next().unwrap_or("").contains("track_"),
+        "no tracking columns when executed"
+    );
 }
 
 #[test]
@@ -113,8 +131,16 @@ fn bad_sensor_and_vehicle_files_exit_2_naming_file_and_key_issue13() {
     let dir = out_dir("bad-files");
     std::fs::create_dir_all(&dir).expect("dir");
     let cases = [
-        ("sensors", "[gyro]\nnoise_density_deg_s_rthz = -0.1\n", "gyro.noise_density_deg_s_rthz"),
-        ("sensors", "[gyro]\nbias_instability_deg_s = 0.1\nbias_tau_s = 0\n", "gyro.bias_tau_s"),
+        (
+            "sensors",
+            "[gyro]\nnoise_density_deg_s_rthz = -0.1\n",
+            "gyro.noise_density_deg_s_rthz",
+        ),
+        (
+            "sensors",
+            "[gyro]\nbias_instability_deg_s = 0.1\nbias_tau_s = 0\n",
+            "gyro.bias_tau_s",
+        ),
         ("sensors", "[wheel_speed]\nrate_hz = 15\n", "wheel_speed.rate_hz"),
         ("sensors", "[gyro]\nlatency_s = 0.5\n", "gyro.latency_s"),
         ("vehicle", "wheelbase_m = 0\n", "wheelbase_m"),
@@ -136,7 +162,10 @@ fn bad_sensor_and_vehicle_files_exit_2_naming_file_and_key_issue13() {
         ]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{key}: {err}");
-        assert!(err.contains(&format!("bad{i}.toml")) && err.contains(key), "{key}: {err}");
+        assert!(
+            err.contains(&format!("bad{i}.toml")) && err.contains(key),
+            "{key}: {err}"
+        );
         assert!(!err.contains("panicked"), "{err}");
     }
 }
@@ -166,4 +195,23 @@ fn tracked_runs_append_the_tracking_columns_issue13() {
         assert!(rows[5].contains_key(*col), "{col}");
     }
     assert!(crate::support::f(&rows[5], "track_lat_m").abs() < 0.5);
+}
+
+#[test]
+fn a_datasheet_spec_with_a_10x_gyro_bias_fails_issue13() {
+    let out = out_dir("spec-bias10x");
+    let o = bin(&[
+        "validate",
+        "sweeps/specs/automotive_esc_bias10x.toml",
+        "--threads",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(1), "{text}{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        text.contains("FAIL") && text.contains("gyro.turn_on_bias_deg_s"),
+        "{text}"
+    );
 }
