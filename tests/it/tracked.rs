@@ -211,7 +211,7 @@ fn a_datasheet_spec_with_a_10x_gyro_bias_fails_issue13() {
     let text = String::from_utf8_lossy(&o.stdout);
     assert_eq!(o.status.code(), Some(1), "{text}{}", String::from_utf8_lossy(&o.stderr));
     assert!(
-        text.contains("FAIL") && text.contains("gyro.turn_on_bias_deg_s"),
+    assert!(text.contains("automotive_esc_bias10x: FAIL"), "{text}");
         "{text}"
     );
 }
