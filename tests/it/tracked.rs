@@ -210,8 +210,5 @@ fn a_datasheet_spec_with_a_10x_gyro_bias_fails_issue13() {
     ]);
     let text = String::from_utf8_lossy(&o.stdout);
     assert_eq!(o.status.code(), Some(1), "{text}{}", String::from_utf8_lossy(&o.stderr));
-    assert!(
     assert!(text.contains("automotive_esc_bias10x: FAIL"), "{text}");
-        "{text}"
-    );
 }
