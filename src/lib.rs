@@ -23,3 +23,4 @@ pub mod stats;
 pub mod sweep;
 pub mod trend;
 pub mod validation;
+pub mod vehicle;

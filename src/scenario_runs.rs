@@ -18,7 +18,6 @@ use crate::results::table::{Kind, Schema, Value};
 use crate::road::Road;
 use crate::scenario::{column_name, scenario_rng, Family, Generated, ScenarioAxis};
 use crate::scene::Scene;
-use crate::sensors::SensorModel;
 use crate::stats::Rate;
 use crate::sweep::{AxisKind, CellParams, Sweep};
 use std::borrow::Cow;
@@ -116,8 +115,14 @@ fn run_control(sweep: &Sweep, params: &CellParams, replicate: u64) -> Outcome {
         master: sweep.master_seed,
         replicate,
     };
+    // The sweep's truth model with ideal sensors: the same vehicle and controller, zero error.
+    let ideal = crate::vehicle::TruthSettings {
+        sensors: None,
+        ..sweep.truth.clone()
+    };
+    let (sensors, truth) = ideal.cell(&[], &[], sweep.profile.hyper.dt);
     let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        episode::run(&unit.scene, &sweep.profile, &SensorModel::default(), &config, seed)
+        episode::run_with_truth(&unit.scene, &sweep.profile, &sensors, &config, seed, &truth)
     }));
     match run {
         Ok(Ok(ep)) => ep.outcome,

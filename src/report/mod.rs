@@ -102,6 +102,9 @@ pub fn axis_title(kind: AxisKind) -> String {
         AxisKind::SpeedScaleError => "speed scale error [1]".into(),
         AxisKind::YawRateScaleError => "yaw-rate scale error [1]".into(),
         AxisKind::Scenario(a) => a.title().into(),
+        AxisKind::Sensor(_) if kind.unit().starts_with("deg/s") => format!("{} [{}] (rad/s)", kind.name(), kind.unit()),
+        AxisKind::Sensor(_) if kind.is_yaw_rate() => format!("{} [{}] (deg/s)", kind.name(), kind.unit()),
+        AxisKind::Sensor(_) => format!("{} [{}]", kind.name(), kind.unit()),
     }
 }
 
@@ -118,6 +121,7 @@ pub fn axis_symbol(kind: AxisKind) -> &'static str {
         AxisKind::SpeedScaleError => "s_v",
         AxisKind::YawRateScaleError => "s_ω",
         AxisKind::Scenario(a) => a.name(),
+        AxisKind::Sensor(_) => kind.name(),
     }
 }
 

@@ -28,6 +28,9 @@ pub enum AxisKind {
     YawRateScaleError,
     /// A scene parameter of the sweep's scenario families (issue 12; `scenario::ScenarioAxis`).
     Scenario(ScenarioAxis),
+    /// A dotted datasheet-sensor parameter (`gyro.turn_on_bias_deg_s`): the index into
+    /// `sensors::datasheet::PARAMETERS`, which has its name, unit and range (issue 13).
+    Sensor(u16),
 }
 
 impl AxisKind {
@@ -54,6 +57,7 @@ impl AxisKind {
             AxisKind::SpeedScaleError => "speed_scale_error",
             AxisKind::YawRateScaleError => "yaw_rate_scale_error",
             AxisKind::Scenario(a) => a.name(),
+            AxisKind::Sensor(i) => sensor_parameter(i).dotted,
         }
     }
 
@@ -66,15 +70,19 @@ impl AxisKind {
             AxisKind::YawRateDriftQ => "rad/s/√s",
             AxisKind::SpeedScaleError | AxisKind::YawRateScaleError => "1",
             AxisKind::Scenario(a) => a.unit(),
+            AxisKind::Sensor(i) => sensor_parameter(i).unit,
         }
     }
 
     /// True for yaw-rate axes (reports show deg/s too).
     pub fn is_yaw_rate(self) -> bool {
-        matches!(
-            self,
-            AxisKind::YawRateOffset | AxisKind::YawRateSigma | AxisKind::YawRateDriftQ
-        )
+        match self {
+            AxisKind::Sensor(i) => sensor_parameter(i).unit.starts_with("rad/s"),
+            _ => matches!(
+                self,
+                AxisKind::YawRateOffset | AxisKind::YawRateSigma | AxisKind::YawRateDriftQ
+            ),
+        }
     }
 
     /// Accepted range (inclusive) and its description: of the sweep-file key, of `run`'s flag of
@@ -84,12 +92,19 @@ impl AxisKind {
             // Checked against each family's own rules (`scenario_runs::check_axes`).
             return (f64::NEG_INFINITY, f64::INFINITY, "the family's range");
         }
+        if let AxisKind::Sensor(i) = self {
+            let p = sensor_parameter(i);
+            return (p.lo, p.hi, p.range_text);
+        }
         let (lo, hi, text) =
             crate::sensors::parameter_range(self.name()).unwrap_or((0.0, 0.0, "not a sensor parameter"));
         (lo, hi, text.strip_prefix("in ").unwrap_or(text))
     }
 
     pub(super) fn from_name(name: &str) -> Option<AxisKind> {
+        if let Some(i) = crate::sensors::datasheet::Parameter::index_of(name) {
+            return Some(AxisKind::Sensor(i as u16));
+        }
         AxisKind::ALL
             .into_iter()
             .find(|a| a.name() == name)
@@ -106,9 +121,17 @@ impl AxisKind {
             AxisKind::YawRateDriftQ => model.yaw_rate.drift_q = value,
             AxisKind::SpeedScaleError => model.speed.scale_error = value,
             AxisKind::YawRateScaleError => model.yaw_rate.scale_error = value,
-            AxisKind::Scenario(_) => {}
+            // Scene parameters act on the unit's scene (scenario_runs); datasheet parameters on
+            // the sensor suite (vehicle::TruthSettings::cell).
+            AxisKind::Scenario(_) | AxisKind::Sensor(_) => {}
         }
     }
+}
+
+/// The datasheet parameter of a `Sensor` axis (indices come from `Parameter::index_of`).
+fn sensor_parameter(i: u16) -> &'static crate::sensors::datasheet::Parameter {
+    let all = crate::sensors::datasheet::PARAMETERS;
+    &all[(i as usize).min(all.len() - 1)]
 }
 
 /// One swept axis and its values, in file order.
@@ -126,7 +149,7 @@ impl Axis {
             ctx.key(
                 &full,
                 format!(
-                    "unknown axis; accepted: {}; scene parameters of scenario families: {}",
+                    "unknown axis; accepted: {}; a datasheet sensor parameter such as gyro.turn_on_bias_deg_s; scene parameters of scenario families: {}",
                     AxisKind::ALL.map(|a| a.name()).join(", "),
                     ScenarioAxis::all().map(|a| a.name()).collect::<Vec<_>>().join(", ")
                 ),

@@ -79,6 +79,8 @@ pub struct Sweep {
     pub spec: SweepSpec,
     /// Noise-free controls computed so far (sweeps with scenario families).
     pub controls: ControlCache,
+    /// `truth`, `vehicle` and `sensors` (issue 13).
+    pub truth: crate::vehicle::TruthSettings,
 }
 
 /// Errors in a sweep file or the files it references. Each names the file and the key.
@@ -183,6 +185,22 @@ impl Sweep {
             Err(e) => ctx.referenced(e),
         })?;
         let stats = check_statistics(&ctx, spec.statistics.as_ref(), profile.hyper.dt)?;
+        let read = |path: &str| resolver.read(path);
+        let (truth, texts) = crate::vehicle::TruthSettings::from_keys(
+            spec.truth.as_deref(),
+            spec.vehicle.as_deref(),
+            spec.sensors.as_deref(),
+            &read,
+            profile.hyper.dt,
+        )
+        .map_err(|(key, problem)| ctx.key(&key, problem))?;
+        if estimator == Estimator::Accelerometer && !truth.tracked {
+            return Err(ctx.key(
+                "estimator",
+                "accelerometer runs on sensor samples: it needs truth = \"tracked\"",
+            ));
+        }
+        hashed.extend(texts);
         let scenes = build_roads(&ctx, scenes, &profile, master_seed)?;
         let refs: Vec<&str> = hashed.iter().map(String::as_str).collect();
         let hash = content_hash(&refs);
@@ -202,6 +220,7 @@ impl Sweep {
             hash,
             spec,
             controls: ControlCache::default(),
+            truth,
         })
     }
 }
@@ -380,15 +399,33 @@ impl Sweep {
     pub fn cell(&self, cell: u64) -> CellParams {
         let (scene, idx) = self.cell_indices(cell);
         let values: Vec<f64> = self.axes.iter().zip(&idx).map(|(a, &i)| a.values[i]).collect();
-        let mut sensors = SensorModel::default();
-        for (axis, &v) in self.axes.iter().zip(&values) {
-            axis.kind.apply(&mut sensors, v);
-        }
+        let (sensors, truth) = if self.truth == crate::vehicle::TruthSettings::executed()
+            && !self.axes.iter().any(|a| matches!(a.kind, AxisKind::Sensor(_)))
+        {
+            // Today's path, bit for bit: the per-frame model from zero.
+            let mut sensors = SensorModel::default();
+            for (axis, &v) in self.axes.iter().zip(&values) {
+                axis.kind.apply(&mut sensors, v);
+            }
+            (sensors, crate::vehicle::Truth::Executed)
+        } else {
+            let mut dotted = Vec::new();
+            let mut frame = Vec::new();
+            for (axis, &v) in self.axes.iter().zip(&values) {
+                match axis.kind {
+                    AxisKind::Sensor(i) => dotted.push((i as usize, v)),
+                    AxisKind::Scenario(_) => {}
+                    kind => frame.push((kind.name(), v)),
+                }
+            }
+            self.truth.cell(&dotted, &frame, self.profile.hyper.dt)
+        };
         CellParams {
             cell,
             scene,
             values,
             sensors,
+            truth,
         }
     }
 
@@ -421,6 +458,8 @@ pub struct CellParams {
     /// Axis values in the sweep's axis order.
     pub values: Vec<f64>,
     pub sensors: SensorModel,
+    /// The cell's truth (its datasheet sensors after the axes, under the tracked truth).
+    pub truth: crate::vehicle::Truth,
 }
 
 #[cfg(test)]
@@ -480,6 +519,53 @@ speed_offset = [-1.0, -0.1]
     }
 
     #[test]
+    fn truth_vehicle_sensors_and_dotted_axes_issue13() {
+        let text = "name = \"t\"\nscenes = [\"scenes/two_lanes.json\"]\nreplicates = 3\ntruth = \"tracked\"\n\
+                    vehicle = \"vehicles/midsize.toml\"\nsensors = \"sensors/automotive_esc.toml\"\n\
+                    [axes]\nspeed_offset = [-1.0, -0.1]\n\"gyro.turn_on_bias_deg_s\" = [0.5, 5.0]\n";
+        let s = Sweep::from_toml(text, "t.toml", &resolver).expect("valid");
+        assert_eq!(s.cells(), 4);
+        let c = s.cell(3);
+        let crate::vehicle::Truth::Tracked(setup) = c.truth else {
+            panic!("tracked")
+        };
+        assert!((setup.sensors.gyro.bias - 5.0_f64.to_radians()).abs() < 1e-15);
+        assert_eq!(setup.sensors.wheel_speed.bias, -0.1, "speed_offset = -0.1 of this cell");
+        let cases = [
+            (
+                BASE.replace("replicates = 3", "replicates = 3\ntruth = \"sideways\""),
+                "`truth`",
+            ),
+            (
+                BASE.replace("replicates = 3", "replicates = 3\nvehicle = \"vehicles/midsize.toml\""),
+                "`vehicle`",
+            ),
+            (
+                BASE.replace("replicates = 3", "replicates = 3\nsensors = \"nope.toml\""),
+                "`sensors`",
+            ),
+            (BASE.replace("speed_offset", "\"gyro.colour\""), "unknown axis"),
+            (
+                BASE.replace(
+                    "speed_offset = [-1.0, -0.1]",
+                    "\"gyro.noise_density_deg_s_rthz\" = [-1.0]",
+                ),
+                "[0.0, 286.0]",
+            ),
+            (
+                BASE.replace("replicates = 3", "replicates = 3\nestimator = \"accelerometer\""),
+                "tracked",
+            ),
+        ];
+        for (text, needle) in cases {
+            let e = Sweep::from_toml(&text, "t.toml", &resolver)
+                .expect_err(needle)
+                .to_string();
+            assert!(e.contains("t.toml") && e.contains(needle), "{needle}: {e}");
+        }
+    }
+
+    #[test]
     fn unknown_mode_or_estimator_names_every_accepted_one() {
         for (key, all) in [
             ("mode", PlanningMode::ALL.map(PlanningMode::name).to_vec()),
@@ -491,7 +577,13 @@ speed_offset = [-1.0, -0.1]
                 .to_string();
             assert!(e.contains(&format!("accepted: {}", all.join(", "))), "{key}: {e}");
             for name in all {
-                let text = BASE.replace("replicates = 3", &format!("replicates = 3\n{key} = \"{name}\""));
+                // The accelerometer estimator runs on sensor samples: it needs the tracked truth.
+                let truth = if name == "accelerometer" {
+                    "\ntruth = \"tracked\""
+                } else {
+                    ""
+                };
+                let text = BASE.replace("replicates = 3", &format!("replicates = 3\n{key} = \"{name}\"{truth}"));
                 assert!(Sweep::from_toml(&text, "t.toml", &resolver).is_ok(), "{key} = {name}");
             }
         }
@@ -518,7 +610,7 @@ speed_offset = [-1.0, -0.1]
         assert_eq!(
             spec::top_keys().join(", "),
             "name, scenes, profile, estimator, mode, replicates, master_seed, frame_limit, axes, \
-             statistics, trace_failures_below_replicate, chunk_units"
+             statistics, trace_failures_below_replicate, chunk_units, truth, vehicle, sensors"
         );
         assert_eq!(
             spec::statistics_keys().join(", "),

@@ -13,4 +13,5 @@ mod scenario;
 mod snapshot;
 mod support;
 mod sweep;
+mod tracked;
 mod validation;
