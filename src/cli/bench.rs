@@ -8,6 +8,10 @@
 //! 3. Peak memory: this binary runs two real sweeps as child processes, 10³ and 10⁵ episodes on
 //!    one grid (short episodes, so that 10⁵ fit in minutes), and their peak resident set sizes
 //!    (from their manifests) are compared.
+//! 4. Whole processes side by side (first, see [`side_by_side`]): with `--published-cmd`, the
+//!    published binary and `driftsweep run` alternately, medians and their ratio.
+
+mod side_by_side;
 
 use super::sweep::load_sweep_text;
 use super::{bad, runtime, Failure};
@@ -23,9 +27,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
 
-/// The published implementation's whole two_lanes episode on this kind of machine [s]
-/// (g++ -O3, one thread; the range of its medians).
-const PUBLISHED_EPISODE_S: (f64, f64) = (6.5, 7.1);
+use side_by_side::{SideBySide, PUBLISHED_EPISODE_S};
 
 /// The bundled scenes, so that the benchmark does not depend on the working directory.
 const SCENES: [(&str, &str); 2] = [
@@ -50,6 +52,20 @@ pub struct BenchArgs {
     /// Planning frames per episode in the memory sweeps.
     #[arg(long, default_value_t = 10)]
     memory_frames: u64,
+    /// Shell command line of the published implementation's noise-free two_lanes episode
+    /// (run through `sh -c`, alternating with `driftsweep run`; see README, Performance).
+    #[arg(long, value_name = "CMD")]
+    published_cmd: Option<String>,
+    /// Rounds of the side-by-side process timings (each: one published run, then
+    /// `--process-runs` runs of `driftsweep run` per scene and profile).
+    #[arg(long, default_value_t = 5)]
+    process_rounds: usize,
+    /// `driftsweep run` processes per scene, profile and round.
+    #[arg(long, default_value_t = 3)]
+    process_runs: usize,
+    /// Skip the whole-process timings (and the published command).
+    #[arg(long)]
+    skip_process: bool,
     /// Skip the episode timings.
     #[arg(long)]
     skip_episodes: bool,
@@ -80,10 +96,38 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
             args.memory_frames
         )));
     }
-    let mut report = json!({ "machine": machine() });
+    for (flag, v) in [
+        ("--process-rounds", args.process_rounds),
+        ("--process-runs", args.process_runs),
+    ] {
+        if !(1..=1000).contains(&v) {
+            return Err(bad(anyhow!("{flag}: must be in [1, 1000], got {v}")));
+        }
+    }
+    if args.published_cmd.as_deref().is_some_and(|c| c.trim().is_empty()) {
+        return Err(bad(anyhow!("--published-cmd: must be a non-empty command line")));
+    }
+    let machine = machine();
+    let date = utc_date();
+    crate::outln!(
+        "driftsweep bench, {date}, {} ({} cores), commit {}",
+        machine["cpu"].as_str().unwrap_or("unknown"),
+        machine["cores"],
+        machine["commit"].as_str().unwrap_or("unknown")
+    );
+    let mut report = json!({ "machine": machine, "date": date });
     let mut table: Vec<String> = vec!["| figure | value |".into(), "|---|---|".into()];
+    let mut published_ms = None;
+    if !args.skip_process {
+        let cfg = SideBySide {
+            published_cmd: args.published_cmd.as_deref(),
+            rounds: args.process_rounds,
+            process_runs: args.process_runs,
+        };
+        report["processes"] = side_by_side::side_by_side(&cfg, &mut table, &mut published_ms)?;
+    }
     if !args.skip_episodes {
-        report["episodes"] = episodes(args.runs, &mut table)?;
+        report["episodes"] = episodes(args.runs, published_ms, &mut table)?;
     }
     if !args.skip_throughput {
         report["throughput"] = throughput(&args.sweep, args.sweep_units, &mut table)?;
@@ -91,7 +135,13 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
     if !args.skip_memory {
         report["memory"] = memory(args.memory_episodes, args.memory_frames, &mut table)?;
     }
-    crate::outln!("\n{}", table.join("\n"));
+    crate::outln!(
+        "\nOne run of `driftsweep bench` ({date}, commit {}, {}, {} cores):\n\n{}",
+        report["machine"]["commit"].as_str().unwrap_or("unknown"),
+        report["machine"]["cpu"].as_str().unwrap_or("unknown"),
+        report["machine"]["cores"],
+        table.join("\n")
+    );
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&report).map_err(runtime)?;
         super::write_atomic(path, text.as_bytes())
@@ -122,7 +172,36 @@ fn median(values: &mut [f64]) -> f64 {
     quantile_sorted(values, 0.5)
 }
 
-fn episodes(runs: usize, table: &mut Vec<String>) -> Result<serde_json::Value, Failure> {
+/// Today's date in UTC (`YYYY-MM-DD`), from the system clock (days to civil date, Hinnant).
+fn utc_date() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let z = (secs / 86_400) as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!("{year:04}-{month:02}-{day:02}")
+}
+
+/// The published figure as a range [ms]: the median measured in this run, or the constant.
+fn published_range_ms(measured: Option<f64>) -> ((f64, f64), String) {
+    match measured {
+        Some(ms) => ((ms, ms), format!("{:.2} s measured above", ms / 1e3)),
+        None => (
+            (PUBLISHED_EPISODE_S.0 * 1e3, PUBLISHED_EPISODE_S.1 * 1e3),
+            format!("{}–{} s", PUBLISHED_EPISODE_S.0, PUBLISHED_EPISODE_S.1),
+        ),
+    }
+}
+
+fn episodes(runs: usize, published_ms: Option<f64>, table: &mut Vec<String>) -> Result<serde_json::Value, Failure> {
+    let (published, published_text) = published_range_ms(published_ms);
     let mut out = Vec::new();
     for (name, text) in SCENES {
         let scene = Scene::from_json(text, name).map_err(runtime)?;
@@ -147,14 +226,17 @@ fn episodes(runs: usize, table: &mut Vec<String>) -> Result<serde_json::Value, F
             }
             let med = median(&mut ms);
             let (lo, hi) = (ms[0], ms[ms.len() - 1]);
-            let ratio = (PUBLISHED_EPISODE_S.0 * 1e3 / med, PUBLISHED_EPISODE_S.1 * 1e3 / med);
+            let ratio = (published.0 / med, published.1 / med);
+            let times = if ratio.0.round() == ratio.1.round() {
+                format!("{:.0}×", ratio.0)
+            } else {
+                format!("{:.0}–{:.0}×", ratio.0, ratio.1)
+            };
             crate::outln!(
-                "episode {name} {profile_name}: {frames} frames, median {med:.1} ms (min {lo:.1}, max {hi:.1}, {runs} runs): {:.0}-{:.0}x the published {}-{} s",
-                ratio.0, ratio.1, PUBLISHED_EPISODE_S.0, PUBLISHED_EPISODE_S.1
+                "episode {name} {profile_name}: {frames} frames, median {med:.1} ms (min {lo:.1}, max {hi:.1}, {runs} runs): {times} the published {published_text}"
             );
             table.push(format!(
-                "| noise-free `{name}` episode, `{profile_name}`, 1 thread | {med:.1} ms median ({:.0}–{:.0}× the published {}–{} s) |",
-                ratio.0, ratio.1, PUBLISHED_EPISODE_S.0, PUBLISHED_EPISODE_S.1
+                "| noise-free `{name}` episode, `{profile_name}`, 1 thread, in process | {med:.1} ms median ({times} the published {published_text}) |"
             ));
             out.push(json!({
                 "scene": name, "profile": profile_name, "frames": frames, "runs": runs,
