@@ -524,6 +524,9 @@ pub struct Obstacle {
     pub predicted_boxes: Vec<OrientedBox>,
     /// False once removed past the road end.
     pub active: bool,
+    /// The inputs of the last [`Obstacle::predict`] (bits of the start's Frenet s, d, heading and
+    /// of the time): the prediction is a function of them alone, so equal inputs skip the work.
+    pub predicted_from: Option<[u64; 4]>,
 }
 
 impl Obstacle {
@@ -548,6 +551,7 @@ impl Obstacle {
             predicted: vec![c.pose],
             predicted_boxes: vec![OrientedBox::from_rear_pose(&c.pose, spec.size, clearance)],
             active: true,
+            predicted_from: None,
         }
     }
 
@@ -570,9 +574,10 @@ impl Obstacle {
             return;
         };
         let spline = &lane.spline_world;
-        self.predicted.clear();
-        self.predicted_boxes.clear();
         if !self.pose.is_finite() {
+            self.predicted_from = None;
+            self.predicted.clear();
+            self.predicted_boxes.clear();
             let nan = Pose2::new(f64::NAN, f64::NAN, f64::NAN);
             for _ in 0..=steps {
                 self.predicted.push(nan);
@@ -588,6 +593,19 @@ impl Obstacle {
         };
         let mut f = to_frenet(spline, &start, projection);
         let (s_end, yaw_f) = (spline.s_end(), f.yaw_f);
+        // The published per-lane loop predicts every obstacle once per lane, from the pose the
+        // previous lane's prediction snapped it to; where that round trip reproduces the Frenet
+        // start bit for bit (a standing obstacle), the prediction is the same: keep it.
+        let key = [f.s.to_bits(), f.d.to_bits(), yaw_f.to_bits(), t_now_s.to_bits()];
+        if self.predicted_from == Some(key) {
+            if let Some(p0) = self.predicted.first().filter(|_| snap_pose) {
+                self.pose = *p0;
+            }
+            return;
+        }
+        self.predicted_from = Some(key);
+        self.predicted.clear();
+        self.predicted_boxes.clear();
         let (sin_f, cos_f) = yaw_f.sin_cos();
         let shape = BoxShape::new(self.size, self.clearance);
         for i in 0..=steps {
