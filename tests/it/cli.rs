@@ -281,15 +281,16 @@ fn bench_prints_the_readme_figures_and_writes_them_as_json() {
         "--sweep-units",
         "20",
         "--skip-memory",
+        "--skip-process",
         "--json",
         json.to_str().expect("utf8"),
     ]);
     let out = String::from_utf8_lossy(&o.stdout).into_owned();
     assert_eq!(o.status.code(), Some(0), "{out}{}", stderr(&o));
     for needle in [
-        "| noise-free `two_lanes` episode, `reference`, 1 thread |",
-        "| noise-free `paper_stop` episode, `clean`, 1 thread |",
-        "× the published 6.5–7.1 s",
+        "| noise-free `two_lanes` episode, `reference`, 1 thread, in process |",
+        "| noise-free `paper_stop` episode, `clean`, 1 thread, in process |",
+        "× the published 5.4–5.5 s",
         "| the same on 2 threads |",
     ] {
         assert!(out.contains(needle), "missing {needle:?} in\n{out}");
@@ -312,6 +313,65 @@ fn bench_prints_the_readme_figures_and_writes_them_as_json() {
 }
 
 #[test]
+fn bench_times_whole_processes_side_by_side_with_a_published_command_issue15() {
+    // `true` stands in for the published binary: checks the rounds, rows and JSON, not a speed.
+    let json = temp_dir("bench_side_by_side").join("bench.json");
+    let o = run_cli(&[
+        "bench",
+        "--published-cmd",
+        "true",
+        "--process-rounds",
+        "2",
+        "--process-runs",
+        "1",
+        "--runs",
+        "1",
+        "--skip-throughput",
+        "--skip-memory",
+        "--json",
+        json.to_str().expect("utf8"),
+    ]);
+    let out = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert_eq!(o.status.code(), Some(0), "{out}{}", stderr(&o));
+    for needle in [
+        "One run of `driftsweep bench` (",
+        "| published implementation, noise-free `two_lanes`, whole process",
+        "| noise-free `two_lanes`, `reference`, whole process (`driftsweep run`, traces written) |",
+        "| noise-free `paper_stop`, `clean`, whole process (`driftsweep run`, traces written) |",
+        "× the published median of this run",
+        "measured above",
+    ] {
+        assert!(out.contains(needle), "missing {needle:?} in\n{out}");
+    }
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("json written")).expect("valid json");
+    assert_eq!(report["processes"]["published_ms"].as_array().map(Vec::len), Some(2));
+    let runs = report["processes"]["driftsweep_run"]
+        .as_array()
+        .expect("driftsweep_run");
+    assert_eq!(runs.len(), 4);
+    assert!(runs
+        .iter()
+        .all(|r| r["runs"] == 2 && r["speedup_vs_published"].is_number()));
+    assert!(report["date"]
+        .as_str()
+        .is_some_and(|d| d.len() == 10 && d.starts_with("20")));
+    // A published command that fails is a runtime failure (exit 4), named in the message.
+    let o = run_cli(&[
+        "bench",
+        "--published-cmd",
+        "false",
+        "--process-rounds",
+        "1",
+        "--skip-episodes",
+        "--skip-throughput",
+        "--skip-memory",
+    ]);
+    assert_eq!(o.status.code(), Some(4), "{}", stderr(&o));
+    assert!(stderr(&o).contains("the published command `false`"), "{}", stderr(&o));
+}
+
+#[test]
 fn bench_rejects_bad_flags_with_exit_code_2() {
     for (args, needle) in [
         (vec!["bench", "--runs", "0"], "--runs: must be in [1, 10000], got 0"),
@@ -320,8 +380,22 @@ fn bench_rejects_bad_flags_with_exit_code_2() {
             "--memory-episodes: must be a multiple of 200",
         ),
         (
-            vec!["bench", "--skip-episodes", "--sweep", "sweeps/nope.toml"],
+            vec![
+                "bench",
+                "--skip-episodes",
+                "--skip-process",
+                "--sweep",
+                "sweeps/nope.toml",
+            ],
             "sweeps/nope.toml",
+        ),
+        (
+            vec!["bench", "--process-runs", "0"],
+            "--process-runs: must be in [1, 1000], got 0",
+        ),
+        (
+            vec!["bench", "--published-cmd", " "],
+            "--published-cmd: must be a non-empty command line",
         ),
     ] {
         let o = run_cli(&args);
