@@ -38,14 +38,20 @@ impl Samples<'_> {
     /// sample whose heading is not known that well (a chord under 1 mm) is bounded through the
     /// reference point, which lies in the ego box whatever its heading. The distance is at most
     /// the inscribed-circle bound plus [`APPROX_MARGIN_M`].
+    ///
+    /// Stops (returns true) as soon as `exceeds` holds for the running sum of the terms pushed
+    /// so far (a float sum of non-negative terms, within ~1e-14 of any other order's, which the
+    /// caller's relative margin covers).
     pub(super) fn obstacle_cost_lower_bounds(
         &mut self,
         obstacles: &[Vec<Ends>],
         (ego_ends, ego_r): ([(f64, f64); 2], f64),
         out: &mut Vec<f64>,
-    ) {
+        exceeds: impl Fn(f64) -> bool,
+    ) -> bool {
         let m = self.m;
         self.approx_rows();
+        let mut sum = 0.0;
         for ends in obstacles {
             for (k, o) in ends.iter().enumerate().take(m) {
                 let (x, y, axis) = (&self.approx.x, &self.approx.y, &self.approx.axis);
@@ -74,23 +80,32 @@ impl Samples<'_> {
                         d2.sqrt() - o_r
                     }
                 } + APPROX_MARGIN_M;
-                out.push(if upper > 0.0 { 1.0 / upper } else { 0.0 });
+                let term = if upper > 0.0 { 1.0 / upper } else { 0.0 };
+                out.push(term);
+                sum += term;
+                if exceeds(sum) {
+                    return true;
+                }
             }
         }
+        false
     }
 
     /// Tighter lower bounds than [`Samples::obstacle_cost_lower_bounds`] (run it first: this
     /// reuses its approximate rows), from the distance between the approximate rectangles
     /// ([`Rect::distance`], exact for disjoint rectangles up to rounding; for approximate boxes
     /// that overlap, the published boxes are within ~1e-10 m of touching or overlap too, and the
-    /// candidate then collides or its term is huge, so any bound holds).
+    /// candidate then collides or its term is huge, so any bound holds). Stops early as
+    /// [`Samples::obstacle_cost_lower_bounds`] does.
     pub(super) fn obstacle_cost_tight_bounds(
         &self,
         obstacles: &[Vec<Option<Rect>>],
         ego: &BoxShape,
         out: &mut Vec<f64>,
-    ) {
+        exceeds: impl Fn(f64) -> bool,
+    ) -> bool {
         let ApproxRows { x, y, axis } = &*self.approx;
+        let mut sum = 0.0;
         for rects in obstacles {
             for (k, o) in rects.iter().enumerate().take(self.m) {
                 let Some(o) = o else {
@@ -102,9 +117,15 @@ impl Samples<'_> {
                     // The reference point lies in the ego box: its distance to the rectangle.
                     None => o.distance_to_point(x[k], y[k]),
                 } + APPROX_MARGIN_M;
-                out.push(if upper > 0.0 { 1.0 / upper } else { 0.0 });
+                let term = if upper > 0.0 { 1.0 / upper } else { 0.0 };
+                out.push(term);
+                sum += term;
+                if exceeds(sum) {
+                    return true;
+                }
             }
         }
+        false
     }
 
     /// The approximate position and box axis of sample `k` < m − 1 (see

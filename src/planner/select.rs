@@ -209,21 +209,21 @@ fn trace(
             if !bound.is_finite() {
                 return false;
             }
-            // Two tiers: inscribed circles (cheap), then rectangles (tight).
+            // Two tiers: inscribed circles (cheap), then rectangles (tight); each stops as soon
+            // as the terms so far exceed the bound.
+            let exceeds = |sum: f64| c.cheap + h.ko * (sum * (1.0 - 1e-9)) > bound;
             let exceeds_bound = |rest: &mut Vec<f64>| {
                 rest.push(0.0);
                 for j in (0..rest.len() - 1).rev() {
                     rest[j] += rest[j + 1];
                 }
-                c.cheap + h.ko * (rest[0] * (1.0 - 1e-9)) > bound
+                exceeds(rest[0])
             };
-            samples.obstacle_cost_lower_bounds(obstacle_ends, ego.circles, rest);
-            if exceeds_bound(rest) {
+            if samples.obstacle_cost_lower_bounds(obstacle_ends, ego.circles, rest, exceeds) || exceeds_bound(rest) {
                 return true;
             }
             rest.clear();
-            samples.obstacle_cost_tight_bounds(obstacle_rects, &ego.shape, rest);
-            exceeds_bound(rest)
+            samples.obstacle_cost_tight_bounds(obstacle_rects, &ego.shape, rest, exceeds) || exceeds_bound(rest)
         },
     )
 }
