@@ -24,6 +24,8 @@ use crate::episode::{self, EpisodeConfig, PlanningMode};
 use crate::metrics::LyapunovSettings;
 use crate::profile::Profile;
 use crate::road::Road;
+use crate::scenario::Family;
+use crate::scenario_runs::{self, ControlCache, SceneEntry};
 use crate::scene::Scene;
 use crate::sensors::{Estimator, SensorModel};
 use spec::{ranges, Ctx};
@@ -45,8 +47,12 @@ pub struct StatsSettings {
 #[derive(Debug, Clone)]
 pub struct SweepScene {
     pub path: String,
+    /// The scene; for a family, the scenario of replicate 0 without scene axes (its name is
+    /// the family's; units draw their own, see `scenario_runs::unit_scene`).
     pub scene: Scene,
     road: Road,
+    /// The scenario family of a `.toml` entry (None for a scene file).
+    pub family: Option<Family>,
 }
 
 /// A validated sweep.
@@ -71,6 +77,8 @@ pub struct Sweep {
     pub hash: String,
     /// The specification it was built from (as written).
     pub spec: SweepSpec,
+    /// Noise-free controls computed so far (sweeps with scenario families).
+    pub controls: ControlCache,
 }
 
 /// Errors in a sweep file or the files it references. Each names the file and the key.
@@ -169,8 +177,13 @@ impl Sweep {
             .iter()
             .map(|a| Axis::from_spec(&ctx, &a.key, &a.values))
             .collect::<Result<Vec<_>, _>>()?;
+        let families: Vec<&Family> = scenes.iter().filter_map(|(_, e)| e.family()).collect();
+        scenario_runs::check_axes(&families, &axes).map_err(|(key, problem)| match problem {
+            Ok(p) => ctx.key(&format!("axes.{key}"), p),
+            Err(e) => ctx.referenced(e),
+        })?;
         let stats = check_statistics(&ctx, spec.statistics.as_ref(), profile.hyper.dt)?;
-        let scenes = build_roads(&ctx, scenes, &profile)?;
+        let scenes = build_roads(&ctx, scenes, &profile, master_seed)?;
         let refs: Vec<&str> = hashed.iter().map(String::as_str).collect();
         let hash = content_hash(&refs);
         Ok(Sweep {
@@ -188,6 +201,7 @@ impl Sweep {
             chunk_units,
             hash,
             spec,
+            controls: ControlCache::default(),
         })
     }
 }
@@ -202,20 +216,21 @@ fn check_name(ctx: &Ctx<'_>, name: &str) -> Result<(), SweepError> {
     Ok(())
 }
 
-/// Reads and parses the scene files; their texts go into the hash.
+/// Reads and parses the scene files and scenario families (`.toml`); their texts go into the
+/// hash.
 fn read_scenes(
     ctx: &Ctx<'_>,
     paths: &[String],
     resolver: &dyn Resolver,
     hashed: &mut Vec<String>,
-) -> Result<Vec<(String, Scene)>, SweepError> {
+) -> Result<Vec<(String, SceneEntry)>, SweepError> {
     if paths.is_empty() {
         return Err(ctx.key("scenes", "give at least one scene file"));
     }
     let mut scenes = Vec::new();
     for (i, path) in paths.iter().enumerate() {
         let scene_text = resolver.read(path).map_err(|e| ctx.key(&format!("scenes[{i}]"), e))?;
-        let scene = Scene::from_json(&scene_text, path).map_err(|e| ctx.referenced(e.to_string()))?;
+        let scene = scenario_runs::load_entry(&scene_text, path).map_err(|e| ctx.referenced(e))?;
         hashed.push(scene_text);
         scenes.push((path.clone(), scene));
     }
@@ -298,16 +313,30 @@ fn check_statistics(ctx: &Ctx<'_>, spec: Option<&StatisticsSpec>, dt_s: f64) -> 
     Ok(stats)
 }
 
-/// Builds each scene's road with the profile's projection and waypoint filter.
-fn build_roads(ctx: &Ctx<'_>, scenes: Vec<(String, Scene)>, profile: &Profile) -> Result<Vec<SweepScene>, SweepError> {
+/// Builds each scene's road with the profile's projection and waypoint filter (for a family,
+/// the road of replicate 0's scenario).
+fn build_roads(
+    ctx: &Ctx<'_>,
+    scenes: Vec<(String, SceneEntry)>,
+    profile: &Profile,
+    master_seed: u64,
+) -> Result<Vec<SweepScene>, SweepError> {
     let sw = &profile.switches;
     scenes
         .into_iter()
-        .map(|(path, scene)| {
+        .enumerate()
+        .map(|(i, (path, entry))| {
+            let referenced = |e: String| ctx.referenced(format!("scene {path}: {e}"));
+            let (scene, family) = entry.nominal(master_seed, i, profile.hyper.maxt).map_err(referenced)?;
             let road = scene
                 .road(sw.projection, sw.waypoint_filter)
-                .map_err(|e| ctx.referenced(format!("scene {path}: {e}")))?;
-            Ok(SweepScene { path, scene, road })
+                .map_err(|e| referenced(e.to_string()))?;
+            Ok(SweepScene {
+                path,
+                scene,
+                road,
+                family,
+            })
         })
         .collect()
 }
@@ -325,23 +354,39 @@ impl Sweep {
         self.cells().saturating_mul(self.replicates)
     }
 
-    /// The cell's scene index and axis values (scene outermost, then axes in file order, the last
-    /// axis varying fastest).
-    pub fn cell(&self, cell: u64) -> CellParams {
+    /// The cell numbering, decoded: the cell's scene and the index of its value on each axis
+    /// (mixed radix: scene outermost, then the axes in file order, the last axis fastest).
+    pub fn cell_indices(&self, cell: u64) -> (usize, Vec<usize>) {
         let mut rest = cell;
-        let mut values = vec![0.0; self.axes.len()];
+        let mut idx = vec![0; self.axes.len()];
         for (i, axis) in self.axes.iter().enumerate().rev() {
             let n = axis.values.len() as u64;
-            values[i] = axis.values[(rest % n) as usize];
+            idx[i] = (rest % n) as usize;
             rest /= n;
         }
+        (rest as usize, idx)
+    }
+
+    /// The cell numbering, encoded: the cell of `scene` with axis value indices `idx` (the
+    /// inverse of [`Sweep::cell_indices`]).
+    pub fn cell_number(&self, scene: usize, idx: &[usize]) -> u64 {
+        self.axes
+            .iter()
+            .zip(idx)
+            .fold(scene as u64, |c, (a, &i)| c * a.values.len() as u64 + i as u64)
+    }
+
+    /// The cell's scene index, axis values and sensor model.
+    pub fn cell(&self, cell: u64) -> CellParams {
+        let (scene, idx) = self.cell_indices(cell);
+        let values: Vec<f64> = self.axes.iter().zip(&idx).map(|(a, &i)| a.values[i]).collect();
         let mut sensors = SensorModel::default();
         for (axis, &v) in self.axes.iter().zip(&values) {
             axis.kind.apply(&mut sensors, v);
         }
         CellParams {
             cell,
-            scene: rest as usize,
+            scene,
             values,
             sensors,
         }
@@ -515,6 +560,16 @@ speed_offset = [-1.0, -0.1]
             e.contains("`axes.road.radius_m`: unknown axis; accepted: speed_offset"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn the_cell_numbering_encodes_and_decodes_in_one_place() {
+        let s = Sweep::from_toml(BASE, "t.toml", &resolver).expect("valid");
+        for cell in 0..s.cells() {
+            let (scene, idx) = s.cell_indices(cell);
+            assert_eq!(s.cell_number(scene, &idx), cell);
+        }
+        assert_eq!(s.cell_indices(5), (0, vec![2, 1]));
     }
 
     #[test]

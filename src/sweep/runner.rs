@@ -2,9 +2,11 @@
 //! pool. This is the only user of rayon. Results come back in unit order whatever the thread
 //! count.
 
-use super::Sweep;
-use crate::episode::{self, Episode, EpisodeSeed, PlanningMode};
+use super::{CellParams, Sweep};
+use crate::episode::{self, Episode, EpisodeSeed, Outcome, PlanningMode};
 use crate::metrics::{episode_metrics, lyapunov, EpisodeMetrics, Lyapunov};
+use crate::scenario_runs;
+use crate::scene::Scene;
 use rayon::prelude::*;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::time::Instant;
@@ -24,13 +26,28 @@ pub struct UnitResult {
     pub wall_ms: f64,
     /// The full episode, kept for failures with a small replicate index.
     pub episode: Option<Episode>,
+    /// Values of the `scenario_*` columns (empty without scenario families).
+    pub scenario: Vec<f64>,
+    /// Outcome of the paired noise-free control (None without scenario families).
+    pub control: Option<Outcome>,
 }
 
 /// Runs one episode of a sweep (the seed is (master seed, replicate), whatever the cell).
 pub fn run_episode(sweep: &Sweep, unit: u64, collect_candidates: bool) -> Result<Episode, String> {
     let (cell, replicate) = sweep.unit(unit);
     let params = sweep.cell(cell);
-    let scene = &sweep.scenes[params.scene].scene;
+    let scene = scenario_runs::unit_scene(sweep, &params, replicate)?;
+    run_episode_on(sweep, &scene.scene, &params, replicate, collect_candidates)
+}
+
+/// Runs the episode of `replicate` in the cell `params` on `scene`.
+fn run_episode_on(
+    sweep: &Sweep,
+    scene: &Scene,
+    params: &CellParams,
+    replicate: u64,
+    collect_candidates: bool,
+) -> Result<Episode, String> {
     let seed = EpisodeSeed {
         master: sweep.master_seed,
         replicate,
@@ -51,16 +68,32 @@ pub fn run_episode(sweep: &Sweep, unit: u64, collect_candidates: bool) -> Result
     }
 }
 
-/// Runs and measures one unit. An error or panic becomes a row with outcome `error`.
-pub fn run_unit(sweep: &Sweep, unit: u64) -> UnitResult {
+/// Runs and measures one unit: the episode, its metrics and Lyapunov quantities, the scenario
+/// columns and the paired control, as the row of `episodes.csv` records them. The one
+/// measurement of a unit, shared by the sweep runner ([`run_unit`]) and `replay`. An error or
+/// panic becomes a result with outcome `error` and no episode; otherwise the episode is handed
+/// back (the result's `episode` is left `None`).
+pub fn measure_unit(sweep: &Sweep, unit: u64, collect_candidates: bool) -> (UnitResult, Option<Episode>) {
     let started = Instant::now();
     let (cell, replicate) = sweep.unit(unit);
-    let scene_index = sweep.cell(cell).scene;
-    let road = sweep.road(scene_index);
-    let scene = &sweep.scenes[scene_index].scene;
-    let outcome = run_episode(sweep, unit, false);
-    let measured = outcome.and_then(|ep| {
+    let params = sweep.cell(cell);
+    let scene_index = params.scene;
+    let families = scenario_runs::has_families(sweep);
+    let unit_scene = scenario_runs::unit_scene(sweep, &params, replicate);
+    let scenario = match (&unit_scene, families) {
+        (_, false) => Vec::new(),
+        (Ok(u), true) => scenario_runs::scenario_values(
+            &scenario_runs::scenario_columns(sweep),
+            sweep.scenes[scene_index].family.as_ref(),
+            u.generated.as_ref(),
+        ),
+        (Err(_), true) => vec![f64::NAN; scenario_runs::scenario_columns(sweep).len()],
+    };
+    let control = families.then(|| scenario_runs::control_outcome(sweep, &params, replicate));
+    let measured = unit_scene.and_then(|u| {
+        let ep = run_episode_on(sweep, &u.scene, &params, replicate, collect_candidates)?;
         catch_unwind(AssertUnwindSafe(|| {
+            let (scene, road) = (&*u.scene, &*u.road);
             let m = episode_metrics(&ep, scene.lane_width, road.left_edge_offset_m, road.lanes.len());
             let l = lyapunov(
                 &ep,
@@ -74,33 +107,34 @@ pub fn run_unit(sweep: &Sweep, unit: u64) -> UnitResult {
         .map_err(|_| "panic while computing metrics".to_string())
     });
     let wall_ms = started.elapsed().as_secs_f64() * 1e3;
+    let result = |metrics, lyapunov, error| UnitResult {
+        unit,
+        cell,
+        replicate,
+        scene: scene_index,
+        metrics,
+        lyapunov,
+        error,
+        wall_ms,
+        episode: None,
+        scenario,
+        control,
+    };
     match measured {
-        Ok((ep, metrics, lyapunov)) => {
-            let keep = metrics.outcome.is_failure() && replicate < sweep.trace_failures_below_replicate;
-            UnitResult {
-                unit,
-                cell,
-                replicate,
-                scene: scene_index,
-                metrics,
-                lyapunov,
-                error: ep.error.clone(),
-                wall_ms,
-                episode: keep.then_some(ep),
-            }
-        }
-        Err(message) => UnitResult {
-            unit,
-            cell,
-            replicate,
-            scene: scene_index,
-            metrics: EpisodeMetrics::error(),
-            lyapunov: Lyapunov::empty(),
-            error: Some(message),
-            wall_ms,
-            episode: None,
-        },
+        Ok((ep, metrics, lyapunov)) => (result(metrics, lyapunov, ep.error.clone()), Some(ep)),
+        Err(message) => (result(EpisodeMetrics::error(), Lyapunov::empty(), Some(message)), None),
     }
+}
+
+/// Runs and measures one unit of a sweep run, keeping the episode of a failure whose replicate
+/// is below the sweep's `trace_failures_below_replicate`.
+pub fn run_unit(sweep: &Sweep, unit: u64) -> UnitResult {
+    let (mut result, episode) = measure_unit(sweep, unit, false);
+    let keep = result.metrics.outcome.is_failure() && result.replicate < sweep.trace_failures_below_replicate;
+    if keep {
+        result.episode = episode;
+    }
+    result
 }
 
 /// Runs a batch of units in parallel on `pool`; results come back in the order of `units`.
