@@ -627,6 +627,10 @@ pub struct Obstacle {
     pub active: bool,
     /// A lateral move (cut-in) along its lane; None for every published scene.
     pub lateral: Option<LateralMove>,
+    /// The inputs of the last prediction along the lane (bits of the start's Frenet s, d,
+    /// heading and of the time): that prediction is a function of them alone, so equal inputs
+    /// skip the work.
+    pub predicted_from: Option<[u64; 4]>,
 }
 
 impl Obstacle {
@@ -652,6 +656,7 @@ impl Obstacle {
             predicted_boxes: vec![OrientedBox::from_rear_pose(&c.pose, spec.size, clearance)],
             active: true,
             lateral: spec.lateral,
+            predicted_from: None,
         }
     }
 
@@ -673,9 +678,10 @@ impl Obstacle {
             return;
         };
         let spline = &lane.spline_world;
-        self.predicted.clear();
-        self.predicted_boxes.clear();
         if !self.pose.is_finite() {
+            self.predicted_from = None;
+            self.predicted.clear();
+            self.predicted_boxes.clear();
             let nan = Pose2::new(f64::NAN, f64::NAN, f64::NAN);
             for _ in 0..=steps {
                 self.predicted.push(nan);
@@ -690,10 +696,19 @@ impl Obstacle {
             ..Default::default()
         };
         let mut f = to_frenet(spline, &start, projection);
-        if let Some(lateral) = self.lateral {
-            self.predict_lateral(spline, &f, lateral, t_now_s, settings);
-        } else {
-            self.predict_along(spline, &mut f, t_now_s, settings);
+        // The published per-lane loop predicts every obstacle once per lane, from the pose the
+        // previous lane's prediction snapped it to; where that round trip reproduces the Frenet
+        // start bit for bit (a standing obstacle), the prediction is the same: keep it.
+        let key = [f.s.to_bits(), f.d.to_bits(), f.yaw_f.to_bits(), t_now_s.to_bits()];
+        if self.lateral.is_some() || self.predicted_from != Some(key) {
+            self.predicted_from = self.lateral.is_none().then_some(key);
+            self.predicted.clear();
+            self.predicted_boxes.clear();
+            if let Some(lateral) = self.lateral {
+                self.predict_lateral(spline, &f, lateral, t_now_s, settings);
+            } else {
+                self.predict_along(spline, &mut f, t_now_s, settings);
+            }
         }
         match self.predicted.first() {
             None => self.active = false,
