@@ -178,12 +178,20 @@ pub fn match_cells(
 /// Failures (every outcome for which `Outcome::is_failure` holds) and episodes without error of
 /// row `i`. A count column a table lacks counts 0.
 pub fn failure_counts(cells: &TableData, i: usize) -> (u64, u64) {
-    let f: f64 = crate::episode::Outcome::ALL
-        .iter()
-        .filter(|o| o.is_failure())
-        .map(|o| cells.f64(i, &format!("n_{}", o.name())))
-        .filter(|v| v.is_finite())
-        .sum();
+    // `n_failure` counts under the run's own `[failure]` rule; runs from before that column
+    // existed are counted by outcome under the default rule.
+    let counted = cells.f64(i, "n_failure");
+    let f: f64 = if counted.is_finite() {
+        counted
+    } else {
+        let rule = crate::failure::FailureRule::default();
+        crate::episode::Outcome::ALL
+            .iter()
+            .filter(|o| o.is_failure(&rule))
+            .map(|o| cells.f64(i, &format!("n_{}", o.name())))
+            .filter(|v| v.is_finite())
+            .sum()
+    };
     let n = cells.f64(i, "n") - cells.f64(i, "n_error");
     (f.max(0.0) as u64, n.max(0.0) as u64)
 }

@@ -5,13 +5,15 @@
 //! clock, environment or global RNG. The planner only ever receives the perceived lanes and
 //! obstacles (exact relative to the truth) and the *estimated* start state.
 
+pub use crate::failure::{ran_out_at_road_end, Outcome};
+use crate::failure::{OffRoadPoint, OffRoadRule};
 use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Pose2, EGO_SIZE};
 use crate::planner::{
     next_planned_state, plan_lane_with, select_across_lanes, CandidateCounts, Costs, LanePlan, LaneView, Mode, Path,
     PerceivedObstacle, PlanRequest, PlanScratch, TimeSamples,
 };
 use crate::profile::{InitialHeading, LeaderSpeed, ObstaclePrediction, PoseUpdate, Profile};
-use crate::road::{first_chord_heading, points_to_local, CartesianState, Road, RoadError, Spline2d};
+use crate::road::{first_chord_heading, points_to_local, CartesianState, Road, RoadEnd, RoadError, Spline2d};
 use crate::scene::{Obstacle, PredictionSettings, Scene};
 use crate::sensors::{estimate_pose_change, Estimator, SensorModel, SensorParamError, Sensors, StepEstimate};
 
@@ -58,6 +60,8 @@ pub struct EpisodeConfig {
     pub frame_limit: usize,
     /// Keep every lane's best path and per-offset candidates in each record (for pictures).
     pub collect_candidates: bool,
+    /// The road-departure test (`[failure]`; the default: any box corner beyond the edge).
+    pub off_road: OffRoadRule,
 }
 
 impl Default for EpisodeConfig {
@@ -67,6 +71,7 @@ impl Default for EpisodeConfig {
             estimator: Estimator::PlannedPlusNoise,
             frame_limit: DEFAULT_FRAME_LIMIT,
             collect_candidates: false,
+            off_road: OffRoadRule::default(),
         }
     }
 }
@@ -76,56 +81,6 @@ impl Default for EpisodeConfig {
 pub struct EpisodeSeed {
     pub master: u64,
     pub replicate: u64,
-}
-
-/// How an episode ended (engine.md §3), in priority order.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub enum Outcome {
-    Collision,
-    OffRoad,
-    PlannerStarved,
-    /// The selected path's next state is undefined (0/0): a following path with a single
-    /// sample after its start, which the published planner accepts once every other path
-    /// collides (issue 10). A planner failure, counted as a failure; the `clean` profile's
-    /// `guard_short_horizons` switch removes it.
-    DegeneratePlan,
-    Goal,
-    Completed,
-    /// Non-finite state or a panic: recorded, never lost.
-    Error,
-}
-
-impl Outcome {
-    pub const ALL: [Outcome; 7] = [
-        Outcome::Collision,
-        Outcome::OffRoad,
-        Outcome::PlannerStarved,
-        Outcome::DegeneratePlan,
-        Outcome::Goal,
-        Outcome::Completed,
-        Outcome::Error,
-    ];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Outcome::Collision => "collision",
-            Outcome::OffRoad => "off_road",
-            Outcome::PlannerStarved => "planner_starved",
-            Outcome::DegeneratePlan => "degenerate_plan",
-            Outcome::Goal => "goal",
-            Outcome::Completed => "completed",
-            Outcome::Error => "error",
-        }
-    }
-
-    /// Collision, off-road, planner-starved and a degenerate plan count as failures. The one
-    /// definition of failure: episodes, statistics and reports all call this.
-    pub fn is_failure(self) -> bool {
-        matches!(
-            self,
-            Outcome::Collision | Outcome::OffRoad | Outcome::PlannerStarved | Outcome::DegeneratePlan
-        )
-    }
 }
 
 /// One planning frame, as recorded.
@@ -176,6 +131,15 @@ pub struct FrameRecord {
     pub d_ref: f64,
     /// Number of obstacles whose pose is NaN (past the road end, reference behaviour).
     pub obstacles_nan: usize,
+    /// Whether the nearest obstacle's prediction of this frame was cut short by the end of its
+    /// lane (fewer finite predicted poses than the horizon's, NaN or dropped; planner-spec 5.7).
+    pub nearest_prediction_cut: bool,
+    /// Depth of the deepest ego box corner beyond the selected lane's boundaries [m] (0 inside).
+    pub lane_departure_m: f64,
+    /// A lane change is under way: from the frame whose selected lane differs from the previous
+    /// frame's (at frame 0, from the start lane) until the first frame at which the whole ego box
+    /// is inside the selected lane, for at most the planner's longest horizon (`maxt`).
+    pub lane_change_under_way: bool,
     /// Planned next state (in the planning frame).
     pub planned_next: CartesianState,
 }
@@ -242,17 +206,25 @@ struct Monitor {
     min_gap: f64,
     nearest: usize,
     off_road_m: f64,
+    /// The road-departure test of the `[failure]` rule fired.
+    departs_road: bool,
     nan_obstacles: usize,
+    ego_box: OrientedBox,
+    /// Lane-departure depth [m] and whether a lane change is under way (set after selection).
+    lane: (f64, bool),
 }
 
-fn monitor(road: &Road, ego: &Pose2, obstacles: &[Obstacle]) -> Monitor {
+fn monitor(road: &Road, ego: &Pose2, obstacles: &[Obstacle], off_road: &OffRoadRule) -> Monitor {
     let ego_box = OrientedBox::from_rear_pose(ego, EGO_SIZE, 0.0);
     let mut m = Monitor {
         collision: false,
         min_gap: f64::INFINITY,
         nearest: usize::MAX,
         off_road_m: 0.0,
+        departs_road: false,
         nan_obstacles: 0,
+        ego_box,
+        lane: (0.0, false),
     };
     for (i, ob) in obstacles.iter().enumerate() {
         if !ob.active {
@@ -275,6 +247,11 @@ fn monitor(road: &Road, ego: &Pose2, obstacles: &[Obstacle]) -> Monitor {
     for c in &ego_box.corners {
         m.off_road_m = m.off_road_m.max(road.outside_road_m(c.x, c.y));
     }
+    let rear_centre_m = match off_road.point {
+        OffRoadPoint::BoxCorner => 0.0,
+        OffRoadPoint::RearCentre => road.outside_road_m(ego.x, ego.y),
+    };
+    m.departs_road = off_road.departs(m.off_road_m, rear_centre_m);
     m
 }
 
@@ -296,6 +273,9 @@ struct Context<'a> {
     profile: &'a Profile,
     config: &'a EpisodeConfig,
     road: Road,
+    /// Each lane's goal point: its last waypoint on the scene's own road (before any
+    /// [`RoadEnd::Extend`] extension), in G.
+    goal_points: Vec<Option<[f64; 2]>>,
     times: TimeSamples,
     prediction: PredictionSettings,
 }
@@ -311,6 +291,8 @@ struct LoopState {
     previous_lane: Option<usize>,
     /// The estimate of the step into this frame.
     carried: CarriedStep,
+    /// Start time of the lane change under way [s] (see [`FrameRecord::lane_change_under_way`]).
+    lane_change_since: Option<f64>,
     /// Simulation time [s].
     t: f64,
 }
@@ -351,8 +333,8 @@ pub fn run(
             ));
             break;
         }
-        let mon = monitor(&ctx.road, &state.truth.pose, &state.obstacles);
-        if mon.off_road_m > 0.0 && ending.first_off_road_time.is_none() {
+        let mut mon = monitor(&ctx.road, &state.truth.pose, &state.obstacles, &config.off_road);
+        if mon.departs_road && ending.first_off_road_time.is_none() {
             ending.first_off_road_time = Some(state.t);
         }
         if mon.collision {
@@ -381,6 +363,7 @@ pub fn run(
             ending.end = Some(Outcome::DegeneratePlan);
             break;
         }
+        mon.lane = ctx.lane_departure(&mut state, best.lane_id, &mon.ego_box);
         records.push(ctx.record(frame, &state, &plans, best, &mon, planned_next));
         ctx.execute(&mut state, planned_next, best.lane_id);
     }
@@ -413,11 +396,22 @@ impl<'a> Context<'a> {
         let sw = &profile.switches;
         let h = &profile.hyper;
         let dt = h.dt;
+        let own_road = scene.road(sw.projection, sw.waypoint_filter)?;
+        let goal_points = own_road
+            .lanes
+            .iter()
+            .map(|l| l.waypoints_world.last().copied())
+            .collect();
+        let road = match sw.road_end {
+            RoadEnd::Extend => scene.road_extended(sw.projection, sw.waypoint_filter, h.maxt * h.max_speed)?,
+            RoadEnd::NanIgnored | RoadEnd::Drop => own_road,
+        };
         Ok(Context {
             scene,
             profile,
             config,
-            road: scene.road(sw.projection, sw.waypoint_filter)?,
+            road,
+            goal_points,
             times: TimeSamples::new(sw.time_grid, dt),
             prediction: PredictionSettings {
                 dt_s: dt,
@@ -475,6 +469,7 @@ impl<'a> Context<'a> {
             start,
             previous_lane: start_lane,
             carried: CarriedStep::default(),
+            lane_change_since: None,
             t: 0.0,
         }
     }
@@ -493,7 +488,7 @@ impl<'a> Context<'a> {
         let mut plans: Vec<LanePlan> = Vec::with_capacity(road.lanes.len());
         local_splines.clear();
         for (li, lane) in road.lanes.iter().enumerate() {
-            if let Some(last) = lane.waypoints_world.last() {
+            if let Some(last) = self.goal_points[li] {
                 if (truth.pose.x - last[0]).hypot(truth.pose.y - last[1]) < GOAL_RADIUS_M {
                     return Ok(None);
                 }
@@ -575,7 +570,12 @@ impl<'a> Context<'a> {
         mon: &Monitor,
         planned_next: CartesianState,
     ) -> FrameRecord {
+        let (lane_departure_m, lane_change_under_way) = mon.lane;
         let collect = self.config.collect_candidates;
+        let nearest_prediction_cut = state
+            .obstacles
+            .get(mon.nearest)
+            .is_some_and(|o| o.predicted.iter().filter(|p| p.is_finite()).count() < self.prediction.steps + 1);
         let (s_ref, d_ref) = self.road.reference_frenet(state.truth.pose.x, state.truth.pose.y);
         FrameRecord {
             frame,
@@ -637,8 +637,29 @@ impl<'a> Context<'a> {
             s_ref,
             d_ref,
             obstacles_nan: mon.nan_obstacles,
+            nearest_prediction_cut,
+            lane_departure_m,
+            lane_change_under_way,
             planned_next,
         }
+    }
+
+    /// The lane-departure depth of the ego box `ego_box` (G) past the boundaries of the selected
+    /// lane `lane_id`, and whether a lane change is under way (which updates its start time).
+    fn lane_departure(&self, state: &mut LoopState, lane_id: usize, ego_box: &OrientedBox) -> (f64, bool) {
+        let depth = ego_box
+            .corners
+            .iter()
+            .map(|c| self.road.outside_lane_m(lane_id, c.x, c.y))
+            .fold(0.0, f64::max);
+        if state.previous_lane != Some(lane_id) {
+            state.lane_change_since = Some(state.t);
+        } else if let Some(t0) = state.lane_change_since {
+            if depth == 0.0 || state.t - t0 >= self.profile.hyper.maxt - 1e-9 {
+                state.lane_change_since = None;
+            }
+        }
+        (depth, state.lane_change_since.is_some())
     }
 
     /// Executes the plan (planner-spec 7.2 steps 11–15): the obstacles advance, the ego moves to
@@ -707,15 +728,21 @@ impl<'a> Context<'a> {
         };
         if end.is_none() {
             // The frame limit: record the time after the last executed frame.
-            let mon = monitor(&self.road, &state.truth.pose, &state.obstacles);
+            let mon = monitor(&self.road, &state.truth.pose, &state.obstacles, &self.config.off_road);
             if mon.collision {
                 first_collision_time = Some(state.t);
             }
         }
-        let outcome = if first_collision_time.is_some() {
-            Outcome::Collision
-        } else {
-            outcome
+        let outcome = match outcome {
+            _ if first_collision_time.is_some() => Outcome::Collision,
+            Outcome::PlannerStarved | Outcome::DegeneratePlan
+                if records
+                    .last()
+                    .is_some_and(|r| ran_out_at_road_end(&self.road, self.profile.hyper.maxt, r)) =>
+            {
+                Outcome::RoadEnd
+            }
+            o => o,
         };
         Episode {
             outcome,

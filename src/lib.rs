@@ -6,6 +6,7 @@
 
 pub mod comparison;
 pub mod episode;
+pub mod failure;
 pub mod geometry;
 pub mod metrics;
 pub mod planner;

@@ -304,7 +304,11 @@ const OBSTACLE_PREDICTION: &[(&str, ObstaclePrediction)] = &[
     ("per_lane", ObstaclePrediction::PerLane),
     ("once_per_frame", ObstaclePrediction::OncePerFrame),
 ];
-const ROAD_END: &[(&str, RoadEnd)] = &[("nan_ignored", RoadEnd::NanIgnored), ("drop", RoadEnd::Drop)];
+const ROAD_END: &[(&str, RoadEnd)] = &[
+    ("nan_ignored", RoadEnd::NanIgnored),
+    ("drop", RoadEnd::Drop),
+    ("extend", RoadEnd::Extend),
+];
 const WAYPOINT_FILTER: &[(&str, WaypointFilter)] = &[
     ("collinear_reference", WaypointFilter::CollinearReference),
     ("dedupe_only", WaypointFilter::DedupeOnly),

@@ -476,8 +476,19 @@ impl Scene {
         projection: Projection,
         filter: crate::road::WaypointFilter,
     ) -> Result<Road, crate::road::RoadError> {
+        self.road_extended(projection, filter, 0.0)
+    }
+
+    /// The road continued straight past its last waypoint by `extension_m` (0: the scene's own
+    /// road; see [`RoadEnd::Extend`]).
+    pub fn road_extended(
+        &self,
+        projection: Projection,
+        filter: crate::road::WaypointFilter,
+        extension_m: f64,
+    ) -> Result<Road, crate::road::RoadError> {
         Road::new(
-            &self.waypoints,
+            &crate::road::extend_past_end(&self.waypoints, extension_m),
             self.lane_width,
             self.lanes_left,
             self.lanes_right,
@@ -596,7 +607,7 @@ impl Obstacle {
                 f.s += v * dt_s * cos_f;
                 f.d += v * dt_s * sin_f;
             }
-            if road_end == RoadEnd::Drop && f.s > s_end {
+            if road_end != RoadEnd::NanIgnored && f.s > s_end {
                 break;
             }
             let p = pose_at(spline, f.s, f.d, yaw_f);

@@ -6,6 +6,7 @@
 //! in unit order whatever the thread count, and every reduction runs serially in unit order.
 
 use crate::episode::{self, Episode, EpisodeConfig, EpisodeSeed, PlanningMode};
+use crate::failure::FailureRule;
 use crate::metrics::{episode_metrics, lyapunov, EpisodeMetrics, Lyapunov, LyapunovSettings};
 use crate::profile::Profile;
 use crate::road::Road;
@@ -145,6 +146,8 @@ pub struct Sweep {
     pub trace_failures_below_replicate: u64,
     /// Units per chunk file (part of the run's identity for resume).
     pub chunk_units: u64,
+    /// What counts as a failure (the `[failure]` table; defaults: the rule before it existed).
+    pub failure: FailureRule,
     /// Hash of everything that determines the results (hex).
     pub hash: String,
 }
@@ -183,6 +186,7 @@ const TOP_KEYS: &[&str] = &[
     "frame_limit",
     "axes",
     "statistics",
+    "failure",
     "trace_failures_below_replicate",
     "chunk_units",
 ];
@@ -500,6 +504,8 @@ impl Sweep {
                 Ok(SweepScene { path, scene, road })
             })
             .collect::<Result<Vec<_>, SweepError>>()?;
+        let failure = FailureRule::from_toml(table.get("failure"))
+            .map_err(|e| ctx.key(&format!("failure.{}", e.key), e.problem))?;
         let refs: Vec<&str> = hashed.iter().map(String::as_str).collect();
         let hash = content_hash(&refs);
         Ok(Sweep {
@@ -515,6 +521,7 @@ impl Sweep {
             stats,
             trace_failures_below_replicate,
             chunk_units,
+            failure,
             hash,
         })
     }
@@ -565,6 +572,7 @@ impl Sweep {
             estimator: self.estimator,
             frame_limit: self.frame_limit,
             collect_candidates,
+            off_road: self.failure.off_road,
         }
     }
 
@@ -593,6 +601,8 @@ pub struct UnitResult {
     pub scene: usize,
     pub metrics: EpisodeMetrics,
     pub lyapunov: Lyapunov,
+    /// The episode is a failure under the sweep's `[failure]` rule (`EpisodeMetrics::is_failure`).
+    pub failure: bool,
     /// Message of an episode that failed with an error or panic.
     pub error: Option<String>,
     /// Wall time of the episode [ms] (never part of a determinism check).
@@ -651,8 +661,10 @@ pub fn run_unit(sweep: &Sweep, unit: u64) -> UnitResult {
     let wall_ms = started.elapsed().as_secs_f64() * 1e3;
     match measured {
         Ok((ep, metrics, lyapunov)) => {
-            let keep = metrics.outcome.is_failure() && replicate < sweep.trace_failures_below_replicate;
+            let failure = metrics.is_failure(&sweep.failure);
+            let keep = failure && replicate < sweep.trace_failures_below_replicate;
             UnitResult {
+                failure,
                 unit,
                 cell,
                 replicate,
@@ -671,6 +683,7 @@ pub fn run_unit(sweep: &Sweep, unit: u64) -> UnitResult {
             scene: scene_index,
             metrics: EpisodeMetrics::error(),
             lyapunov: Lyapunov::empty(),
+            failure: false,
             error: Some(message),
             wall_ms,
             episode: None,

@@ -38,8 +38,11 @@ fn worst(
             let Ok(ep) = run_episode(sweep, unit, true) else {
                 continue;
             };
-            if ep.outcome.is_failure() {
-                let params = sweep.cell(cell as u64);
+            let params = sweep.cell(cell as u64);
+            let (scene, road) = (&sweep.scenes[params.scene].scene, sweep.road(params.scene));
+            let metrics =
+                driftsweep::metrics::episode_metrics(&ep, scene.lane_width, road.left_edge_offset_m, road.lanes.len());
+            if metrics.is_failure(&sweep.failure) {
                 let png = dir.join("worst").join(format!("unit-{unit}.png"));
                 let title = format!(
                     "{} unit {unit} (cell {cell}): {} at t = {:.1} s",

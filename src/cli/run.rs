@@ -96,6 +96,7 @@ pub fn run(args: crate::RunArgs) -> Result<(), Failure> {
         },
         frame_limit: args.frame_limit,
         collect_candidates: args.render,
+        off_road: Default::default(),
     };
     let seed = EpisodeSeed {
         master: args.seed,
@@ -110,7 +111,12 @@ pub fn run(args: crate::RunArgs) -> Result<(), Failure> {
         .road(profile.switches.projection, profile.switches.waypoint_filter)
         .map_err(|e| bad(anyhow!(e)))?;
     let metrics = episode_metrics(&ep, scene.lane_width, road.left_edge_offset_m, road.lanes.len());
-    let summary = summary_json(&ep, &metrics, settings_json(&scene, &profile, &sensors, &config, seed));
+    let summary = summary_json(
+        &ep,
+        &metrics,
+        &driftsweep::failure::FailureRule::default(),
+        settings_json(&scene, &profile, &sensors, &config, seed),
+    );
     let trace_path = args.out.join("trace.csv");
     let summary_path = args.out.join("summary.json");
     write_atomic(&trace_path, trace_csv(&ep).as_bytes()).map_err(Failure::Runtime)?;

@@ -195,7 +195,7 @@ impl Progress {
 
     fn add(&mut self, results: &[UnitResult]) {
         self.done += results.len() as u64;
-        self.failures += results.iter().filter(|r| r.metrics.outcome.is_failure()).count() as u64;
+        self.failures += results.iter().filter(|r| r.failure).count() as u64;
         match &self.bar {
             Some(b) => {
                 b.set_position(self.done);
@@ -279,6 +279,7 @@ pub fn manifest(
             "heading_scale_m_per_rad": sweep.stats.lyapunov.heading_scale,
             "hold_frames": sweep.stats.lyapunov.hold_frames,
         },
+        "failure": sweep.failure.to_json(),
     })
 }
 
@@ -578,6 +579,7 @@ pub fn replay(args: ReplayArgs) -> Result<(), Failure> {
         scene: params.scene,
         metrics: metrics.clone(),
         lyapunov: lyap,
+        failure: metrics.is_failure(&sweep.failure),
         error: ep.error.clone(),
         wall_ms,
         episode: None,
@@ -596,7 +598,10 @@ pub fn replay(args: ReplayArgs) -> Result<(), Failure> {
         "axes": sweep.axes.iter().zip(&params.values).map(|(a, v)| json!({"name": a.kind.name(), "value": v})).collect::<Vec<_>>(),
         "master_seed": sweep.master_seed,
     });
-    write_json(&args.out.join("summary.json"), &summary_json(&ep, &metrics, settings))?;
+    write_json(
+        &args.out.join("summary.json"),
+        &summary_json(&ep, &metrics, &sweep.failure, settings),
+    )?;
     let stored = driftsweep::results::run_dir::episode_line(&args.dir, args.unit)
         .ok()
         .flatten();

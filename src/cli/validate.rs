@@ -517,7 +517,7 @@ pub fn limit(args: LimitArgs) -> Result<(), Failure> {
             let units: Vec<u64> = (next..(next + args.batch).min(args.max_episodes)).collect();
             next += units.len() as u64;
             for r in run_units(&loaded.sweep, &units, &pool) {
-                sprt.update(r.metrics.outcome.is_failure());
+                sprt.update(r.failure);
             }
         }
         crate::errln!(

@@ -2,7 +2,8 @@
 //! divider crossings, gaps to obstacles, and statistics of the pose-change error ε (this file);
 //! the Lyapunov quantities and the held-out check are in [`lyapunov`].
 
-use crate::episode::{Episode, Outcome};
+use crate::episode::{Episode, FrameRecord, Outcome};
+use crate::failure::FailureRule;
 use crate::geometry::Pose2;
 
 mod lyapunov;
@@ -52,6 +53,16 @@ pub struct EpisodeMetrics {
     pub lane_changes: usize,
     /// Crossings of a lane divider by the rear centre while the selected lane stayed the same.
     pub divider_crossings_same_lane: usize,
+    /// Lane departures as a lane-departure warning counts them (issue 12 item 7): runs of
+    /// consecutive frames at which a box corner is past the selected lane's boundary while no
+    /// lane change is under way (`FrameRecord::lane_change_under_way`).
+    pub lane_departures: usize,
+    /// Deepest box corner past the selected lane's boundary during a lane departure [m].
+    pub lane_departure_max_m: f64,
+    /// Time of the first lane departure [s].
+    pub first_lane_departure_time: Option<f64>,
+    /// Time spent in lane departures [s] (each flagged frame until the next frame).
+    pub lane_departure_time_s: f64,
     /// ε statistics over the steps into frames 1.. (x, y [m]; yaw [rad]).
     pub eps_x: SeriesStats,
     pub eps_y: SeriesStats,
@@ -75,6 +86,10 @@ impl EpisodeMetrics {
             min_gap_m: f64::INFINITY,
             lane_changes: 0,
             divider_crossings_same_lane: 0,
+            lane_departures: 0,
+            lane_departure_max_m: 0.0,
+            first_lane_departure_time: None,
+            lane_departure_time_s: 0.0,
             eps_x: SeriesStats::default(),
             eps_y: SeriesStats::default(),
             eps_yaw: SeriesStats::default(),
@@ -82,6 +97,31 @@ impl EpisodeMetrics {
             heading_scale_m_per_rad: DEFAULT_HEADING_SCALE,
         }
     }
+}
+
+impl EpisodeMetrics {
+    /// Whether the episode is a failure under `rule` (the one definition, [`FailureRule::is_failure`]).
+    pub fn is_failure(&self, rule: &FailureRule) -> bool {
+        rule.is_failure(self.outcome, self.lane_departures)
+    }
+}
+
+/// The lane departures of an episode: (count, deepest [m], first time [s], total time [s]).
+fn lane_departures(recs: &[FrameRecord], end_time: f64) -> (usize, f64, Option<f64>, f64) {
+    let departs = |r: &FrameRecord| r.lane_departure_m > 0.0 && !r.lane_change_under_way;
+    let (mut count, mut deepest, mut first, mut total) = (0, 0.0f64, None, 0.0);
+    for (k, r) in recs.iter().enumerate() {
+        if !departs(r) {
+            continue;
+        }
+        if k == 0 || !departs(&recs[k - 1]) {
+            count += 1;
+        }
+        deepest = deepest.max(r.lane_departure_m);
+        first.get_or_insert(r.t);
+        total += recs.get(k + 1).map_or(end_time, |n| n.t) - r.t;
+    }
+    (count, deepest, first, total)
 }
 
 /// Heading length scale ℓ used by default [m/rad] (planner-spec 10.2).
@@ -110,6 +150,8 @@ pub fn episode_metrics(ep: &Episode, lane_width: f64, left_edge_offset_m: f64, l
             crossings += 1;
         }
     }
+    let (lane_departures, lane_departure_max_m, first_lane_departure_time, lane_departure_time_s) =
+        lane_departures(recs, ep.end_time);
     EpisodeMetrics {
         outcome: ep.outcome,
         frames: ep.frames,
@@ -120,6 +162,10 @@ pub fn episode_metrics(ep: &Episode, lane_width: f64, left_edge_offset_m: f64, l
         min_gap_m: recs.iter().map(|r| r.min_gap).fold(f64::INFINITY, f64::min),
         lane_changes,
         divider_crossings_same_lane: crossings,
+        lane_departures,
+        lane_departure_max_m,
+        first_lane_departure_time,
+        lane_departure_time_s,
         eps_x: SeriesStats::of(steps().map(|e| e.x)),
         eps_y: SeriesStats::of(steps().map(|e| e.y)),
         eps_yaw: SeriesStats::of(steps().map(|e| e.yaw)),

@@ -151,7 +151,7 @@ fn run_section(r: &ReportInputs<'_>) -> String {
 <tr><th>grid</th><td>{} scenes ({}) × {} axis cells × {} replicates = {} episodes</td></tr>
 <tr><th>settings</th><td>profile <code>{}</code>, estimator <code>{}</code>, {} planning, frame limit {}, master seed {}</td></tr>
 <tr><th>run</th><td>host <code>{}</code>, {} threads, {} → {}, status {}</td></tr>
-<tr><th>statistics</th><td>failure = collision, off road, no feasible path or a degenerate plan; p_max = {}; intervals at {:.0} %</td></tr>
+<tr><th>statistics</th><td>{} p_max = {}; intervals at {:.0} %</td></tr>
 </table>
 <table><tr><th>axis</th><th>unit</th><th>values (numeric order; yaw rates also in deg/s)</th></tr>{}</table>\n",
         f("sweep_file"),
@@ -173,6 +173,7 @@ fn run_section(r: &ReportInputs<'_>) -> String {
         f("started"),
         f("finished"),
         f("status"),
+        escape(&sweep.failure.describe()),
         sweep.stats.p_max,
         100.0 * (1.0 - sweep.stats.alpha),
         axes.join("")

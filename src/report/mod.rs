@@ -45,11 +45,11 @@ pub struct Metric {
     pub is_rate: bool,
 }
 
-pub const METRICS: [Metric; 6] = [
+pub const METRICS: [Metric; 7] = [
     Metric {
         key: "failure_rate",
         column: "failure_rate",
-        title: "failure rate (collision, off road, no feasible path or degenerate plan)",
+        title: "failure rate (the sweep's [failure] rule)",
         bar_label: "failure rate [1]",
         is_rate: true,
     },
@@ -72,6 +72,13 @@ pub const METRICS: [Metric; 6] = [
         column: "planner_starved_rate",
         title: "planner-starved rate (no feasible path)",
         bar_label: "planner-starved rate [1]",
+        is_rate: true,
+    },
+    Metric {
+        key: "lane_departure_rate",
+        column: "lane_departure_rate",
+        title: "lane-departure rate (a box corner past the selected lane, no lane change under way)",
+        bar_label: "lane-departure rate [1]",
         is_rate: true,
     },
     Metric {
@@ -172,19 +179,19 @@ pub fn report_markdown(
     let m = |k: &str| manifest[k].to_string().trim_matches('"').to_string();
     s.push_str(&format!("# Sweep `{}`\n\n", sweep.name));
     s.push_str(&format!(
-        "- sweep file `{}` (hash `{}`), driftsweep {} at commit `{}`\n- {} scenes × {} axis cells × {} replicates = {} episodes; profile `{}`, estimator `{}`, {} planning, master seed {}\n- run on `{}` with {} threads, {} → {}\n- failure = collision, off road, no feasible path or a degenerate plan; p_max = {}, intervals at {:.0} %\n\n",
+        "- sweep file `{}` (hash `{}`), driftsweep {} at commit `{}`\n- {} scenes × {} axis cells × {} replicates = {} episodes; profile `{}`, estimator `{}`, {} planning, master seed {}\n- run on `{}` with {} threads, {} → {}\n- {} p_max = {}, intervals at {:.0} %\n\n",
         m("sweep_file"), sweep.hash, m("driftsweep_version"), m("git_commit"),
         sweep.scenes.len(), sweep.cells() / sweep.scenes.len() as u64, sweep.replicates, sweep.units(),
         sweep.profile.name, sweep.estimator.name(), sweep.mode.name(), sweep.master_seed,
         m("host"), m("threads"), m("started"), m("finished"),
-        sweep.stats.p_max, 100.0 * (1.0 - sweep.stats.alpha),
+        sweep.failure.describe(), sweep.stats.p_max, 100.0 * (1.0 - sweep.stats.alpha),
     ));
     s.push_str("## Cells\n\n| scene | ");
     for a in &sweep.axes {
         s.push_str(&format!("{} [{}] | ", a.kind.name(), a.kind.unit()));
     }
-    s.push_str("n | failure rate [CP] | collision | off road | no path | terminal r p95 [m] | held-out Lyapunov violations |\n|---|");
-    s.push_str(&"---|".repeat(sweep.axes.len() + 6));
+    s.push_str("n | failure rate [CP] | collision | off road | no path | road end | lane departure [CP] | terminal r p95 [m] | held-out Lyapunov violations |\n|---|");
+    s.push_str(&"---|".repeat(sweep.axes.len() + 8));
     s.push('\n');
     for i in 0..cells.rows.len() {
         s.push_str(&format!("| {} | ", cells.str(i, "scene")));
@@ -193,7 +200,7 @@ pub fn report_markdown(
         }
         let ho = cells.f64(i, "heldout_n");
         s.push_str(&format!(
-            "{} | {:.2} [{:.2}, {:.2}] | {:.2} | {:.2} | {:.2} | {} | {} |\n",
+            "{} | {:.2} [{:.2}, {:.2}] | {:.2} | {:.2} | {:.2} | {} | {:.2} [{:.2}, {:.2}] | {} | {} |\n",
             cells.f64(i, "n"),
             cells.f64(i, "failure_rate"),
             cells.f64(i, "failure_cp_lo"),
@@ -201,6 +208,10 @@ pub fn report_markdown(
             cells.f64(i, "collision_rate"),
             cells.f64(i, "off_road_rate"),
             cells.f64(i, "planner_starved_rate"),
+            cells.f64(i, "n_road_end").max(0.0),
+            cells.f64(i, "lane_departure_rate"),
+            cells.f64(i, "lane_departure_cp_lo"),
+            cells.f64(i, "lane_departure_cp_hi"),
             if cells.f64(i, "terminal_radius_p95").is_finite() {
                 format!("{:.3}", cells.f64(i, "terminal_radius_p95"))
             } else {

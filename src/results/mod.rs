@@ -2,6 +2,7 @@
 //! functions from values to text; the CLI writes the files.
 
 use crate::episode::{Episode, EpisodeConfig, EpisodeSeed};
+use crate::failure::FailureRule;
 use crate::metrics::{EpisodeMetrics, SeriesStats};
 use crate::profile::Profile;
 use crate::scene::Scene;
@@ -160,10 +161,10 @@ pub fn settings_json(
 }
 
 /// The summary of one episode: outcome, metrics and the resolved settings.
-pub fn summary_json(ep: &Episode, m: &EpisodeMetrics, settings: Value) -> Value {
+pub fn summary_json(ep: &Episode, m: &EpisodeMetrics, rule: &FailureRule, settings: Value) -> Value {
     json!({
         "outcome": m.outcome.name(),
-        "failure": m.outcome.is_failure(),
+        "failure": m.is_failure(rule),
         "frames": m.frames,
         "end_time": m.end_time,
         "first_collision_time": opt(m.first_collision_time),
@@ -172,6 +173,11 @@ pub fn summary_json(ep: &Episode, m: &EpisodeMetrics, settings: Value) -> Value 
         "min_gap_m": finite_or_null(m.min_gap_m),
         "lane_changes": m.lane_changes,
         "divider_crossings_same_lane": m.divider_crossings_same_lane,
+        "lane_departures": m.lane_departures,
+        "lane_departure_max_m": m.lane_departure_max_m,
+        "first_lane_departure_time": opt(m.first_lane_departure_time),
+        "lane_departure_time_s": m.lane_departure_time_s,
+        "failure_rule": rule.to_json(),
         "eps_x_m": stats_json(&m.eps_x),
         "eps_y_m": stats_json(&m.eps_y),
         "eps_yaw_rad": stats_json(&m.eps_yaw),

@@ -10,6 +10,25 @@ pub enum RoadEnd {
     NanIgnored,
     /// Predicted poses past the end are dropped; an obstacle whose pose runs past it is removed.
     Drop,
+    /// The road continues straight past its last waypoint by the planner's reach (one more
+    /// waypoint on the last chord, [`extend_past_end`]), so that the ego's paths and the
+    /// traffic's predictions stay defined there; the goal is still the original last waypoint,
+    /// and predictions past the extended end are dropped as with [`RoadEnd::Drop`] (issue 12).
+    Extend,
+}
+
+/// `points` with one more waypoint `length_m` beyond the last one, on the line of the last
+/// chord (unchanged if the last chord has zero length or `length_m` is not positive).
+pub fn extend_past_end(points: &[Point], length_m: f64) -> Vec<Point> {
+    let mut out = points.to_vec();
+    if let [.., a, b] = points {
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let chord = dx.hypot(dy);
+        if chord > 0.0 && length_m > 0.0 {
+            out.push([b[0] + dx / chord * length_m, b[1] + dy / chord * length_m]);
+        }
+    }
+    out
 }
 
 /// A fixed following/stopping target: in lane `lane_id`, stop with the rear point at arc
@@ -155,6 +174,18 @@ impl Road {
     pub fn outside_road_m(&self, x: f64, y: f64) -> f64 {
         let (_, d) = signed_offsets(&self.reference_spline, x, y);
         (d - self.left_edge_offset_m).max(self.right_edge_offset_m - d).max(0.0)
+    }
+
+    /// How far the point lies beyond the boundaries of lane `lane_id` [m] (0 inside), measured
+    /// like [`Road::outside_road_m`] along the reference line's normal (lane boundaries at the
+    /// lane's offset ± half its width). 0 for an unknown lane.
+    pub fn outside_lane_m(&self, lane_id: usize, x: f64, y: f64) -> f64 {
+        let Some(lane) = self.lanes.get(lane_id) else {
+            return 0.0;
+        };
+        let (_, d) = signed_offsets(&self.reference_spline, x, y);
+        let half = lane.width / 2.0;
+        (d - (lane.offset_m + half)).max((lane.offset_m - half) - d).max(0.0)
     }
 
     /// Exact Frenet (s, d) of a point on the reference line [m].

@@ -9,7 +9,8 @@ use crate::geometry::Pose2;
 mod lanes;
 
 pub use lanes::{
-    first_chord_heading, points_to_local, shift_waypoints, Lane, LaneMembership, Road, RoadEnd, StopTarget,
+    extend_past_end, first_chord_heading, points_to_local, shift_waypoints, Lane, LaneMembership, Road, RoadEnd,
+    StopTarget,
 };
 
 /// A planar point [m].

@@ -10,6 +10,11 @@ use crate::metrics::{held_out_check, HeldOutCheck, LyapunovKind};
 pub struct EpisodeSummary {
     pub replicate: u64,
     pub outcome: Outcome,
+    /// The episode is a failure under the sweep's `[failure]` rule (the episode table's column).
+    pub failure: bool,
+    /// Lane departures and the deepest of them [m] (`metrics::EpisodeMetrics`).
+    pub lane_departures: u64,
+    pub lane_departure_max_m: f64,
     /// Per-episode ε mean, std and max |·| for x, y [m] and yaw [rad].
     pub eps: [[f64; 3]; 3],
     pub eps_norm_max: f64,
@@ -55,6 +60,10 @@ pub struct CellStats {
     pub collision: Rate,
     pub off_road: Rate,
     pub planner_starved: Rate,
+    /// Episodes with at least one lane departure, over the episodes that ran.
+    pub lane_departure: Rate,
+    /// Deepest lane departure in the cell [m].
+    pub lane_departure_max_m: f64,
     /// Mean over episodes of the per-episode ε mean and std; max of max |·| (x, y, yaw).
     pub eps_mean: [f64; 3],
     pub eps_std: [f64; 3],
@@ -85,12 +94,7 @@ pub fn cell_stats(episodes: &[EpisodeSummary], alpha: f64) -> CellStats {
     }
     let count = |o: Outcome| outcome_counts[Outcome::ALL.iter().position(|x| *x == o).expect("listed")];
     let ran = n - count(Outcome::Error);
-    let failures: u64 = Outcome::ALL
-        .iter()
-        .zip(&outcome_counts)
-        .filter(|(o, _)| o.is_failure())
-        .map(|(_, &c)| c)
-        .sum();
+    let failures = episodes.iter().filter(|e| e.failure).count() as u64;
     let valid: Vec<&EpisodeSummary> = episodes.iter().filter(|e| e.outcome != Outcome::Error).collect();
     let mean = |f: &dyn Fn(&EpisodeSummary) -> f64| -> f64 {
         if valid.is_empty() {
@@ -148,6 +152,12 @@ pub fn cell_stats(episodes: &[EpisodeSummary], alpha: f64) -> CellStats {
         collision: Rate::new(count(Outcome::Collision), ran, alpha),
         off_road: Rate::new(count(Outcome::OffRoad), ran, alpha),
         planner_starved: Rate::new(count(Outcome::PlannerStarved), ran, alpha),
+        lane_departure: Rate::new(
+            valid.iter().filter(|e| e.lane_departures > 0).count() as u64,
+            ran,
+            alpha,
+        ),
+        lane_departure_max_m: valid.iter().map(|e| e.lane_departure_max_m).fold(0.0, f64::max),
         eps_mean,
         eps_std,
         eps_max_abs,

@@ -44,7 +44,7 @@ pub fn point_sweep(scene_sweep: &Sweep, spec: &Spec, values: &[f64], master_seed
 /// True when an episode counts against the requirement: a failure, or an episode that could
 /// not run (an error is never evidence of safety).
 pub fn counts_as_failure(r: &UnitResult) -> bool {
-    r.metrics.outcome.is_failure() || r.metrics.outcome == crate::episode::Outcome::Error
+    r.failure || r.metrics.outcome == crate::episode::Outcome::Error
 }
 
 /// Severity of one episode for the search: 1 for a failure, else 0.5·exp(−gap / 0.5 m) from

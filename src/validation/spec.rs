@@ -100,6 +100,8 @@ pub struct Spec {
     pub alpha: f64,
     pub budget: Budget,
     pub search: SearchSettings,
+    /// What counts as a failure (the spec's `[failure]` table), carried into every point sweep.
+    pub failure: crate::failure::FailureRule,
 }
 
 /// Values given on the command line for spec keys: (key as `table.key`, flag name, value).
@@ -120,6 +122,7 @@ const TOP_KEYS: &[&str] = &[
     "budget",
     "search",
     "fleet",
+    "failure",
 ];
 const REQUIREMENT_KEYS: &[&str] = &["p_max", "confidence", "indifference"];
 const BUDGET_KEYS: &[&str] = &["interior_points", "batch", "max_episodes", "max_minutes"];
@@ -291,6 +294,8 @@ pub fn parse(text: &str, file: &str, base: &Path, overrides: &Overrides) -> Resu
         Some(v) => ctx.integer("master_seed", v, 0, i64::MAX)?,
         None => 0,
     };
+    let failure = crate::failure::FailureRule::from_toml(top.get("failure"))
+        .map_err(|e| ctx.key_err(&format!("failure.{}", e.key), e.problem))?;
     let bounds = parse_box(&ctx, &top)?;
     let req = ctx.table(&top, "requirement", REQUIREMENT_KEYS)?;
     if req.is_none() && ctx.get(None, "p_max", "requirement.p_max").is_none() {
@@ -354,6 +359,7 @@ pub fn parse(text: &str, file: &str, base: &Path, overrides: &Overrides) -> Resu
         file: file.to_string(),
         scenes,
         sweep_header,
+        failure,
         master_seed,
         mode,
         bounds,
@@ -558,6 +564,9 @@ impl Spec {
         );
         for ((k, _), v) in self.bounds.iter().zip(values) {
             text.push_str(&format!("{} = [{v:?}]\n", k.name()));
+        }
+        if self.failure != crate::failure::FailureRule::default() {
+            text.push_str(&self.failure.to_toml());
         }
         text
     }

@@ -9,6 +9,7 @@ mod golden;
 mod paper;
 mod reliability;
 mod report;
+mod road_end;
 mod snapshot;
 mod support;
 mod sweep;

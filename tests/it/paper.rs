@@ -36,7 +36,7 @@ fn baseline_errors_finish_without_failure() {
     for name in ["two_lanes", "paper_stop", "slow_down"] {
         for ep in runs(name, SensorModel::paper_baseline()) {
             assert!(
-                !ep.outcome.is_failure(),
+                !ep.outcome.is_failure(&driftsweep::failure::FailureRule::default()),
                 "{name}: {:?} at {:.1} s",
                 ep.outcome,
                 ep.end_time

@@ -47,9 +47,13 @@ fn nan_from_a_one_sample_following_path_issue10() {
     published.switches.guard_short_horizons = false;
     let ep = unit_665(&published);
     assert_ne!(ep.outcome, Outcome::Error, "{:?}", ep.error);
-    assert!(ep.outcome.is_failure(), "{:?}", ep.outcome);
+    assert!(
+        ep.outcome.is_failure(&driftsweep::failure::FailureRule::default()),
+        "{:?}",
+        ep.outcome
+    );
     assert!(ep.error.is_none());
-    assert!(Outcome::DegeneratePlan.is_failure());
+    assert!(Outcome::DegeneratePlan.is_failure(&driftsweep::failure::FailureRule::default()));
 }
 
 // ---------------------------------------------------------------------------------------------

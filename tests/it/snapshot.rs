@@ -8,12 +8,28 @@ use crate::support::{root, run, scene};
 use driftsweep::episode::EpisodeConfig;
 use driftsweep::profile::Profile;
 use driftsweep::results::trace_csv;
+use driftsweep::road::RoadEnd;
 use driftsweep::sensors::SensorModel;
+
+/// The profile of a snapshot name: `reference`; `clean` as the `clean` snapshots were made
+/// (with `road_end = "drop"`, before issue 12), so those bytes still pin every optimisation;
+/// and `clean_extend`, the shipped `clean` (the road continued past its end, issue 12).
+fn snapshot_profile(name: &str) -> Profile {
+    match name {
+        "clean" => {
+            let mut p = Profile::clean();
+            p.switches.road_end = RoadEnd::Drop;
+            p
+        }
+        "clean_extend" => Profile::clean(),
+        other => Profile::preset(other).expect("preset"),
+    }
+}
 
 fn check(name: &str, profile: &str, sensors: SensorModel, seed: u64, tag: &str) {
     let ep = run(
         &scene(name),
-        &Profile::preset(profile).expect("preset"),
+        &snapshot_profile(profile),
         &sensors,
         &EpisodeConfig::default(),
         seed,
@@ -43,7 +59,7 @@ fn check(name: &str, profile: &str, sensors: SensorModel, seed: u64, tag: &str) 
 
 #[test]
 fn noise_free_traces_are_unchanged() {
-    for profile in ["reference", "clean"] {
+    for profile in ["reference", "clean", "clean_extend"] {
         for name in ["two_lanes", "slow_down", "multi_lanes", "paper_stop"] {
             check(name, profile, SensorModel::default(), 0, "zero");
         }
@@ -52,7 +68,7 @@ fn noise_free_traces_are_unchanged() {
 
 #[test]
 fn noisy_traces_are_unchanged() {
-    for profile in ["reference", "clean"] {
+    for profile in ["reference", "clean", "clean_extend"] {
         check("two_lanes", profile, SensorModel::paper_baseline(), 3, "baseline_seed3");
     }
 }

@@ -34,6 +34,9 @@ struct SummaryColumns {
     cell: usize,
     replicate: usize,
     outcome: usize,
+    failure: usize,
+    lane_departures: usize,
+    lane_departure_max_m: usize,
     eps: [[usize; 3]; 3],
     eps_norm_max: usize,
     lyap_kind: usize,
@@ -52,6 +55,9 @@ impl SummaryColumns {
             cell: i("cell"),
             replicate: i("replicate"),
             outcome: i("outcome"),
+            failure: i("failure"),
+            lane_departures: i("lane_departures"),
+            lane_departure_max_m: i("lane_departure_max_m"),
             eps,
             eps_norm_max: i("eps_norm_max"),
             lyap_kind: i("lyap_kind"),
@@ -77,6 +83,10 @@ fn get_f(row: &[Value], i: usize) -> f64 {
     } else {
         f64::NAN
     }
+}
+
+fn get_b(row: &[Value], i: usize) -> bool {
+    matches!(row[i], Value::Bool(true))
 }
 
 fn get_s(row: &[Value], i: usize) -> &str {
@@ -241,11 +251,15 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
             .collect();
         writeln!(timings, "{unit},{wall}").map_err(timings_err)?;
         let outcome = outcome_from_name(get_s(&row, cols.outcome))?;
-        failures += outcome.is_failure() as u64;
+        let failure = get_b(&row, cols.failure);
+        failures += failure as u64;
         errors += (outcome == Outcome::Error) as u64;
         current_cell.push(EpisodeSummary {
             replicate: get_u(&row, cols.replicate),
             outcome,
+            failure,
+            lane_departures: get_u(&row, cols.lane_departures),
+            lane_departure_max_m: get_f(&row, cols.lane_departure_max_m),
             eps: cols.eps.map(|c| c.map(|i| get_f(&row, i))),
             eps_norm_max: get_f(&row, cols.eps_norm_max),
             lyap_kind: kind_from_name(get_s(&row, cols.lyap_kind)),

@@ -6,6 +6,11 @@ use crate::results::table::{sanitize, Kind, Schema, Value};
 use crate::stats::{CellStats, Rate};
 use crate::sweep::{CellParams, Sweep, UnitResult};
 
+/// Outcomes whose count columns sit with the first columns of `cells.csv`; the outcomes after
+/// them in `Outcome::ALL` (added later: `road_end`) are counted in columns at the end, so the
+/// old columns keep their places.
+const OUTCOMES_IN_PLACE: usize = 7;
+
 /// The columns of `episodes.csv`.
 pub fn episode_schema(sweep: &Sweep) -> Schema {
     let mut s = Schema::default();
@@ -52,6 +57,14 @@ pub fn episode_schema(sweep: &Sweep) -> Schema {
         s.push(name, Kind::F64);
     }
     s.push("error", Kind::Str);
+    s.push("lane_departures", Kind::U64);
+    for name in [
+        "lane_departure_max_m",
+        "first_lane_departure_time",
+        "lane_departure_time_s",
+    ] {
+        s.push(name, Kind::F64);
+    }
     s
 }
 
@@ -68,7 +81,7 @@ pub fn episode_row(sweep: &Sweep, r: &UnitResult) -> Vec<Value> {
     ];
     row.extend(params.values.iter().map(|&v| Value::f(v)));
     row.push(Value::Str(m.outcome.name().to_string()));
-    row.push(Value::Bool(m.outcome.is_failure()));
+    row.push(Value::Bool(r.failure));
     row.push(Value::U64(m.frames as u64));
     row.extend([
         Value::f(m.end_time),
@@ -97,6 +110,12 @@ pub fn episode_row(sweep: &Sweep, r: &UnitResult) -> Vec<Value> {
         Value::f(l.terminal_radius),
     ]);
     row.push(Value::Str(r.error.as_deref().map(sanitize).unwrap_or_default()));
+    row.push(Value::U64(m.lane_departures as u64));
+    row.extend([
+        Value::f(m.lane_departure_max_m),
+        Value::opt(m.first_lane_departure_time),
+        Value::f(m.lane_departure_time_s),
+    ]);
     row
 }
 
@@ -112,7 +131,7 @@ pub fn cells_schema(sweep: &Sweep) -> Schema {
         }
     }
     s.push("n", Kind::U64);
-    for o in Outcome::ALL {
+    for o in &Outcome::ALL[..OUTCOMES_IN_PLACE] {
         s.push(format!("n_{}", o.name()), Kind::U64);
     }
     for rate in ["failure", "collision", "off_road", "planner_starved"] {
@@ -152,6 +171,14 @@ pub fn cells_schema(sweep: &Sweep) -> Schema {
     for col in ["rate", "cp_lo", "cp_hi"] {
         s.push(format!("heldout_violation_{col}"), Kind::F64);
     }
+    for o in &Outcome::ALL[OUTCOMES_IN_PLACE..] {
+        s.push(format!("n_{}", o.name()), Kind::U64);
+    }
+    s.push("n_failure", Kind::U64);
+    for col in ["rate", "wilson_lo", "wilson_hi", "cp_lo", "cp_hi"] {
+        s.push(format!("lane_departure_{col}"), Kind::F64);
+    }
+    s.push("lane_departure_max_m", Kind::F64);
     s
 }
 
@@ -168,7 +195,7 @@ pub fn cells_row(sweep: &Sweep, params: &CellParams, st: &CellStats) -> Vec<Valu
         }
     }
     row.push(Value::U64(st.n));
-    row.extend(st.outcome_counts.iter().map(|&c| Value::U64(c)));
+    row.extend(st.outcome_counts[..OUTCOMES_IN_PLACE].iter().map(|&c| Value::U64(c)));
     for r in [&st.failure, &st.collision, &st.off_road, &st.planner_starved] {
         row.extend(rate_values(r, true));
     }
@@ -200,6 +227,10 @@ pub fn cells_row(sweep: &Sweep, params: &CellParams, st: &CellStats) -> Vec<Valu
         Value::U64(st.held_out.leave_after_entry as u64),
     ]);
     row.extend(rate_values(&st.held_out_violation, false));
+    row.extend(st.outcome_counts[OUTCOMES_IN_PLACE..].iter().map(|&c| Value::U64(c)));
+    row.push(Value::U64(st.failure.count));
+    row.extend(rate_values(&st.lane_departure, true));
+    row.push(Value::f(st.lane_departure_max_m));
     row
 }
 
