@@ -244,16 +244,16 @@ impl FailureRule {
         })
     }
 
-    /// The rule as a `[failure]` table that [`FailureRule::from_toml`] reads back unchanged.
-    pub fn to_toml(&self) -> String {
-        format!(
-            "[failure]\noff_road_tolerance_m = {:?}\noff_road_point = \"{}\"\nlane_departure = {}\nroad_end = {}\ninfeasible_scenario = {}\n",
-            self.off_road.tolerance_m,
-            self.off_road.point.name(),
-            self.lane_departure,
-            self.road_end,
-            self.infeasible_scenario
-        )
+    /// The rule as the contents of a `[failure]` table that [`FailureRule::from_toml`] reads
+    /// back unchanged.
+    pub fn to_table(&self) -> toml::Table {
+        let mut t = toml::Table::new();
+        t.insert("off_road_tolerance_m".into(), self.off_road.tolerance_m.into());
+        t.insert("off_road_point".into(), self.off_road.point.name().into());
+        t.insert("lane_departure".into(), self.lane_departure.into());
+        t.insert("road_end".into(), self.road_end.into());
+        t.insert("infeasible_scenario".into(), self.infeasible_scenario.into());
+        t
     }
 
     /// One sentence for reports: what fails under this rule.
@@ -326,8 +326,8 @@ mod tests {
         assert!(rule.infeasible_scenario);
         assert!(!rule.off_road.departs(3.0, 0.5) && rule.off_road.departs(0.0, 0.51));
         assert!(rule.describe().contains("lane departure"));
-        let doc: toml::Table = toml::from_str(&rule.to_toml()).expect("toml");
-        assert_eq!(FailureRule::from_toml(doc.get("failure")), Ok(rule), "round trip");
+        let table = toml::Value::Table(rule.to_table());
+        assert_eq!(FailureRule::from_toml(Some(&table)), Ok(rule), "round trip");
     }
 
     #[test]

@@ -218,3 +218,26 @@ fn failure_table_sets_what_fails_issue12() {
         assert!(err.contains("sweep.toml") && err.contains(key), "{err}");
     }
 }
+
+/// A spec file's `[failure]` table reaches every point sweep it builds; bad values exit 2
+/// naming the spec file and key.
+#[test]
+fn spec_failure_table_reaches_the_point_sweeps_issue12() {
+    use driftsweep::validation::spec::{parse, Overrides};
+    let path = root().join("sweeps/specs/paper_baseline.toml");
+    let text = std::fs::read_to_string(&path).expect("spec") + "\n[failure]\nroad_end = true\n";
+    let base = path.parent().expect("folder");
+    let spec = parse(&text, "paper_baseline.toml", base, &Overrides::default()).expect("valid");
+    assert!(spec.failure.road_end);
+    let point = spec.point_sweep("../scenes/two_lanes.json", &[0.0; 4], 1, 0);
+    let rule = driftsweep::failure::FailureRule::from_toml(point.failure.map(toml::Value::Table).as_ref());
+    assert!(rule.expect("valid").road_end);
+    let bad = std::fs::read_to_string(&path).expect("spec") + "\n[failure]\noff_road_point = \"wheel\"\n";
+    let e = parse(&bad, "paper_baseline.toml", base, &Overrides::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("paper_baseline.toml") && e.contains("failure.off_road_point"),
+        "{e}"
+    );
+}
