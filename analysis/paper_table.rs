@@ -48,19 +48,29 @@ fn main() -> Result<(), String> {
             .iter()
             .map(|(_, t)| {
                 let n = t.f64(i, "n");
-                let outcomes: Vec<String> = ["collision", "off_road", "planner_starved", "goal", "completed", "error"]
-                    .iter()
-                    .filter_map(|o| {
-                        let c = t.f64(i, &format!("n_{o}"));
-                        (c > 0.0).then(|| format!("{o} {c}"))
-                    })
-                    .collect();
+                let outcomes: Vec<String> = [
+                    "collision",
+                    "off_road",
+                    "planner_starved",
+                    "degenerate_plan",
+                    "road_end",
+                    "goal",
+                    "completed",
+                    "error",
+                ]
+                .iter()
+                .filter_map(|o| {
+                    let c = t.f64(i, &format!("n_{o}"));
+                    (c > 0.0).then(|| format!("{o} {c}"))
+                })
+                .collect();
                 format!(
-                    "{:.2} [{:.2}, {:.2}] of {n} ({})",
+                    "{:.2} [{:.2}, {:.2}] of {n} ({}); lane departure {:.2}",
                     t.f64(i, "failure_rate"),
                     t.f64(i, "failure_cp_lo"),
                     t.f64(i, "failure_cp_hi"),
-                    outcomes.join(", ")
+                    outcomes.join(", "),
+                    t.f64(i, "lane_departure_rate"),
                 )
             })
             .collect();
