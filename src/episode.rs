@@ -209,7 +209,8 @@ struct Monitor {
     /// The road-departure test of the `[failure]` rule fired.
     departs_road: bool,
     nan_obstacles: usize,
-    ego_box: OrientedBox,
+    /// Reference-line offsets of the ego box's corners [m] (shared by road and lane departure).
+    corner_offsets_m: [f64; 4],
     /// Lane-departure depth [m] and whether a lane change is under way (set after selection).
     lane: (f64, bool),
 }
@@ -223,7 +224,7 @@ fn monitor(road: &Road, ego: &Pose2, obstacles: &[Obstacle], off_road: &OffRoadR
         off_road_m: 0.0,
         departs_road: false,
         nan_obstacles: 0,
-        ego_box,
+        corner_offsets_m: [0.0; 4],
         lane: (0.0, false),
     };
     for (i, ob) in obstacles.iter().enumerate() {
@@ -244,8 +245,9 @@ fn monitor(road: &Road, ego: &Pose2, obstacles: &[Obstacle], off_road: &OffRoadR
             m.nearest = i;
         }
     }
-    for c in &ego_box.corners {
-        m.off_road_m = m.off_road_m.max(road.outside_road_m(c.x, c.y));
+    for (c, d) in ego_box.corners.iter().zip(m.corner_offsets_m.iter_mut()) {
+        *d = road.reference_offset_m(c.x, c.y);
+        m.off_road_m = m.off_road_m.max(road.outside_road_at_offset_m(*d));
     }
     let rear_centre_m = match off_road.point {
         OffRoadPoint::BoxCorner => 0.0,
@@ -363,7 +365,7 @@ pub fn run(
             ending.end = Some(Outcome::DegeneratePlan);
             break;
         }
-        mon.lane = ctx.lane_departure(&mut state, best.lane_id, &mon.ego_box);
+        mon.lane = ctx.lane_departure(&mut state, best.lane_id, &mon.corner_offsets_m);
         records.push(ctx.record(frame, &state, &plans, best, &mon, planned_next));
         ctx.execute(&mut state, planned_next, best.lane_id);
     }
@@ -644,13 +646,12 @@ impl<'a> Context<'a> {
         }
     }
 
-    /// The lane-departure depth of the ego box `ego_box` (G) past the boundaries of the selected
+    /// The lane-departure depth of the ego box (its corners at reference offsets `corner_offsets_m`) past the boundaries of the selected
     /// lane `lane_id`, and whether a lane change is under way (which updates its start time).
-    fn lane_departure(&self, state: &mut LoopState, lane_id: usize, ego_box: &OrientedBox) -> (f64, bool) {
-        let depth = ego_box
-            .corners
+    fn lane_departure(&self, state: &mut LoopState, lane_id: usize, corner_offsets_m: &[f64; 4]) -> (f64, bool) {
+        let depth = corner_offsets_m
             .iter()
-            .map(|c| self.road.outside_lane_m(lane_id, c.x, c.y))
+            .map(|&d| self.road.outside_lane_at_offset_m(lane_id, d))
             .fold(0.0, f64::max);
         if state.previous_lane != Some(lane_id) {
             state.lane_change_since = Some(state.t);

@@ -172,18 +172,27 @@ impl Road {
     /// the reference line's normal with the exact projection. A point beyond the ends of the
     /// reference line is measured against the end's normal line.
     pub fn outside_road_m(&self, x: f64, y: f64) -> f64 {
-        let (_, d) = signed_offsets(&self.reference_spline, x, y);
+        self.outside_road_at_offset_m(self.reference_offset_m(x, y))
+    }
+
+    /// Signed lateral offset of a point from the reference line [m] (left positive), as
+    /// [`Road::outside_road_m`] measures it.
+    pub fn reference_offset_m(&self, x: f64, y: f64) -> f64 {
+        signed_offsets(&self.reference_spline, x, y).1
+    }
+
+    /// [`Road::outside_road_m`] of a point at reference offset `d` [m].
+    pub fn outside_road_at_offset_m(&self, d: f64) -> f64 {
         (d - self.left_edge_offset_m).max(self.right_edge_offset_m - d).max(0.0)
     }
 
-    /// How far the point lies beyond the boundaries of lane `lane_id` [m] (0 inside), measured
-    /// like [`Road::outside_road_m`] along the reference line's normal (lane boundaries at the
-    /// lane's offset ± half its width). 0 for an unknown lane.
-    pub fn outside_lane_m(&self, lane_id: usize, x: f64, y: f64) -> f64 {
+    /// How far a point at reference offset `d` ([`Road::reference_offset_m`]) lies beyond the
+    /// boundaries of lane `lane_id` [m] (0 inside; lane boundaries at the lane's offset ± half
+    /// its width). 0 for an unknown lane.
+    pub fn outside_lane_at_offset_m(&self, lane_id: usize, d: f64) -> f64 {
         let Some(lane) = self.lanes.get(lane_id) else {
             return 0.0;
         };
-        let (_, d) = signed_offsets(&self.reference_spline, x, y);
         let half = lane.width / 2.0;
         (d - (lane.offset_m + half)).max((lane.offset_m - half) - d).max(0.0)
     }
