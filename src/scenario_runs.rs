@@ -13,6 +13,7 @@
 //! each control once, on first use (a shard recomputes the controls of the replicates it runs:
 //! at most one extra episode per (family, replicate, scene-axis values)).
 
+use crate::failure::FailureRule;
 use crate::episode::{self, EpisodeConfig, EpisodeSeed, Outcome};
 use crate::results::table::{Kind, Schema, Value};
 use crate::road::Road;
@@ -130,9 +131,10 @@ fn run_control(sweep: &Sweep, params: &CellParams, replicate: u64) -> Outcome {
     }
 }
 
-/// A control that failed: the replicate's scenario is infeasible without any sensor error.
-pub fn is_infeasible(control: Outcome) -> bool {
-    control.is_failure()
+/// A control that failed under the sweep's failure rule (`rule`; its lane-departure setting
+/// is not applied to controls): the replicate's scenario is infeasible without any sensor error.
+pub fn is_infeasible(rule: &FailureRule, control: Outcome) -> bool {
+    control.is_failure(rule)
 }
 
 /// The `scenario_*` column names of a sweep: every drawn parameter of every family, in scene
@@ -196,6 +198,9 @@ pub struct ControlTally {
     pub feasible: u64,
     /// Failures of the cell among the feasible replicates (sensor-attributable).
     pub sensor_failures: u64,
+    /// `[failure] infeasible_scenario = true`: an infeasible replicate counts as a failure of
+    /// the sensor-attributable rate too (default false: it is left out of that rate).
+    pub infeasible_counts: bool,
 }
 
 impl ControlTally {
@@ -211,7 +216,11 @@ impl ControlTally {
     /// The cell columns: infeasible count and the sensor-attributable failure rate (failures
     /// with a successful control over the replicates with a successful control).
     pub fn values(&self, alpha: f64) -> Vec<Value> {
-        let r = Rate::new(self.sensor_failures, self.feasible, alpha);
+        let r = if self.infeasible_counts {
+            Rate::new(self.sensor_failures + self.infeasible, self.feasible + self.infeasible, alpha)
+        } else {
+            Rate::new(self.sensor_failures, self.feasible, alpha)
+        };
         vec![
             Value::U64(self.infeasible),
             Value::f(r.rate),
@@ -303,5 +312,5 @@ pub fn push_episode_values(sweep: &Sweep, r: &crate::sweep::UnitResult, row: &mu
     row.extend((0..n).map(|i| Value::f(r.scenario.get(i).copied().unwrap_or(f64::NAN))));
     let control = r.control.unwrap_or(Outcome::Error);
     row.push(Value::Str(control.name().to_string()));
-    row.push(Value::Bool(is_infeasible(control)));
+    row.push(Value::Bool(is_infeasible(&sweep.failure, control)));
 }

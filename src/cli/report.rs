@@ -8,7 +8,7 @@ use anyhow::anyhow;
 use driftsweep::report::html::{report_html, worst_cells, ReportInputs, WorstCell};
 use driftsweep::report::Figure;
 use driftsweep::results::run_dir::{read_cells, read_manifest};
-use driftsweep::sweep::{run_episode, Sweep};
+use driftsweep::sweep::{measure_unit, Sweep};
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
@@ -35,12 +35,12 @@ fn worst(
         let first = cell as u64 * sweep.replicates;
         let mut chosen = (first, None);
         for unit in first..first + sweep.replicates.min(REPLICATES_TRIED) {
-            let Ok(ep) = run_episode(sweep, unit, true) else {
+            let (result, Some(ep)) = measure_unit(sweep, unit, true) else {
                 continue;
             };
             // An episode that ended before its first frame (no feasible path at the start)
             // has nothing to draw.
-            if ep.outcome.is_failure() && !ep.records.is_empty() {
+            if result.failure && !ep.records.is_empty() {
                 let params = sweep.cell(cell as u64);
                 let png = dir.join("worst").join(format!("unit-{unit}.png"));
                 let title = format!(

@@ -63,6 +63,7 @@ pub fn run(args: crate::RunArgs) -> Result<(), Failure> {
         },
         frame_limit: args.frame_limit,
         collect_candidates: args.render,
+        off_road: Default::default(),
     };
     let seed = EpisodeSeed {
         master: args.seed,
@@ -87,7 +88,7 @@ pub fn run(args: crate::RunArgs) -> Result<(), Failure> {
             map.insert("vehicle_file".into(), path.display().to_string().into());
         }
     }
-    let summary = summary_json(&ep, &metrics, settings);
+    let summary = summary_json(&ep, &metrics, &driftsweep::failure::FailureRule::default(), settings);
     let trace_path = args.out.join("trace.csv");
     let summary_path = args.out.join("summary.json");
     write_atomic(&trace_path, trace_csv(&ep).as_bytes()).map_err(Failure::Runtime)?;

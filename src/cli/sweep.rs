@@ -202,7 +202,7 @@ impl Progress {
 
     fn add(&mut self, results: &[UnitResult]) {
         self.done += results.len() as u64;
-        self.failures += results.iter().filter(|r| r.metrics.outcome.is_failure()).count() as u64;
+        self.failures += results.iter().filter(|r| r.failure).count() as u64;
         match &self.bar {
             Some(b) => {
                 b.set_position(self.done);
@@ -554,7 +554,7 @@ pub fn replay(args: ReplayArgs) -> Result<(), Failure> {
         "axes": sweep.axes.iter().zip(&params.values).map(|(a, v)| json!({"name": a.kind.name(), "value": v})).collect::<Vec<_>>(),
         "master_seed": sweep.master_seed,
     });
-    write_json(&args.out.join("summary.json"), &summary_json(&ep, metrics, settings))?;
+    write_json(&args.out.join("summary.json"), &summary_json(&ep, metrics, &sweep.failure, settings))?;
     let stored = driftsweep::results::run_dir::episode_line(&args.dir, args.unit)
         .ok()
         .flatten();

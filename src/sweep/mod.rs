@@ -21,6 +21,7 @@ pub use runner::*;
 pub use spec::{AxisRange, AxisSpec, AxisValues, StatisticsSpec, SweepSpec};
 
 use crate::episode::{self, EpisodeConfig, PlanningMode};
+use crate::failure::FailureRule;
 use crate::metrics::LyapunovSettings;
 use crate::profile::Profile;
 use crate::road::Road;
@@ -73,6 +74,8 @@ pub struct Sweep {
     pub trace_failures_below_replicate: u64,
     /// Units per chunk file (part of the run's identity for resume).
     pub chunk_units: u64,
+    /// What counts as a failure (the `[failure]` table; defaults: the rule before it existed).
+    pub failure: FailureRule,
     /// Hash of everything that determines the results (hex).
     pub hash: String,
     /// The specification it was built from (as written).
@@ -202,6 +205,8 @@ impl Sweep {
         }
         hashed.extend(texts);
         let scenes = build_roads(&ctx, scenes, &profile, master_seed)?;
+        let failure = FailureRule::from_toml(spec.failure.clone().map(toml::Value::Table).as_ref())
+            .map_err(|e| ctx.key(&format!("failure.{}", e.key), e.problem))?;
         let refs: Vec<&str> = hashed.iter().map(String::as_str).collect();
         let hash = content_hash(&refs);
         Ok(Sweep {
@@ -217,6 +222,7 @@ impl Sweep {
             stats,
             trace_failures_below_replicate,
             chunk_units,
+            failure,
             hash,
             spec,
             controls: ControlCache::default(),
@@ -441,6 +447,7 @@ impl Sweep {
             estimator: self.estimator,
             frame_limit: self.frame_limit,
             collect_candidates,
+            off_road: self.failure.off_road,
         }
     }
 
@@ -610,7 +617,7 @@ speed_offset = [-1.0, -0.1]
         assert_eq!(
             spec::top_keys().join(", "),
             "name, scenes, profile, estimator, mode, replicates, master_seed, frame_limit, axes, \
-             statistics, trace_failures_below_replicate, chunk_units, truth, vehicle, sensors"
+             statistics, trace_failures_below_replicate, chunk_units, truth, vehicle, sensors, failure"
         );
         assert_eq!(
             spec::statistics_keys().join(", "),

@@ -20,6 +20,8 @@ pub struct UnitResult {
     pub scene: usize,
     pub metrics: EpisodeMetrics,
     pub lyapunov: Lyapunov,
+    /// The episode is a failure under the sweep's `[failure]` rule (`EpisodeMetrics::is_failure`).
+    pub failure: bool,
     /// Message of an episode that failed with an error or panic.
     pub error: Option<String>,
     /// Wall time of the episode [ms] (never part of a determinism check).
@@ -107,7 +109,8 @@ pub fn measure_unit(sweep: &Sweep, unit: u64, collect_candidates: bool) -> (Unit
         .map_err(|_| "panic while computing metrics".to_string())
     });
     let wall_ms = started.elapsed().as_secs_f64() * 1e3;
-    let result = |metrics, lyapunov, error| UnitResult {
+    let result = |metrics, lyapunov, failure, error| UnitResult {
+        failure,
         unit,
         cell,
         replicate,
@@ -121,8 +124,11 @@ pub fn measure_unit(sweep: &Sweep, unit: u64, collect_candidates: bool) -> (Unit
         control,
     };
     match measured {
-        Ok((ep, metrics, lyapunov)) => (result(metrics, lyapunov, ep.error.clone()), Some(ep)),
-        Err(message) => (result(EpisodeMetrics::error(), Lyapunov::empty(), Some(message)), None),
+        Ok((ep, metrics, lyapunov)) => {
+            let failure = metrics.is_failure(&sweep.failure);
+            (result(metrics, lyapunov, failure, ep.error.clone()), Some(ep))
+        }
+        Err(message) => (result(EpisodeMetrics::error(), Lyapunov::empty(), false, Some(message)), None),
     }
 }
 
@@ -130,7 +136,7 @@ pub fn measure_unit(sweep: &Sweep, unit: u64, collect_candidates: bool) -> (Unit
 /// is below the sweep's `trace_failures_below_replicate`.
 pub fn run_unit(sweep: &Sweep, unit: u64) -> UnitResult {
     let (mut result, episode) = measure_unit(sweep, unit, false);
-    let keep = result.metrics.outcome.is_failure() && result.replicate < sweep.trace_failures_below_replicate;
+    let keep = result.failure && result.replicate < sweep.trace_failures_below_replicate;
     if keep {
         result.episode = episode;
     }

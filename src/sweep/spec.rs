@@ -52,6 +52,10 @@ pub struct SweepSpec {
     /// Datasheet sensor file (relative to the sweep file).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sensors: Option<String>,
+    /// The `[failure]` table as written (checked by `failure::FailureRule::from_toml` when the
+    /// sweep is built).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub failure: Option<toml::Table>,
 }
 
 /// One `[axes]` entry: the key as written (`speed_offset`, later dotted overrides) and its values.
@@ -149,6 +153,7 @@ pub fn top_keys() -> Vec<String> {
             values: AxisValues::List(vec![0.0]),
         }],
         statistics: Some(StatisticsSpec::default()),
+        failure: Some(toml::Table::new()),
         ..SweepSpec::default()
     })
 }
@@ -290,6 +295,14 @@ impl SweepSpec {
             truth: string("truth")?,
             vehicle: string("vehicle")?,
             sensors: string("sensors")?,
+            failure: table
+                .get("failure")
+                .map(|f| {
+                    f.as_table()
+                        .cloned()
+                        .ok_or_else(|| ctx.key("failure", "must be a table ([failure])"))
+                })
+                .transpose()?,
         })
     }
 
@@ -304,6 +317,7 @@ impl SweepSpec {
         let scalars = SweepSpec {
             axes: Vec::new(),
             statistics: None,
+            failure: None,
             ..self.clone()
         };
         let mut text = toml::to_string(&scalars).map_err(|e| error(&e))?;
@@ -317,6 +331,10 @@ impl SweepSpec {
         if let Some(stats) = &self.statistics {
             text.push_str("\n[statistics]\n");
             text.push_str(&toml::to_string(stats).map_err(|e| error(&e))?);
+        }
+        if let Some(failure) = &self.failure {
+            text.push_str("\n[failure]\n");
+            text.push_str(&toml::to_string(failure).map_err(|e| error(&e))?);
         }
         Ok(text)
     }

@@ -9,6 +9,7 @@ mod golden;
 mod paper;
 mod reliability;
 mod report;
+mod road_end;
 mod scenario;
 mod snapshot;
 mod support;

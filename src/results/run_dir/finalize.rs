@@ -34,6 +34,9 @@ struct SummaryColumns {
     cell: usize,
     replicate: usize,
     outcome: usize,
+    failure: usize,
+    lane_departures: usize,
+    lane_departure_max_m: usize,
     eps: [[usize; 3]; 3],
     eps_norm_max: usize,
     lyap_kind: usize,
@@ -52,6 +55,9 @@ impl SummaryColumns {
             cell: i("cell"),
             replicate: i("replicate"),
             outcome: i("outcome"),
+            failure: i("failure"),
+            lane_departures: i("lane_departures"),
+            lane_departure_max_m: i("lane_departure_max_m"),
             eps,
             eps_norm_max: i("eps_norm_max"),
             lyap_kind: i("lyap_kind"),
@@ -198,7 +204,11 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
     let mut current_cell: Vec<EpisodeSummary> = Vec::new();
     // Scenario families: the control columns of each row, tallied per cell.
     let control_cols = (schema.index("failure"), schema.index("infeasible_scenario"));
-    let mut tally = crate::scenario_runs::ControlTally::default();
+    let new_tally = || crate::scenario_runs::ControlTally {
+        infeasible_counts: sweep.failure.infeasible_scenario,
+        ..Default::default()
+    };
+    let mut tally = new_tally();
     let (mut failures, mut errors) = (0u64, 0u64);
     for expected in 0..total {
         // The smallest head is the next unit.
@@ -248,11 +258,15 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
             .collect();
         writeln!(timings, "{unit},{wall}").map_err(timings_err)?;
         let outcome = outcome_from_name(get_s(&row, cols.outcome))?;
-        failures += outcome.is_failure() as u64;
+        let failure = get_b(&row, cols.failure);
+        failures += failure as u64;
         errors += (outcome == Outcome::Error) as u64;
         current_cell.push(EpisodeSummary {
             replicate: get_u(&row, cols.replicate),
             outcome,
+            failure,
+            lane_departures: get_u(&row, cols.lane_departures),
+            lane_departure_max_m: get_f(&row, cols.lane_departure_max_m),
             eps: cols.eps.map(|c| c.map(|i| get_f(&row, i))),
             eps_norm_max: get_f(&row, cols.eps_norm_max),
             lyap_kind: kind_from_name(get_s(&row, cols.lyap_kind)),
@@ -277,7 +291,7 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
             }
             cell_rows.push(cell_row);
             current_cell.clear();
-            tally = crate::scenario_runs::ControlTally::default();
+            tally = new_tally();
         }
     }
     if let Some((unit, i)) = heads.iter().enumerate().find_map(|(i, h)| h.as_ref().map(|h| (h.0, i))) {

@@ -118,6 +118,9 @@ pub struct Manifest {
     pub status: RunState,
     pub units_done: u64,
     pub statistics: ManifestStatistics,
+    /// The failure rule of the sweep's `[failure]` table (issue 12; absent in older manifests).
+    #[serde(default)]
+    pub failure: serde_json::Value,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub runs: Option<Vec<RunSegment>>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -201,6 +204,7 @@ impl Manifest {
                 heading_scale_m_per_rad: sweep.stats.lyapunov.heading_scale,
                 hold_frames: sweep.stats.lyapunov.hold_frames as u64,
             },
+            failure: sweep.failure.to_json(),
             ..Manifest::default()
         }
     }
