@@ -13,8 +13,8 @@
 //! each control once, on first use (a shard recomputes the controls of the replicates it runs:
 //! at most one extra episode per (family, replicate, scene-axis values)).
 
-use crate::failure::FailureRule;
 use crate::episode::{self, EpisodeConfig, EpisodeSeed, Outcome};
+use crate::failure::FailureRule;
 use crate::results::table::{Kind, Schema, Value};
 use crate::road::Road;
 use crate::scenario::{column_name, scenario_rng, Family, Generated, ScenarioAxis};
@@ -119,7 +119,7 @@ fn run_control(sweep: &Sweep, params: &CellParams, replicate: u64) -> Outcome {
     // The sweep's truth model with ideal sensors: the same vehicle and controller, zero error.
     let ideal = crate::vehicle::TruthSettings {
         sensors: None,
-        ..sweep.truth.clone()
+        ..sweep.truth
     };
     let (sensors, truth) = ideal.cell(&[], &[], sweep.profile.hyper.dt);
     let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
@@ -217,7 +217,11 @@ impl ControlTally {
     /// with a successful control over the replicates with a successful control).
     pub fn values(&self, alpha: f64) -> Vec<Value> {
         let r = if self.infeasible_counts {
-            Rate::new(self.sensor_failures + self.infeasible, self.feasible + self.infeasible, alpha)
+            Rate::new(
+                self.sensor_failures + self.infeasible,
+                self.feasible + self.infeasible,
+                alpha,
+            )
         } else {
             Rate::new(self.sensor_failures, self.feasible, alpha)
         };

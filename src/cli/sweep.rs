@@ -554,7 +554,10 @@ pub fn replay(args: ReplayArgs) -> Result<(), Failure> {
         "axes": sweep.axes.iter().zip(&params.values).map(|(a, v)| json!({"name": a.kind.name(), "value": v})).collect::<Vec<_>>(),
         "master_seed": sweep.master_seed,
     });
-    write_json(&args.out.join("summary.json"), &summary_json(&ep, metrics, &sweep.failure, settings))?;
+    write_json(
+        &args.out.join("summary.json"),
+        &summary_json(&ep, metrics, &sweep.failure, settings),
+    )?;
     let stored = driftsweep::results::run_dir::episode_line(&args.dir, args.unit)
         .ok()
         .flatten();

@@ -128,7 +128,10 @@ pub fn measure_unit(sweep: &Sweep, unit: u64, collect_candidates: bool) -> (Unit
             let failure = metrics.is_failure(&sweep.failure);
             (result(metrics, lyapunov, failure, ep.error.clone()), Some(ep))
         }
-        Err(message) => (result(EpisodeMetrics::error(), Lyapunov::empty(), false, Some(message)), None),
+        Err(message) => (
+            result(EpisodeMetrics::error(), Lyapunov::empty(), false, Some(message)),
+            None,
+        ),
     }
 }
 
