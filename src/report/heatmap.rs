@@ -414,7 +414,16 @@ pub fn draw_figure<DB: DrawingBackend>(
         fig.metric.title,
         sweep.stats.p_max
     );
-    let root = root.titled(&title, (FONT, 22)).map_err(err)?;
+    // The title at 22 px, smaller (down to 12 px) where a long sweep name would not fit.
+    let (width_px, _) = root.dim_in_pixel();
+    let title_px = (12..=22)
+        .rev()
+        .find(|&px| {
+            root.estimate_text_size(&title, &(FONT, px as f64).into_text_style(&root))
+                .is_ok_and(|(tw, _)| tw + 20 <= width_px)
+        })
+        .unwrap_or(12);
+    let root = root.titled(&title, (FONT, title_px as f64)).map_err(err)?;
     let subtitle = format!(
         "{} replicates per cell; profile {}, estimator {}{}",
         sweep.replicates,
