@@ -11,6 +11,8 @@ use crate::road::{
     StopTarget, Twist,
 };
 
+mod check;
+
 /// Errors in a scene file. Every variant names the file and the field.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SceneError {
@@ -226,98 +228,6 @@ pub fn byte_order_mark_problem(text: &str) -> Option<&'static str> {
         .then_some("starts with a UTF-8 byte-order mark (BOM); save it as UTF-8 without a BOM")
 }
 
-/// Checks the waypoint polyline: its length, no fold (a turn sharper than
-/// [`MAX_WAYPOINT_TURN_DEG`] between consecutive distinct segments) and no crossing of two
-/// non-adjacent segments. Returns the polyline length [m] or (field, problem).
-fn check_polyline(wp: &[[f64; 2]]) -> Result<f64, (String, String)> {
-    let pts: Vec<[f64; 2]> = wp
-        .iter()
-        .enumerate()
-        .filter(|(i, p)| *i == 0 || wp[i - 1] != **p)
-        .map(|(_, p)| *p)
-        .collect();
-    let length: f64 = pts
-        .windows(2)
-        .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
-        .sum();
-    if length.is_nan() || length > MAX_ROAD_LENGTH_M {
-        return Err((
-            "wp".into(),
-            format!("the road is {length:.6e} m long; at most {MAX_ROAD_LENGTH_M} m is accepted"),
-        ));
-    }
-    let index_of = |p: &[f64; 2]| wp.iter().position(|q| q == p).unwrap_or(0);
-    for w in pts.windows(3) {
-        let a = [w[1][0] - w[0][0], w[1][1] - w[0][1]];
-        let b = [w[2][0] - w[1][0], w[2][1] - w[1][1]];
-        let turn = (a[0] * b[1] - a[1] * b[0])
-            .atan2(a[0] * b[0] + a[1] * b[1])
-            .abs()
-            .to_degrees();
-        if turn > MAX_WAYPOINT_TURN_DEG {
-            return Err((
-                format!("wp[{}]", index_of(&w[1])),
-                format!(
-                    "the waypoints fold back on themselves here (a turn of {turn:.1} deg between consecutive segments; at most {MAX_WAYPOINT_TURN_DEG} deg)"
-                ),
-            ));
-        }
-    }
-    let segs: Vec<([f64; 2], [f64; 2])> = pts.windows(2).map(|w| (w[0], w[1])).collect();
-    for i in 0..segs.len() {
-        for j in i + 2..segs.len() {
-            if segments_cross(segs[i], segs[j]) {
-                return Err((
-                    format!("wp[{}]", index_of(&segs[j].0)),
-                    format!(
-                        "the road crosses itself: the segment from wp[{}] meets the one from wp[{}]",
-                        index_of(&segs[i].0),
-                        index_of(&segs[j].0)
-                    ),
-                ));
-            }
-        }
-    }
-    Ok(length)
-}
-
-/// True when two closed segments share a point.
-fn segments_cross(p: ([f64; 2], [f64; 2]), q: ([f64; 2], [f64; 2])) -> bool {
-    let lo = |a: f64, b: f64| a.min(b);
-    let hi = |a: f64, b: f64| a.max(b);
-    if hi(p.0[0], p.1[0]) < lo(q.0[0], q.1[0])
-        || hi(q.0[0], q.1[0]) < lo(p.0[0], p.1[0])
-        || hi(p.0[1], p.1[1]) < lo(q.0[1], q.1[1])
-        || hi(q.0[1], q.1[1]) < lo(p.0[1], p.1[1])
-    {
-        return false;
-    }
-    let orient = |a: [f64; 2], b: [f64; 2], c: [f64; 2]| {
-        let v = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
-        if v > 0.0 {
-            1
-        } else if v < 0.0 {
-            -1
-        } else {
-            0
-        }
-    };
-    let (o1, o2) = (orient(p.0, p.1, q.0), orient(p.0, p.1, q.1));
-    let (o3, o4) = (orient(q.0, q.1, p.0), orient(q.0, q.1, p.1));
-    if o1 != o2 && o3 != o4 {
-        return true;
-    }
-    // Collinear touching or overlap: an end point of one lies on the other.
-    (o1 == 0 && on_box(q.0, p))
-        || (o2 == 0 && on_box(q.1, p))
-        || (o3 == 0 && on_box(p.0, q))
-        || (o4 == 0 && on_box(p.1, q))
-}
-
-fn on_box(c: [f64; 2], s: ([f64; 2], [f64; 2])) -> bool {
-    c[0] >= s.0[0].min(s.1[0]) && c[0] <= s.0[0].max(s.1[0]) && c[1] >= s.0[1].min(s.1[1]) && c[1] <= s.0[1].max(s.1[1])
-}
-
 impl Scene {
     /// Parses and validates a scene from JSON text. `file` names the source in messages.
     pub fn from_json(text: &str, file: &str) -> Result<Scene, SceneError> {
@@ -336,225 +246,22 @@ impl Scene {
 
     /// Validates a parsed scene file. `file` names the source in messages.
     pub fn from_file(raw: &file::SceneFile, file: &str) -> Result<Scene, SceneError> {
-        let err = |field: &str, problem: String| SceneError::Field {
-            file: file.to_string(),
-            field: field.to_string(),
-            problem,
-        };
-        let finite = |field: &str, v: f64| -> Result<f64, SceneError> {
-            if v.is_finite() {
-                Ok(v)
-            } else {
-                Err(err(field, format!("must be a finite number, got {v}")))
-            }
-        };
-        if let Some(s0) = raw.s0 {
-            finite("s0", s0)?;
-        }
-        let target_speed = finite("target_speed", raw.target_speed)?;
-        if !(target_speed > 0.0 && target_speed <= 60.0) {
-            return Err(err(
-                "target_speed",
-                format!("must be in (0, 60] m/s, got {target_speed}"),
-            ));
-        }
-        if raw.wp.len() < 2 {
-            return Err(err(
-                "wp",
-                format!("needs at least 2 waypoints [x, y], got {}", raw.wp.len()),
-            ));
-        }
-        // Bounds on every coordinate and angle: finite is not enough (a heading of 1e308 rad or
-        // a waypoint at 1e300 m makes no road).
-        let within = |field: &str, v: f64, bound: f64, unit: &str| -> Result<f64, SceneError> {
-            let v = finite(field, v)?;
-            if v.abs() <= bound {
-                Ok(v)
-            } else {
-                Err(err(field, format!("must be in [-{bound}, {bound}] {unit}, got {v}")))
-            }
-        };
-        for (i, p) in raw.wp.iter().enumerate() {
-            within(&format!("wp[{i}][0]"), p[0], MAX_COORDINATE_M, "m")?;
-            within(&format!("wp[{i}][1]"), p[1], MAX_COORDINATE_M, "m")?;
-        }
-        if raw.wp.len() > MAX_WAYPOINTS {
-            return Err(err(
-                "wp",
-                format!("{} waypoints; at most {MAX_WAYPOINTS} are accepted", raw.wp.len()),
-            ));
-        }
-        let distinct = raw.wp.windows(2).filter(|w| w[0] != w[1]).count();
-        if distinct == 0 {
-            return Err(err("wp", "needs at least 2 distinct waypoints".to_string()));
-        }
-        let road_length_m = check_polyline(&raw.wp).map_err(|(field, problem)| err(&field, problem))?;
-        if raw.obs.len() > MAX_OBSTACLES {
-            return Err(err(
-                "obs",
-                format!("{} obstacles; at most {MAX_OBSTACLES} are accepted", raw.obs.len()),
-            ));
-        }
-        let lane_width = finite("lane_width", raw.lane_width)?;
-        if !(lane_width > EGO_SIZE.width && lane_width <= 20.0) {
-            return Err(err(
-                "lane_width",
-                format!(
-                    "must be wider than the car ({} m) and at most 20 m, got {lane_width}",
-                    EGO_SIZE.width
-                ),
-            ));
-        }
-        for (field, v) in [
-            ("num_lanes_left", raw.num_lanes_left),
-            ("num_lanes_right", raw.num_lanes_right),
-        ] {
-            if !(0..=MAX_LANES_PER_SIDE).contains(&v) {
-                return Err(err(
-                    field,
-                    format!("must be an integer in [0, {MAX_LANES_PER_SIDE}], got {v}"),
-                ));
-            }
-        }
+        let check = check::Check { file };
+        let road = check.road(raw)?;
         let n_lanes = (raw.num_lanes_left + raw.num_lanes_right + 1) as usize;
         let mut obstacles = Vec::with_capacity(raw.obs.len());
         for (i, o) in raw.obs.iter().enumerate() {
-            let f = |name: &str| format!("obs[{i}].{name}");
-            if let Some(coord) = &o.pose_coord {
-                if coord != "Frenet" {
-                    return Err(err(
-                        &f("pose_coord"),
-                        format!("only \"Frenet\" is supported, got \"{coord}\""),
-                    ));
-                }
-            }
-            within(&f("pose[0]"), o.pose[0], 2.0 * MAX_ROAD_LENGTH_M, "m (Frenet s)")?;
-            within(&f("pose[1]"), o.pose[1], MAX_LATERAL_M, "m (Frenet d)")?;
-            within(&f("pose[2]"), o.pose[2], MAX_ANGLE_RAD, "rad")?;
-            for (name, v) in [("length", o.length), ("width", o.width)] {
-                let v = finite(&f(name), v)?;
-                if !(v > 0.0 && v <= 100.0) {
-                    return Err(err(&f(name), format!("must be in (0, 100] m, got {v}")));
-                }
-            }
-            if o.speed_profile.is_empty() {
-                return Err(err(&f("speed_profile"), "needs at least one [t, v] pair".to_string()));
-            }
-            for (k, p) in o.speed_profile.iter().enumerate() {
-                let t = finite(&format!("obs[{i}].speed_profile[{k}][0]"), p[0])?;
-                let v = finite(&format!("obs[{i}].speed_profile[{k}][1]"), p[1])?;
-                if t < 0.0 {
-                    return Err(err(
-                        &format!("obs[{i}].speed_profile[{k}][0]"),
-                        format!("time must be >= 0 s, got {t}"),
-                    ));
-                }
-                if !(0.0..=60.0).contains(&v) {
-                    return Err(err(
-                        &format!("obs[{i}].speed_profile[{k}][1]"),
-                        format!("speed must be in [0, 60] m/s, got {v}"),
-                    ));
-                }
-                if k > 0 && t < o.speed_profile[k - 1][0] {
-                    return Err(err(
-                        &format!("obs[{i}].speed_profile[{k}][0]"),
-                        format!(
-                            "times must not decrease: {t} s comes after {} s",
-                            o.speed_profile[k - 1][0]
-                        ),
-                    ));
-                }
-            }
-            let lateral = match &o.lateral {
-                None => None,
-                Some(l) => {
-                    let start_s = finite(&f("lateral.start_time"), l.start_time)?;
-                    let duration_s = finite(&f("lateral.duration"), l.duration)?;
-                    let offset_m = within(&f("lateral.offset"), l.offset, MAX_LATERAL_M, "m")?;
-                    if !(0.0..=1000.0).contains(&start_s) {
-                        return Err(err(
-                            &f("lateral.start_time"),
-                            format!("must be in [0, 1000] s, got {start_s}"),
-                        ));
-                    }
-                    if !(duration_s > 0.0 && duration_s <= 100.0) {
-                        return Err(err(
-                            &f("lateral.duration"),
-                            format!("must be in (0, 100] s, got {duration_s}"),
-                        ));
-                    }
-                    Some(LateralMove {
-                        start_s,
-                        duration_s,
-                        offset_m,
-                    })
-                }
-            };
-            obstacles.push(ObstacleSpec {
-                lateral,
-                s_m: o.pose[0],
-                d_m: o.pose[1],
-                yaw_f_rad: o.pose[2],
-                size: BoxSize {
-                    length: o.length,
-                    width: o.width,
-                },
-                speed: SpeedTable::new(&o.speed_profile),
-            });
+            obstacles.push(check.obstacle(i, o)?);
         }
-        within("pose[0]", raw.pose[0], MAX_COORDINATE_M, "m")?;
-        within("pose[1]", raw.pose[1], MAX_COORDINATE_M, "m")?;
-        within("pose[2]", raw.pose[2], MAX_ANGLE_RAD, "rad")?;
-        within("vel[1]", raw.vel[1], 60.0, "m/s")?;
-        within("vel[2]", raw.vel[2], 10.0, "rad/s")?;
-        finite("vel[0]", raw.vel[0])?;
-        if !(0.0..=60.0).contains(&raw.vel[0]) {
-            return Err(err(
-                "vel[0]",
-                format!("start speed must be in [0, 60] m/s, got {}", raw.vel[0]),
-            ));
-        }
-        let stop_target = match &raw.stop_target {
-            None => None,
-            Some(t) => {
-                if !(0..n_lanes as i64).contains(&t.lane) {
-                    return Err(err(
-                        "stop_target.lane",
-                        format!("must be a lane id in [0, {}], got {}", n_lanes - 1, t.lane),
-                    ));
-                }
-                let s = finite("stop_target.s", t.s)?;
-                if !(0.0..road_length_m).contains(&s) {
-                    return Err(err(
-                        "stop_target.s",
-                        format!("must be on the road, in [0, {road_length_m:.3}) m (the length of its reference line), got {s}"),
-                    ));
-                }
-                Some(StopTarget {
-                    lane_id: t.lane as usize,
-                    s_m: s,
-                })
-            }
-        };
-        let goal_s = match raw.goal_s {
-            None => None,
-            Some(g) => {
-                let g = finite("goal_s", g)?;
-                if !(g > 0.0 && g < road_length_m) {
-                    return Err(err(
-                        "goal_s",
-                        format!("must be on the road, in (0, {road_length_m:.3}) m (the length of its reference line), got {g}"),
-                    ));
-                }
-                Some(g)
-            }
-        };
+        check.ego(raw)?;
+        let stop_target = check.stop_target(raw, n_lanes, road.length_m)?;
+        let goal_s = check.goal_s(raw, road.length_m)?;
         Ok(Scene {
             goal_s,
             name: raw.name.clone().unwrap_or_else(|| file_stem(file)),
-            target_speed,
+            target_speed: road.target_speed,
             waypoints: raw.wp.clone(),
-            lane_width,
+            lane_width: road.lane_width,
             lanes_left: raw.num_lanes_left as usize,
             lanes_right: raw.num_lanes_right as usize,
             obstacles,
