@@ -211,30 +211,7 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
     let mut tally = new_tally();
     let (mut failures, mut errors) = (0u64, 0u64);
     for expected in 0..total {
-        // The smallest head is the next unit.
-        let pick = heads
-            .iter()
-            .enumerate()
-            .filter_map(|(i, h)| h.as_ref().map(|h| (h.0, i)))
-            .min();
-        let (unit, source) = match pick {
-            Some(p) => p,
-            None => {
-                return Err(format!(
-                    "unit {expected} is missing: no run folder produced it (of {total} units)"
-                ))
-            }
-        };
-        if unit != expected {
-            return Err(if unit < expected {
-                format!(
-                    "unit {unit} appears more than once (again in {})",
-                    sources[source].display()
-                )
-            } else {
-                format!("unit {expected} is missing: no run folder produced it (of {total} units)")
-            });
-        }
+        let (unit, source) = next_unit(&heads, sources, expected, total)?;
         let (_, line, aux) = heads[source].take().expect("picked a present head");
         heads[source] = streams[source].next()?;
         let row = schema
@@ -247,35 +224,12 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
             ));
         }
         writeln!(episodes_csv, "{line}").map_err(write_err)?;
-        let mut aux_parts = aux.splitn(3, ',');
-        let _ = aux_parts.next();
-        let wall = aux_parts.next().unwrap_or("");
-        let norms: Vec<f64> = aux_parts
-            .next()
-            .unwrap_or("")
-            .split_whitespace()
-            .filter_map(|x| x.parse().ok())
-            .collect();
+        let (wall, norms) = split_aux(&aux);
         writeln!(timings, "{unit},{wall}").map_err(timings_err)?;
-        let outcome = outcome_from_name(get_s(&row, cols.outcome))?;
-        let failure = get_b(&row, cols.failure);
-        failures += failure as u64;
-        errors += (outcome == Outcome::Error) as u64;
-        current_cell.push(EpisodeSummary {
-            replicate: get_u(&row, cols.replicate),
-            outcome,
-            failure,
-            lane_departures: get_u(&row, cols.lane_departures),
-            lane_departure_max_m: get_f(&row, cols.lane_departure_max_m),
-            eps: cols.eps.map(|c| c.map(|i| get_f(&row, i))),
-            eps_norm_max: get_f(&row, cols.eps_norm_max),
-            lyap_kind: kind_from_name(get_s(&row, cols.lyap_kind)),
-            window_frames: get_u(&row, cols.window),
-            eta_hat: get_f(&row, cols.eta),
-            rho_bar_hat: get_f(&row, cols.rho),
-            terminal_radius: get_f(&row, cols.radius),
-            norms,
-        });
+        let summary = episode_summary(&row, &cols, norms)?;
+        failures += summary.failure as u64;
+        errors += (summary.outcome == Outcome::Error) as u64;
+        current_cell.push(summary);
         if let (Some(f), Some(i)) = control_cols {
             tally.add(get_b(&row, f), get_b(&row, i));
         }
@@ -316,7 +270,88 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
     io(fs::rename(&timings_tmp, out.join("timings.csv")), || {
         "renaming timings.csv".to_string()
     })?;
-    // Traces of the sources (shards) are gathered into the output folder.
+    gather_traces(out, sources)?;
+    Ok(FinalSummary {
+        units: total,
+        cells: sweep.cells(),
+        failures,
+        errors,
+    })
+}
+
+/// The next unit to write: the smallest of the sources' heads, which must be `expected`.
+/// Returns (unit, index of its source).
+fn next_unit(
+    heads: &[Option<(u64, String, String)>],
+    sources: &[PathBuf],
+    expected: u64,
+    total: u64,
+) -> Result<(u64, usize), String> {
+    // The smallest head is the next unit.
+    let pick = heads
+        .iter()
+        .enumerate()
+        .filter_map(|(i, h)| h.as_ref().map(|h| (h.0, i)))
+        .min();
+    let (unit, source) = match pick {
+        Some(p) => p,
+        None => {
+            return Err(format!(
+                "unit {expected} is missing: no run folder produced it (of {total} units)"
+            ))
+        }
+    };
+    if unit != expected {
+        return Err(if unit < expected {
+            format!(
+                "unit {unit} appears more than once (again in {})",
+                sources[source].display()
+            )
+        } else {
+            format!("unit {expected} is missing: no run folder produced it (of {total} units)")
+        });
+    }
+    Ok((unit, source))
+}
+
+/// A chunk row's auxiliary part (`unit,wall_ms,norms...`): the wall time as written and the
+/// per-frame error norms.
+fn split_aux(aux: &str) -> (&str, Vec<f64>) {
+    let mut aux_parts = aux.splitn(3, ',');
+    let _ = aux_parts.next();
+    let wall = aux_parts.next().unwrap_or("");
+    let norms: Vec<f64> = aux_parts
+        .next()
+        .unwrap_or("")
+        .split_whitespace()
+        .filter_map(|x| x.parse().ok())
+        .collect();
+    (wall, norms)
+}
+
+/// The episode summary read back from an episode-table row and its error norms.
+fn episode_summary(row: &[Value], cols: &SummaryColumns, norms: Vec<f64>) -> Result<EpisodeSummary, String> {
+    let outcome = outcome_from_name(get_s(row, cols.outcome))?;
+    let failure = get_b(row, cols.failure);
+    Ok(EpisodeSummary {
+        replicate: get_u(row, cols.replicate),
+        outcome,
+        failure,
+        lane_departures: get_u(row, cols.lane_departures),
+        lane_departure_max_m: get_f(row, cols.lane_departure_max_m),
+        eps: cols.eps.map(|c| c.map(|i| get_f(row, i))),
+        eps_norm_max: get_f(row, cols.eps_norm_max),
+        lyap_kind: kind_from_name(get_s(row, cols.lyap_kind)),
+        window_frames: get_u(row, cols.window),
+        eta_hat: get_f(row, cols.eta),
+        rho_bar_hat: get_f(row, cols.rho),
+        terminal_radius: get_f(row, cols.radius),
+        norms,
+    })
+}
+
+/// Traces of the sources (shards) are gathered into the output folder.
+fn gather_traces(out: &Path, sources: &[PathBuf]) -> Result<(), String> {
     let out_traces = out.join(TRACE_DIR);
     io(fs::create_dir_all(&out_traces), || {
         format!("creating {}", out_traces.display())
@@ -333,10 +368,5 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
             }
         }
     }
-    Ok(FinalSummary {
-        units: total,
-        cells: sweep.cells(),
-        failures,
-        errors,
-    })
+    Ok(())
 }
