@@ -253,6 +253,41 @@ pub fn parse(text: &str, file: &str, base: &Path, overrides: &Overrides) -> Resu
             return Err(ctx.key_err(k, format!("unknown key; accepted: {}", TOP_KEYS.join(", "))));
         }
     }
+    let (name, scenes) = parse_name_and_scenes(&ctx, &top, base)?;
+    let mut sweep = parse_sweep_keys(&ctx, &top, base)?;
+    let master_seed = match top.get("master_seed") {
+        Some(v) => ctx.integer("master_seed", v, 0, i64::MAX)?,
+        None => 0,
+    };
+    let failure = crate::failure::FailureRule::from_toml(top.get("failure"))
+        .map_err(|e| ctx.key_err(&format!("failure.{}", e.key), e.problem))?;
+    if failure != crate::failure::FailureRule::default() {
+        sweep.failure = Some(failure.to_table());
+    }
+    let bounds = parse_box(&ctx, &top)?;
+    let (p_max, confidence, p_indifferent) = parse_requirement(&ctx, &top)?;
+    let budget = parse_budget(&ctx, &top)?;
+    let search = parse_search(&ctx, &top)?;
+    let mode = parse_mode(&ctx, &top, &bounds)?;
+    Ok(Spec {
+        name,
+        file: file.to_string(),
+        scenes,
+        sweep,
+        failure,
+        master_seed,
+        mode,
+        bounds,
+        p_max,
+        p_indifferent,
+        alpha: 1.0 - confidence,
+        budget,
+        search,
+    })
+}
+
+/// The spec's `name` and its `scenes` (joined to `base`).
+fn parse_name_and_scenes(ctx: &Ctx<'_>, top: &toml::Table, base: &Path) -> Result<(String, Vec<String>), SpecError> {
     let name = top
         .get("name")
         .and_then(|v| v.as_str())
@@ -277,6 +312,12 @@ pub fn parse(text: &str, file: &str, base: &Path, overrides: &Overrides) -> Resu
                 .ok_or_else(|| ctx.key_err(&format!("scenes[{i}]"), "must be a string"))
         })
         .collect::<Result<Vec<_>, _>>()?;
+    Ok((name, scenes))
+}
+
+/// The sweep-file keys a spec shares with a sweep (`profile`, `estimator`, `planning_mode`,
+/// `truth`, `vehicle`, `sensors`, `frame_limit`); `.toml` file paths are joined to `base`.
+fn parse_sweep_keys(ctx: &Ctx<'_>, top: &toml::Table, base: &Path) -> Result<SweepSpec, SpecError> {
     let mut sweep = SweepSpec::default();
     for (key, field) in [
         ("profile", &mut sweep.profile),
@@ -302,17 +343,12 @@ pub fn parse(text: &str, file: &str, base: &Path, overrides: &Overrides) -> Resu
     if let Some(v) = top.get("frame_limit") {
         sweep.frame_limit = Some(ctx.integer("frame_limit", v, 1, crate::episode::MAX_FRAME_LIMIT as i64)?);
     }
-    let master_seed = match top.get("master_seed") {
-        Some(v) => ctx.integer("master_seed", v, 0, i64::MAX)?,
-        None => 0,
-    };
-    let failure = crate::failure::FailureRule::from_toml(top.get("failure"))
-        .map_err(|e| ctx.key_err(&format!("failure.{}", e.key), e.problem))?;
-    if failure != crate::failure::FailureRule::default() {
-        sweep.failure = Some(failure.to_table());
-    }
-    let bounds = parse_box(&ctx, &top)?;
-    let req = ctx.table(&top, "requirement", REQUIREMENT_KEYS)?;
+    Ok(sweep)
+}
+
+/// The `[requirement]` table: (p_max, confidence, indifference probability).
+fn parse_requirement(ctx: &Ctx<'_>, top: &toml::Table) -> Result<(f64, f64, f64), SpecError> {
+    let req = ctx.table(top, "requirement", REQUIREMENT_KEYS)?;
     if req.is_none() && ctx.get(None, "p_max", "requirement.p_max").is_none() {
         return Err(ctx.key_err("requirement", "missing table (give p_max and confidence)"));
     }
@@ -328,7 +364,12 @@ pub fn parse(text: &str, file: &str, base: &Path, overrides: &Overrides) -> Resu
         Some(v) => ctx.number("requirement.indifference", v, 0.0, p_max, true)?,
         None => p_max / 2.0,
     };
-    let budget_t = ctx.table(&top, "budget", BUDGET_KEYS)?;
+    Ok((p_max, confidence, p_indifferent))
+}
+
+/// The `[budget]` table.
+fn parse_budget(ctx: &Ctx<'_>, top: &toml::Table) -> Result<Budget, SpecError> {
+    let budget_t = ctx.table(top, "budget", BUDGET_KEYS)?;
     let int = |key: &str, default: u64, lo: i64, hi: i64| -> Result<u64, SpecError> {
         let full = format!("budget.{key}");
         match ctx.get(budget_t, key, &full) {
@@ -355,7 +396,17 @@ pub fn parse(text: &str, file: &str, base: &Path, overrides: &Overrides) -> Resu
         }
         None => None,
     };
-    let search_t = ctx.table(&top, "search", SEARCH_KEYS)?;
+    Ok(Budget {
+        interior_points,
+        batch,
+        max_episodes,
+        max_minutes,
+    })
+}
+
+/// The `[search]` table.
+fn parse_search(ctx: &Ctx<'_>, top: &toml::Table) -> Result<SearchSettings, SpecError> {
+    let search_t = ctx.table(top, "search", SEARCH_KEYS)?;
     let sint = |key: &str, default: u64, lo: i64, hi: i64| -> Result<u64, SpecError> {
         let full = format!("search.{key}");
         match ctx.get(search_t, key, &full) {
@@ -363,31 +414,10 @@ pub fn parse(text: &str, file: &str, base: &Path, overrides: &Overrides) -> Resu
             None => Ok(default),
         }
     };
-    let search = SearchSettings {
+    Ok(SearchSettings {
         generations: sint("generations", 3, 0, 100)?,
         population: sint("population", 8, 1, 1000)?,
         replicates: sint("replicates", 8, 1, 10_000)?,
-    };
-    let mode = parse_mode(&ctx, &top, &bounds)?;
-    Ok(Spec {
-        name,
-        file: file.to_string(),
-        scenes,
-        sweep,
-        failure,
-        master_seed,
-        mode,
-        bounds,
-        p_max,
-        p_indifferent,
-        alpha: 1.0 - confidence,
-        budget: Budget {
-            interior_points,
-            batch,
-            max_episodes,
-            max_minutes,
-        },
-        search,
     })
 }
 
