@@ -101,6 +101,15 @@ fn start_in_world(r: &crate::episode::FrameRecord, local: bool) -> Pose2 {
     }
 }
 
+/// Error vectors per frame (None outside the window) with their window segment ids (ρ is only
+/// taken between consecutive frames of the same segment), the kind of window and the first frame
+/// of the hold window (`usize::MAX`: none).
+struct ErrorWindows {
+    errors: Vec<Option<([f64; 3], usize)>>,
+    kind: LyapunovKind,
+    hold_from: usize,
+}
+
 /// Computes the Lyapunov quantities of an episode (planner-spec 10.2–10.3).
 ///
 /// `road` gives the lane centre lines, `stop_target` the scene's fixed terminal state, `local`
@@ -113,85 +122,18 @@ pub fn lyapunov(
     local: bool,
     settings: &LyapunovSettings,
 ) -> Lyapunov {
-    use crate::geometry::wrap_angle;
-    use crate::planner::Mode;
     let l = settings.heading_scale;
     let recs = &ep.records;
-    // Error vectors per frame (None outside the window) and window segment ids: ρ is only taken
-    // between consecutive frames of the same segment.
-    let mut errors: Vec<Option<([f64; 3], usize)>> = vec![None; recs.len()];
-    let mut kind = LyapunovKind::None;
-    let mut hold_from = usize::MAX;
-    if let Some(target) = stop_target.filter(|t| t.lane_id < road.lanes.len()) {
-        let lane = &road.lanes[target.lane_id];
-        let f = lane.spline_world.ref_point(target.s_m);
-        let xf = Pose2::new(f.x, f.y, f.yaw);
-        let fixed = |r: &crate::episode::FrameRecord| {
-            r.mode == Mode::Following && r.lane_id == target.lane_id && (r.end_value - target.s_m).abs() < 1e-9
-        };
-        if let Some(k0) = recs.iter().position(fixed) {
-            kind = LyapunovKind::Terminal;
-            for (k, r) in recs.iter().enumerate().skip(k0) {
-                if fixed(r) {
-                    let x = start_in_world(r, local).to_local(&xf);
-                    errors[k] = Some(([x.x, x.y, l * x.yaw], 0));
-                }
-            }
-            let last = recs.len().saturating_sub(1);
-            hold_from = last.saturating_sub(settings.hold_frames.saturating_sub(1)).max(k0);
-        }
+    let ErrorWindows {
+        errors,
+        kind,
+        hold_from,
+    } = if let Some(target) = stop_target.filter(|t| t.lane_id < road.lanes.len()) {
+        terminal_errors(recs, road, target, local, settings)
     } else {
-        // Lane-keeping windows: selected lane unchanged for >= min frames, and at least the
-        // chosen path's horizon after any lane change.
-        let mut segment = 0;
-        let mut run_start = 0;
-        let mut blocked_until = 0.0;
-        let mut last_window_start = None;
-        for (k, r) in recs.iter().enumerate() {
-            if k > 0 && r.lane_id != recs[k - 1].lane_id {
-                run_start = k;
-                blocked_until = r.t + r.horizon_s;
-                segment += 1;
-            }
-            let in_window = k >= 1 && k - run_start >= settings.min_lane_keeping_frames && r.t >= blocked_until - 1e-9;
-            if in_window {
-                let lane = &road.lanes[r.lane_id];
-                let x = start_in_world(r, local);
-                let s = lane.spline_world.find_s_exact(x.x, x.y);
-                let rp = lane.spline_world.ref_point(s);
-                let (sn, cs) = rp.yaw.sin_cos();
-                let d = cs * (x.y - rp.y) - sn * (x.x - rp.x);
-                let d_star = recs[k - 1].d_end;
-                errors[k] = Some(([d - d_star, l * wrap_angle(x.yaw - rp.yaw), 0.0], segment));
-                if last_window_start.is_none_or(|(seg, _)| seg != segment) {
-                    last_window_start = Some((segment, k));
-                }
-                kind = LyapunovKind::LaneKeeping;
-            }
-        }
-        if let Some((_, k)) = last_window_start {
-            hold_from = k;
-        }
-    }
-    let norm = |e: &[f64; 3]| (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
-    let dot = |a: &[f64; 3], b: &[f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-    let mut eta_hat: f64 = 0.0;
-    let mut rhos: Vec<f64> = Vec::new();
-    let mut outside_checked = Vec::new();
-    for k in 0..recs.len().saturating_sub(1) {
-        if let (Some((e, sa)), Some((e1, sb))) = (errors[k], errors[k + 1]) {
-            if sa != sb {
-                continue;
-            }
-            let rho = [e1[0] - e[0], e1[1] - e[1], e1[2] - e[2]];
-            let dv = dot(&e1, &e1) - dot(&e, &e);
-            if dv > 0.0 {
-                eta_hat = eta_hat.max(norm(&e));
-            }
-            rhos.push(norm(&rho));
-            outside_checked.push((norm(&e), dot(&e, &rho) <= 0.0 && dot(&rho, &rho) < -2.0 * dot(&e, &rho)));
-        }
-    }
+        lane_keeping_errors(recs, road, local, settings)
+    };
+    let (eta_hat, rhos, outside_checked) = step_checks(recs.len(), &errors);
     let rho_bar_hat = rhos.iter().copied().fold(0.0, f64::max);
     let rho_p99 = crate::metrics::quantile_sorted(&sorted(&rhos), 0.99);
     let outside: Vec<bool> = outside_checked
@@ -207,7 +149,7 @@ pub fn lyapunov(
     let window: Vec<(usize, f64)> = errors
         .iter()
         .enumerate()
-        .filter_map(|(k, e)| e.map(|(v, _)| (k, norm(&v))))
+        .filter_map(|(k, e)| e.map(|(v, _)| (k, norm3(&v))))
         .collect();
     let radius = eta_hat + rho_bar_hat;
     let entry = window.iter().position(|&(_, n)| n < radius);
@@ -243,6 +185,131 @@ pub fn lyapunov(
         terminal_radius,
         norms: window.into_iter().map(|(_, n)| n).collect(),
     }
+}
+
+/// The window of a fixed-terminal scene: the frames that plan to the stop target, the error the
+/// start state's pose relative to the target's (one segment); the hold window is the last
+/// `hold_frames` frames.
+fn terminal_errors(
+    recs: &[crate::episode::FrameRecord],
+    road: &crate::road::Road,
+    target: crate::road::StopTarget,
+    local: bool,
+    settings: &LyapunovSettings,
+) -> ErrorWindows {
+    use crate::planner::Mode;
+    let l = settings.heading_scale;
+    let mut errors: Vec<Option<([f64; 3], usize)>> = vec![None; recs.len()];
+    let mut kind = LyapunovKind::None;
+    let mut hold_from = usize::MAX;
+    let lane = &road.lanes[target.lane_id];
+    let f = lane.spline_world.ref_point(target.s_m);
+    let xf = Pose2::new(f.x, f.y, f.yaw);
+    let fixed = |r: &crate::episode::FrameRecord| {
+        r.mode == Mode::Following && r.lane_id == target.lane_id && (r.end_value - target.s_m).abs() < 1e-9
+    };
+    if let Some(k0) = recs.iter().position(fixed) {
+        kind = LyapunovKind::Terminal;
+        for (k, r) in recs.iter().enumerate().skip(k0) {
+            if fixed(r) {
+                let x = start_in_world(r, local).to_local(&xf);
+                errors[k] = Some(([x.x, x.y, l * x.yaw], 0));
+            }
+        }
+        let last = recs.len().saturating_sub(1);
+        hold_from = last.saturating_sub(settings.hold_frames.saturating_sub(1)).max(k0);
+    }
+    ErrorWindows {
+        errors,
+        kind,
+        hold_from,
+    }
+}
+
+/// Lane-keeping windows: selected lane unchanged for >= min frames, and at least the chosen
+/// path's horizon after any lane change; the error is the start state's lateral offset from the
+/// previous plan's end offset and its heading relative to the lane. The hold window is the last
+/// window segment.
+fn lane_keeping_errors(
+    recs: &[crate::episode::FrameRecord],
+    road: &crate::road::Road,
+    local: bool,
+    settings: &LyapunovSettings,
+) -> ErrorWindows {
+    use crate::geometry::wrap_angle;
+    let l = settings.heading_scale;
+    let mut errors: Vec<Option<([f64; 3], usize)>> = vec![None; recs.len()];
+    let mut kind = LyapunovKind::None;
+    let mut hold_from = usize::MAX;
+    let mut segment = 0;
+    let mut run_start = 0;
+    let mut blocked_until = 0.0;
+    let mut last_window_start = None;
+    for (k, r) in recs.iter().enumerate() {
+        if k > 0 && r.lane_id != recs[k - 1].lane_id {
+            run_start = k;
+            blocked_until = r.t + r.horizon_s;
+            segment += 1;
+        }
+        let in_window = k >= 1 && k - run_start >= settings.min_lane_keeping_frames && r.t >= blocked_until - 1e-9;
+        if in_window {
+            let lane = &road.lanes[r.lane_id];
+            let x = start_in_world(r, local);
+            let s = lane.spline_world.find_s_exact(x.x, x.y);
+            let rp = lane.spline_world.ref_point(s);
+            let (sn, cs) = rp.yaw.sin_cos();
+            let d = cs * (x.y - rp.y) - sn * (x.x - rp.x);
+            let d_star = recs[k - 1].d_end;
+            errors[k] = Some(([d - d_star, l * wrap_angle(x.yaw - rp.yaw), 0.0], segment));
+            if last_window_start.is_none_or(|(seg, _)| seg != segment) {
+                last_window_start = Some((segment, k));
+            }
+            kind = LyapunovKind::LaneKeeping;
+        }
+    }
+    if let Some((_, k)) = last_window_start {
+        hold_from = k;
+    }
+    ErrorWindows {
+        errors,
+        kind,
+        hold_from,
+    }
+}
+
+fn norm3(e: &[f64; 3]) -> f64 {
+    (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt()
+}
+
+fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// The checks between consecutive window frames of one segment over `n_frames` frames: η̂ (the
+/// largest |e| from which V = |e|² grew), the step norms |ρ|, and per step (|e|, whether the
+/// decrease condition e·ρ <= 0 and |ρ|² < -2 e·ρ holds).
+fn step_checks(n_frames: usize, errors: &[Option<([f64; 3], usize)>]) -> (f64, Vec<f64>, Vec<(f64, bool)>) {
+    let mut eta_hat: f64 = 0.0;
+    let mut rhos: Vec<f64> = Vec::new();
+    let mut outside_checked = Vec::new();
+    for k in 0..n_frames.saturating_sub(1) {
+        if let (Some((e, sa)), Some((e1, sb))) = (errors[k], errors[k + 1]) {
+            if sa != sb {
+                continue;
+            }
+            let rho = [e1[0] - e[0], e1[1] - e[1], e1[2] - e[2]];
+            let dv = dot3(&e1, &e1) - dot3(&e, &e);
+            if dv > 0.0 {
+                eta_hat = eta_hat.max(norm3(&e));
+            }
+            rhos.push(norm3(&rho));
+            outside_checked.push((
+                norm3(&e),
+                dot3(&e, &rho) <= 0.0 && dot3(&rho, &rho) < -2.0 * dot3(&e, &rho),
+            ));
+        }
+    }
+    (eta_hat, rhos, outside_checked)
 }
 
 fn sorted(values: &[f64]) -> Vec<f64> {
