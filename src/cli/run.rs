@@ -43,28 +43,7 @@ pub fn run(args: crate::RunArgs) -> Result<(), Failure> {
     let scene = load_scene(&args.scene)?;
     let profile = load_profile(&args.profile)?;
     let (sensors, truth) = sensors_and_truth(&args, &profile)?;
-    if episode::check_frame_limit(args.frame_limit).is_err() {
-        return Err(bad(anyhow!(
-            "--frame-limit: must be in [1, {}], got {}",
-            episode::MAX_FRAME_LIMIT,
-            args.frame_limit
-        )));
-    }
-    let config = EpisodeConfig {
-        mode: match args.mode {
-            crate::ModeArg::Local => PlanningMode::Local,
-            crate::ModeArg::Global => PlanningMode::Global,
-        },
-        estimator: match args.estimator {
-            crate::EstimatorArg::PlannedPlusNoise => Estimator::PlannedPlusNoise,
-            crate::EstimatorArg::DeadReckoning => Estimator::DeadReckoningArc,
-            crate::EstimatorArg::DeadReckoningEuler => Estimator::DeadReckoningEuler,
-            crate::EstimatorArg::Accelerometer => Estimator::Accelerometer,
-        },
-        frame_limit: args.frame_limit,
-        collect_candidates: args.render,
-        off_road: Default::default(),
-    };
+    let config = episode_config(&args)?;
     let seed = EpisodeSeed {
         master: args.seed,
         replicate: args.replicate,
@@ -79,15 +58,7 @@ pub fn run(args: crate::RunArgs) -> Result<(), Failure> {
         .map_err(|e| bad(anyhow!(e)))?;
     let metrics = episode_metrics(&ep, scene.lane_width, road.left_edge_offset_m, road.lanes.len());
     let mut settings = settings_json(&scene, &profile, &sensors, &config, seed);
-    if let Some(map) = settings.as_object_mut() {
-        map.insert("truth".into(), truth.name().into());
-        if let Some(path) = &args.sensors {
-            map.insert("sensors_file".into(), path.display().to_string().into());
-        }
-        if let Some(path) = &args.vehicle {
-            map.insert("vehicle_file".into(), path.display().to_string().into());
-        }
-    }
+    add_run_settings(&mut settings, &args, &truth);
     let summary = summary_json(&ep, &metrics, &driftsweep::failure::FailureRule::default(), settings);
     let trace_path = args.out.join("trace.csv");
     let summary_path = args.out.join("summary.json");
@@ -95,17 +66,7 @@ pub fn run(args: crate::RunArgs) -> Result<(), Failure> {
     let text = serde_json::to_string_pretty(&summary).map_err(|e| Failure::Runtime(e.into()))? + "\n";
     write_atomic(&summary_path, text.as_bytes()).map_err(Failure::Runtime)?;
 
-    let changes: Vec<String> = ep
-        .records
-        .windows(2)
-        .filter(|w| w[0].lane_id != w[1].lane_id || w[0].mode != w[1].mode)
-        .map(|w| format!("{} lane {} at {:.1} s", w[1].mode.label(), w[1].lane_id, w[1].t))
-        .collect();
-    let first = ep
-        .records
-        .first()
-        .map(|r| format!("{} lane {}", r.mode.label(), r.lane_id))
-        .unwrap_or_else(|| "no plan".into());
+    let (first, changes) = plan_changes(&ep);
     crate::outln!(
         "{} ({} profile, {} truth, {} planning, {} estimator; speed offset {} m/s, σ {} m/s; yaw-rate offset {} rad/s = {:.3} deg/s, σ {} rad/s; seed {}): \
          outcome {} after {} frames ({:.1} s). Started {}{}{}. Min gap {} m, max road departure {:.3} m, \
@@ -140,6 +101,61 @@ pub fn run(args: crate::RunArgs) -> Result<(), Failure> {
         super::render(&args.out, &ep, &road, config.mode, &scene.name)?;
     }
     Ok(())
+}
+
+/// The episode configuration of `run`'s flags (`--frame-limit` checked).
+fn episode_config(args: &crate::RunArgs) -> Result<EpisodeConfig, Failure> {
+    if episode::check_frame_limit(args.frame_limit).is_err() {
+        return Err(bad(anyhow!(
+            "--frame-limit: must be in [1, {}], got {}",
+            episode::MAX_FRAME_LIMIT,
+            args.frame_limit
+        )));
+    }
+    Ok(EpisodeConfig {
+        mode: match args.mode {
+            crate::ModeArg::Local => PlanningMode::Local,
+            crate::ModeArg::Global => PlanningMode::Global,
+        },
+        estimator: match args.estimator {
+            crate::EstimatorArg::PlannedPlusNoise => Estimator::PlannedPlusNoise,
+            crate::EstimatorArg::DeadReckoning => Estimator::DeadReckoningArc,
+            crate::EstimatorArg::DeadReckoningEuler => Estimator::DeadReckoningEuler,
+            crate::EstimatorArg::Accelerometer => Estimator::Accelerometer,
+        },
+        frame_limit: args.frame_limit,
+        collect_candidates: args.render,
+        off_road: Default::default(),
+    })
+}
+
+/// `run`'s own entries of the summary's settings: the truth and the sensor and vehicle files.
+fn add_run_settings(settings: &mut serde_json::Value, args: &crate::RunArgs, truth: &Truth) {
+    if let Some(map) = settings.as_object_mut() {
+        map.insert("truth".into(), truth.name().into());
+        if let Some(path) = &args.sensors {
+            map.insert("sensors_file".into(), path.display().to_string().into());
+        }
+        if let Some(path) = &args.vehicle {
+            map.insert("vehicle_file".into(), path.display().to_string().into());
+        }
+    }
+}
+
+/// The first plan (mode and lane) and every later change of mode or lane, for the summary line.
+fn plan_changes(ep: &driftsweep::episode::Episode) -> (String, Vec<String>) {
+    let changes: Vec<String> = ep
+        .records
+        .windows(2)
+        .filter(|w| w[0].lane_id != w[1].lane_id || w[0].mode != w[1].mode)
+        .map(|w| format!("{} lane {} at {:.1} s", w[1].mode.label(), w[1].lane_id, w[1].t))
+        .collect();
+    let first = ep
+        .records
+        .first()
+        .map(|r| format!("{} lane {}", r.mode.label(), r.lane_id))
+        .unwrap_or_else(|| "no plan".into());
+    (first, changes)
 }
 
 /// The per-frame sensor model and the truth of `run`: `--sensors FILE` (a datasheet file; under
