@@ -47,25 +47,33 @@ struct SummaryColumns {
 }
 
 impl SummaryColumns {
-    fn new(s: &Schema) -> Self {
-        let i = |n: &str| s.index(n).expect("the episode schema has every summary column");
-        let eps = ["eps_x", "eps_y", "eps_yaw"].map(|c| ["mean", "std", "max_abs"].map(|st| i(&format!("{c}_{st}"))));
-        SummaryColumns {
-            unit: i("unit"),
-            cell: i("cell"),
-            replicate: i("replicate"),
-            outcome: i("outcome"),
-            failure: i("failure"),
-            lane_departures: i("lane_departures"),
-            lane_departure_max_m: i("lane_departure_max_m"),
-            eps,
-            eps_norm_max: i("eps_norm_max"),
-            lyap_kind: i("lyap_kind"),
-            window: i("lyap_window_frames"),
-            eta: i("eta_hat"),
-            rho: i("rho_bar_hat"),
-            radius: i("terminal_radius"),
+    fn new(s: &Schema) -> Result<Self, String> {
+        let i = |n: &str| {
+            s.index(n)
+                .ok_or_else(|| format!("the episode schema has no column {n} (a bug)"))
+        };
+        let mut eps = [[0; 3]; 3];
+        for (row, c) in eps.iter_mut().zip(["eps_x", "eps_y", "eps_yaw"]) {
+            for (slot, st) in row.iter_mut().zip(["mean", "std", "max_abs"]) {
+                *slot = i(&format!("{c}_{st}"))?;
+            }
         }
+        Ok(SummaryColumns {
+            unit: i("unit")?,
+            cell: i("cell")?,
+            replicate: i("replicate")?,
+            outcome: i("outcome")?,
+            failure: i("failure")?,
+            lane_departures: i("lane_departures")?,
+            lane_departure_max_m: i("lane_departure_max_m")?,
+            eps,
+            eps_norm_max: i("eps_norm_max")?,
+            lyap_kind: i("lyap_kind")?,
+            window: i("lyap_window_frames")?,
+            eta: i("eta_hat")?,
+            rho: i("rho_bar_hat")?,
+            radius: i("terminal_radius")?,
+        })
     }
 }
 
@@ -177,7 +185,7 @@ const PARQUET_BATCH_ROWS: usize = 8192;
 /// must be present exactly once.
 pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalSummary, String> {
     let schema = episode_schema(sweep);
-    let cols = SummaryColumns::new(&schema);
+    let cols = SummaryColumns::new(&schema)?;
     let total = sweep.units();
     let mut streams: Vec<ChunkStream> = sources.iter().map(|d| ChunkStream::open(d)).collect::<Result<_, _>>()?;
     let mut heads: Vec<Option<(u64, String, String)>> = Vec::with_capacity(streams.len());
@@ -212,7 +220,9 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
     let (mut failures, mut errors) = (0u64, 0u64);
     for expected in 0..total {
         let (unit, source) = next_unit(&heads, sources, expected, total)?;
-        let (_, line, aux) = heads[source].take().expect("picked a present head");
+        let Some((_, line, aux)) = heads[source].take() else {
+            return Err(format!("{}: unit {unit}: no row to read", sources[source].display()));
+        };
         heads[source] = streams[source].next()?;
         let row = schema
             .parse(&line)
