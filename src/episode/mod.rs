@@ -5,12 +5,12 @@
 //! clock, environment or global RNG. The planner only ever receives the perceived lanes and
 //! obstacles (exact relative to the truth) and the *estimated* start state.
 
+use crate::failure::OffRoadRule;
 pub use crate::failure::{ran_out_at_road_end, Outcome};
-use crate::failure::{OffRoadPoint, OffRoadRule};
-use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Pose2, EGO_SIZE};
+use crate::geometry::{wrap_angle, BoxShape, Pose2};
 use crate::planner::{
-    next_planned_state, plan_lane_with, select_across_lanes, CandidateCounts, Costs, LanePlan, LaneView, Mode, Path,
-    PerceivedObstacle, PlanRequest, PlanScratch, TimeSamples,
+    next_planned_state, plan_lane_with, select_across_lanes, LanePlan, LaneView, Path, PerceivedObstacle, PlanRequest,
+    PlanScratch, TimeSamples,
 };
 use crate::profile::{InitialHeading, LeaderSpeed, ObstaclePrediction, PoseUpdate, Profile};
 use crate::road::{first_chord_heading, points_to_local, CartesianState, Road, RoadEnd, RoadError, Spline2d};
@@ -19,6 +19,11 @@ use crate::sensors::datasheet::DatasheetError;
 use crate::sensors::{estimate_pose_change, Estimator, Reading, SensorModel, SensorParamError, Sensors, StepEstimate};
 use crate::vehicle::tracked::{Tracked, TrackingError};
 use crate::vehicle::Truth;
+
+mod monitor;
+mod records;
+use monitor::{monitor, Monitor};
+pub use records::{Episode, FrameRecord, LaneBest, ObstacleSnapshot};
 
 /// Goal radius around a lane's last waypoint [m] (planner-spec 1.4).
 const GOAL_RADIUS_M: f64 = 10.0;
@@ -86,114 +91,6 @@ pub struct EpisodeSeed {
     pub replicate: u64,
 }
 
-/// One planning frame, as recorded.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FrameRecord {
-    pub frame: usize,
-    /// Simulation time t_k [s].
-    pub t: f64,
-    /// True ego rear-centre state in the scene frame G, before this frame's plan is executed.
-    pub truth: CartesianState,
-    /// Selected lane and longitudinal mode of this frame's path.
-    pub lane_id: usize,
-    pub mode: Mode,
-    /// Total cost of the selected path (lane-change cost included).
-    pub cost: f64,
-    /// End speed [m/s] (VK) or stop point s_f [m] (FLW) of the selected path.
-    pub end_value: f64,
-    /// Horizon T of the selected path [s].
-    pub horizon_s: f64,
-    /// End offset of the selected path [m] (the lane-keeping target d*).
-    pub d_end: f64,
-    /// Per-lane summary of the lane's best (None for lanes without a feasible path).
-    pub lane_bests: Vec<Option<LaneBest>>,
-    /// Candidate bookkeeping of every lane (generated, rejected by reason, evaluated, pruned).
-    pub lane_counts: Vec<CandidateCounts>,
-    /// With `collect_candidates`: every lane's best path, in the planning frame.
-    pub lane_paths: Vec<Option<Path>>,
-    /// With `collect_candidates`: per-offset candidates of every lane (planner-spec 4.12).
-    pub candidates: Vec<Path>,
-    /// With `collect_candidates`: every obstacle's pose and prediction in G at this frame.
-    pub obstacles: Vec<ObstacleSnapshot>,
-    /// Planning start state in the planning frame (P_k in local mode, G in global mode).
-    pub init: CartesianState,
-    /// Pose-change error ε of the step into this frame, in the frame of the step's start.
-    pub eps: Pose2,
-    /// Sensor readings and truth of the step into this frame (zeros at frame 0).
-    pub step: StepEstimate,
-    /// True pose change of the step into this frame (in the frame of its start).
-    pub true_change: Pose2,
-    /// Smallest true box-to-box gap to any obstacle [m] (no clearance); ∞ without obstacles.
-    pub min_gap: f64,
-    /// Index of the nearest obstacle (usize::MAX without any).
-    pub nearest_obstacle: usize,
-    /// Depth of the deepest ego box corner beyond the outermost road edge [m] (0 on the road).
-    pub off_road_m: f64,
-    /// Exact Frenet coordinates of the true rear centre on the reference line [m].
-    pub s_ref: f64,
-    pub d_ref: f64,
-    /// Number of obstacles whose pose is NaN (past the road end, reference behaviour).
-    pub obstacles_nan: usize,
-    /// Whether the nearest obstacle's prediction of this frame was cut short by the end of its
-    /// lane (fewer finite predicted poses than the horizon's, NaN or dropped; planner-spec 5.7).
-    pub nearest_prediction_cut: bool,
-    /// Depth of the deepest ego box corner beyond the selected lane's boundaries [m] (0 inside).
-    pub lane_departure_m: f64,
-    /// A lane change is under way: from the frame whose selected lane differs from the previous
-    /// frame's (at frame 0, from the start lane) until the first frame at which the whole ego box
-    /// is inside the selected lane, for at most the planner's longest horizon (`maxt`).
-    pub lane_change_under_way: bool,
-    /// Planned next state (in the planning frame).
-    pub planned_next: CartesianState,
-    /// With the tracked truth: how the controller followed the plan in the step into this frame.
-    pub tracking: Option<TrackingError>,
-}
-
-/// An obstacle at one frame, in the scene frame G (for pictures).
-#[derive(Debug, Clone, PartialEq)]
-pub struct ObstacleSnapshot {
-    pub size: crate::geometry::BoxSize,
-    /// Inflation of the planner's boxes [m].
-    pub clearance: f64,
-    pub pose: Pose2,
-    /// Predicted poses at t_k + i·dt.
-    pub predicted: Vec<Pose2>,
-}
-
-/// The summary of one lane's best path at one frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LaneBest {
-    pub mode: Mode,
-    pub d_end: f64,
-    /// End speed [m/s] (VK) or stop point [m] (FLW).
-    pub end_value: f64,
-    /// Frenet s and ṡ at the last sample [m, m/s].
-    pub s_end: f64,
-    pub s_d_end: f64,
-    pub costs: Costs,
-    /// Arc length of the lane's leader [m].
-    pub leader_s: Option<f64>,
-}
-
-/// Why an episode ended and everything recorded on the way.
-#[derive(Debug, Clone)]
-pub struct Episode {
-    pub outcome: Outcome,
-    /// Number of planning frames (rows of the trace).
-    pub frames: usize,
-    /// Time at which the episode ended [s].
-    pub end_time: f64,
-    /// Time of the first true collision [s].
-    pub first_collision_time: Option<f64>,
-    /// Time of the first road departure [s].
-    pub first_off_road_time: Option<f64>,
-    /// The state after the last executed frame (or the colliding one).
-    pub final_truth: CartesianState,
-    pub records: Vec<FrameRecord>,
-    /// Set for `Outcome::Error`.
-    pub error: Option<String>,
-}
-
 /// Invalid episode inputs (never a panic).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum EpisodeError {
@@ -207,63 +104,6 @@ pub enum EpisodeError {
     Datasheet(#[from] DatasheetError),
     #[error("estimator `{0}` runs on sensor samples and needs truth = \"tracked\"")]
     NeedsTrackedTruth(&'static str),
-}
-
-/// The truth monitors of one frame (engine.md §3).
-struct Monitor {
-    collision: bool,
-    min_gap: f64,
-    nearest: usize,
-    off_road_m: f64,
-    /// The road-departure test of the `[failure]` rule fired.
-    departs_road: bool,
-    nan_obstacles: usize,
-    /// Reference-line offsets of the ego box's corners [m] (shared by road and lane departure).
-    corner_offsets_m: [f64; 4],
-    /// Lane-departure depth [m] and whether a lane change is under way (set after selection).
-    lane: (f64, bool),
-}
-
-fn monitor(road: &Road, ego: &Pose2, obstacles: &[Obstacle], off_road: &OffRoadRule) -> Monitor {
-    let ego_box = OrientedBox::from_rear_pose(ego, EGO_SIZE, 0.0);
-    let mut m = Monitor {
-        collision: false,
-        min_gap: f64::INFINITY,
-        nearest: usize::MAX,
-        off_road_m: 0.0,
-        departs_road: false,
-        nan_obstacles: 0,
-        corner_offsets_m: [0.0; 4],
-        lane: (0.0, false),
-    };
-    for (i, ob) in obstacles.iter().enumerate() {
-        if !ob.active {
-            continue;
-        }
-        if !ob.pose.is_finite() {
-            m.nan_obstacles += 1;
-            continue;
-        }
-        let b = ob.true_box();
-        if ego_box.overlaps(&b) {
-            m.collision = true;
-        }
-        let gap = ego_box.distance(&b);
-        if gap < m.min_gap {
-            m.min_gap = gap;
-            m.nearest = i;
-        }
-    }
-    for (c, d) in ego_box.corners.iter().zip(m.corner_offsets_m.iter_mut()) {
-        *d = road.reference_offset_m(c.x, c.y);
-        m.off_road_m = m.off_road_m.max(road.outside_road_at_offset_m(*d));
-    }
-    let rear_centre_m = match off_road.point {
-        OffRoadPoint::BoxCorner => 0.0,
-        OffRoadPoint::RearCentre => road.outside_road_m(ego.x, ego.y),
-    };
-    m.departs_road = off_road.departs(m.off_road_m, rear_centre_m);
-    m
 }
 
 /// The estimate of one step, carried into the next frame and recorded in its row (all zero
