@@ -345,15 +345,9 @@ impl Profile {
 
     /// Parses and validates a profile file. `file` names the source in messages.
     pub fn from_toml(text: &str, file: &str) -> Result<Profile, ProfileError> {
-        if let Some(problem) = crate::scene::byte_order_mark_problem(text) {
-            return Err(ProfileError::Parse {
-                file: file.to_string(),
-                message: problem.to_string(),
-            });
-        }
-        let raw: file::ProfileFile = toml::from_str(text).map_err(|e| ProfileError::Parse {
+        let raw: file::ProfileFile = crate::scene::parse_toml(text).map_err(|message| ProfileError::Parse {
             file: file.to_string(),
-            message: e.to_string(),
+            message,
         })?;
         let s = &raw.switches;
         let switches = Switches {

@@ -228,6 +228,16 @@ pub fn byte_order_mark_problem(text: &str) -> Option<&'static str> {
         .then_some("starts with a UTF-8 byte-order mark (BOM); save it as UTF-8 without a BOM")
 }
 
+/// Parses a TOML file's text into `T`, refusing a byte-order mark first: the opening every TOML
+/// reader shares (sweep, profile, spec, scenario family, sensor and vehicle files). The error is
+/// the message to report against the file as a whole.
+pub fn parse_toml<T: serde::de::DeserializeOwned>(text: &str) -> Result<T, String> {
+    if let Some(problem) = byte_order_mark_problem(text) {
+        return Err(problem.to_string());
+    }
+    toml::from_str(text).map_err(|e| e.to_string())
+}
+
 impl Scene {
     /// Parses and validates a scene from JSON text. `file` names the source in messages.
     pub fn from_json(text: &str, file: &str) -> Result<Scene, SceneError> {

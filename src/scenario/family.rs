@@ -221,15 +221,9 @@ impl Builder<'_> {
 impl Family {
     /// Parses and validates a family file. `file` names it in messages.
     pub fn from_toml(text: &str, file: &str) -> Result<Family, ScenarioError> {
-        if let Some(problem) = crate::scene::byte_order_mark_problem(text) {
-            return Err(ScenarioError::Parse {
-                file: file.to_string(),
-                message: problem.to_string(),
-            });
-        }
-        let raw: FamilyFile = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+        let raw: FamilyFile = crate::scene::parse_toml(text).map_err(|message| ScenarioError::Parse {
             file: file.to_string(),
-            message: e.to_string(),
+            message,
         })?;
         let mut b = Builder {
             file,

@@ -477,10 +477,7 @@ pub fn parse_sensor_file(text: &str, file: &str, frame_s: f64) -> Result<SensorS
         key: key.to_string(),
         problem,
     };
-    if let Some(problem) = crate::scene::byte_order_mark_problem(text) {
-        return Err(err("(file)", problem.to_string()));
-    }
-    let table: toml::Table = toml::from_str(text).map_err(|e| err("(file)", e.to_string()))?;
+    let table: toml::Table = crate::scene::parse_toml(text).map_err(|message| err("(file)", message))?;
     let mut suite = SensorSuite::ideal();
     for (section, value) in &table {
         let Some(channel) = Channel::ALL.into_iter().find(|c| c.name() == section) else {

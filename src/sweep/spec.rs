@@ -254,15 +254,9 @@ impl SweepSpec {
     /// Reads a sweep file's text: TOML syntax and the shape of every key, with messages naming
     /// the file and the key. Values are checked by `Sweep::from_spec`.
     pub fn from_toml(text: &str, file: &str) -> Result<SweepSpec, SweepError> {
-        if let Some(problem) = crate::scene::byte_order_mark_problem(text) {
-            return Err(SweepError::Parse {
-                file: file.to_string(),
-                message: problem.to_string(),
-            });
-        }
-        let table: toml::Table = toml::from_str(text).map_err(|e| SweepError::Parse {
+        let table: toml::Table = crate::scene::parse_toml(text).map_err(|message| SweepError::Parse {
             file: file.to_string(),
-            message: e.to_string(),
+            message,
         })?;
         Self::read(&Ctx { file }, &table)
     }

@@ -238,15 +238,9 @@ impl Ctx<'_> {
 /// (the spec's folder). `overrides` replace keys and are checked against the same ranges.
 pub fn parse(text: &str, file: &str, base: &Path, overrides: &Overrides) -> Result<Spec, SpecError> {
     let ctx = Ctx { file, overrides };
-    if let Some(problem) = crate::scene::byte_order_mark_problem(text) {
-        return Err(SpecError::Parse {
-            file: file.to_string(),
-            message: problem.to_string(),
-        });
-    }
-    let top: toml::Table = toml::from_str(text).map_err(|e| SpecError::Parse {
+    let top: toml::Table = crate::scene::parse_toml(text).map_err(|message| SpecError::Parse {
         file: file.to_string(),
-        message: e.to_string(),
+        message,
     })?;
     for k in top.keys() {
         if !TOP_KEYS.contains(&k.as_str()) {

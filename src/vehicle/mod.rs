@@ -131,10 +131,7 @@ pub fn parse_vehicle_file(text: &str, file: &str, frame_s: f64) -> Result<Vehicl
         key: key.to_string(),
         problem,
     };
-    if let Some(problem) = crate::scene::byte_order_mark_problem(text) {
-        return Err(err("(file)", problem.to_string()));
-    }
-    let table: toml::Table = toml::from_str(text).map_err(|e| err("(file)", e.to_string()))?;
+    let table: toml::Table = crate::scene::parse_toml(text).map_err(|message| err("(file)", message))?;
     let mut flat: Vec<(String, &toml::Value)> = Vec::new();
     for (k, v) in &table {
         match (k.as_str(), v.as_table()) {
