@@ -6,6 +6,7 @@
 
 pub mod comparison;
 pub mod episode;
+pub mod error;
 pub mod failure;
 pub mod geometry;
 pub mod metrics;

@@ -155,3 +155,12 @@ pub fn render(
     );
     Ok(())
 }
+
+/// A library error as a [`Failure`]: the one mapping from [`driftsweep::error::ErrorClass`] to an
+/// exit code (bad input 2, runtime 4).
+pub fn classified<E: driftsweep::error::Classify>(e: E) -> Failure {
+    match e.class() {
+        driftsweep::error::ErrorClass::BadInput => Failure::BadInput(e.into()),
+        driftsweep::error::ErrorClass::Runtime => Failure::Runtime(e.into()),
+    }
+}
