@@ -35,6 +35,13 @@ pub enum GridMismatch {
     Duplicate { cell: u64 },
 }
 
+impl crate::error::Classify for GridMismatch {
+    /// Runs of different grids were given to compare: bad input.
+    fn class(&self) -> crate::error::ErrorClass {
+        crate::error::ErrorClass::BadInput
+    }
+}
+
 /// What defines a cell: scene name and the bit patterns of all eight sensor parameters (absent
 /// axes are 0; −0 is 0).
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
@@ -264,8 +271,8 @@ mod tests {
     use super::*;
     use crate::results::table::Value;
 
-    fn resolver(path: &str) -> Result<String, String> {
-        std::fs::read_to_string(format!("{}/sweeps/{path}", env!("CARGO_MANIFEST_DIR"))).map_err(|e| e.to_string())
+    fn resolver(path: &str) -> Result<String, std::io::Error> {
+        std::fs::read_to_string(format!("{}/sweeps/{path}", env!("CARGO_MANIFEST_DIR")))
     }
 
     fn sweep(axes: &str) -> Sweep {

@@ -5,10 +5,12 @@
 //! `sensors` → `profile`, `planner` → `episode` → `metrics`. See ARCHITECTURE.md.
 
 pub mod comparison;
+pub mod drawing;
 pub mod episode;
 pub mod error;
 pub mod failure;
 pub mod geometry;
+pub mod limits;
 pub mod metrics;
 pub mod planner;
 pub mod poly;

@@ -14,11 +14,12 @@
 //! at most one extra episode per (family, replicate, scene-axis values)).
 
 use crate::episode::{self, EpisodeConfig, EpisodeSeed, Outcome};
+use crate::error::{Classify, ErrorClass};
 use crate::failure::FailureRule;
 use crate::results::table::{Kind, Schema, Value};
 use crate::road::Road;
-use crate::scenario::{column_name, scenario_rng, Family, Generated, ScenarioAxis};
-use crate::scene::Scene;
+use crate::scenario::{column_name, scenario_rng, Family, Generated, ScenarioAxis, ScenarioError};
+use crate::scene::{Scene, SceneError};
 use crate::stats::Rate;
 use crate::sweep::{AxisKind, CellParams, Sweep};
 use std::borrow::Cow;
@@ -48,7 +49,11 @@ pub fn overrides(sweep: &Sweep, params: &CellParams) -> Vec<(ScenarioAxis, f64)>
 }
 
 /// The scene of replicate `replicate` in the cell `params`.
-pub fn unit_scene<'a>(sweep: &'a Sweep, params: &CellParams, replicate: u64) -> Result<UnitScene<'a>, String> {
+pub fn unit_scene<'a>(
+    sweep: &'a Sweep,
+    params: &CellParams,
+    replicate: u64,
+) -> Result<UnitScene<'a>, ScenarioRunError> {
     let entry = &sweep.scenes[params.scene];
     let Some(family) = &entry.family else {
         return Ok(UnitScene {
@@ -58,14 +63,15 @@ pub fn unit_scene<'a>(sweep: &'a Sweep, params: &CellParams, replicate: u64) -> 
         });
     };
     let mut rng = scenario_rng(sweep.master_seed, replicate, params.scene);
-    let generated = family
-        .generate(&mut rng, &overrides(sweep, params), sweep.profile.hyper.maxt)
-        .map_err(|e| e.to_string())?;
+    let generated = family.generate(&mut rng, &overrides(sweep, params), sweep.profile.hyper.maxt)?;
     let sw = &sweep.profile.switches;
     let road = generated
         .scene
         .road(sw.projection, sw.waypoint_filter)
-        .map_err(|e| format!("scenario {}: {e}", family.name))?;
+        .map_err(|error| ScenarioRunError::Road {
+            family: family.name.clone(),
+            error,
+        })?;
     Ok(UnitScene {
         scene: Cow::Owned(generated.scene.clone()),
         road: Cow::Owned(road),
@@ -237,6 +243,45 @@ impl ControlTally {
 }
 
 /// One entry of a sweep's `scenes` list: a scene file (`.json`) or a family (`.toml`).
+/// Why the scene of a sweep entry or of a unit cannot be built. Bad input: the scene or
+/// family file (or its ranges) is wrong.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ScenarioRunError {
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    /// The road of a drawn scenario does not build.
+    #[error("scenario {family}: {error}")]
+    Road {
+        family: String,
+        error: crate::road::RoadError,
+    },
+}
+
+impl Classify for ScenarioRunError {
+    fn class(&self) -> ErrorClass {
+        ErrorClass::BadInput
+    }
+}
+
+/// A scene axis of a sweep that no family can take ([`check_axes`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum AxisCheckError {
+    /// The sweep's key `axes.<key>` sets a parameter no family of the sweep has.
+    #[error("key `axes.{key}`: {problem}")]
+    NoFamily { key: String, problem: &'static str },
+    /// A value the family file itself refuses.
+    #[error(transparent)]
+    Family(ScenarioError),
+}
+
+impl Classify for AxisCheckError {
+    fn class(&self) -> ErrorClass {
+        ErrorClass::BadInput
+    }
+}
+
 #[derive(Debug, Clone)]
 pub enum SceneEntry {
     Fixed(Scene),
@@ -245,15 +290,11 @@ pub enum SceneEntry {
 
 /// Reads an entry of `scenes` by its extension: `.toml` is a scenario family, anything else a
 /// scene file. The error is the file's own message (naming it and the key).
-pub fn load_entry(text: &str, path: &str) -> Result<SceneEntry, String> {
+pub fn load_entry(text: &str, path: &str) -> Result<SceneEntry, ScenarioRunError> {
     if path.ends_with(".toml") {
-        Family::from_toml(text, path)
-            .map(SceneEntry::Family)
-            .map_err(|e| e.to_string())
+        Ok(SceneEntry::Family(Family::from_toml(text, path)?))
     } else {
-        Scene::from_json(text, path)
-            .map(SceneEntry::Fixed)
-            .map_err(|e| e.to_string())
+        Ok(SceneEntry::Fixed(Scene::from_json(text, path)?))
     }
 }
 
@@ -267,13 +308,16 @@ impl SceneEntry {
 
     /// The sweep's scene of this entry (for a family: replicate 0's scenario, no scene axes)
     /// and its family.
-    pub fn nominal(self, master_seed: u64, index: usize, horizon_s: f64) -> Result<(Scene, Option<Family>), String> {
+    pub fn nominal(
+        self,
+        master_seed: u64,
+        index: usize,
+        horizon_s: f64,
+    ) -> Result<(Scene, Option<Family>), ScenarioError> {
         match self {
             SceneEntry::Fixed(scene) => Ok((scene, None)),
             SceneEntry::Family(f) => {
-                let g = f
-                    .generate(&mut scenario_rng(master_seed, 0, index), &[], horizon_s)
-                    .map_err(|e| e.to_string())?;
+                let g = f.generate(&mut scenario_rng(master_seed, 0, index), &[], horizon_s)?;
                 Ok((g.scene, Some(f)))
             }
         }
@@ -281,26 +325,24 @@ impl SceneEntry {
 }
 
 /// Checks the scene axes of a sweep against its families: each must set a parameter of at
-/// least one family, and every value must be valid there. Err((axis key, Ok(problem)))
-/// names the sweep's key; Err((key, Err(message))) is the family file's own error.
-pub fn check_axes(families: &[&Family], axes: &[crate::sweep::Axis]) -> Result<(), (String, Result<String, String>)> {
+/// least one family, and every value must be valid there.
+pub fn check_axes(families: &[&Family], axes: &[crate::sweep::Axis]) -> Result<(), AxisCheckError> {
     for a in axes {
         let AxisKind::Scenario(s) = a.kind else { continue };
         let users: Vec<&&Family> = families.iter().filter(|f| f.has_parameter(s)).collect();
         if users.is_empty() {
-            return Err((
-                s.name().to_string(),
-                Ok(if families.is_empty() {
-                    "a scene parameter needs a scenario family (`scenarios/*.toml`) in `scenes`".to_string()
+            return Err(AxisCheckError::NoFamily {
+                key: s.name().to_string(),
+                problem: if families.is_empty() {
+                    "a scene parameter needs a scenario family (`scenarios/*.toml`) in `scenes`"
                 } else {
-                    "no scenario family of this sweep has this parameter".to_string()
-                }),
-            ));
+                    "no scenario family of this sweep has this parameter"
+                },
+            });
         }
         for f in users {
             for &v in &a.values {
-                f.with_override(s, v)
-                    .map_err(|e| (s.name().to_string(), Err(e.to_string())))?;
+                f.with_override(s, v).map_err(AxisCheckError::Family)?;
             }
         }
     }

@@ -10,7 +10,7 @@
 //! night after it, because the baseline stays the last good night.
 
 use crate::comparison::{compare_failures, match_cells, CellChange, GridMismatch};
-use crate::report::{grid_limits, GridLimit};
+use crate::limits::{grid_limits, GridLimit};
 use crate::results::run_dir::TableData;
 use crate::stats::clopper_pearson;
 use crate::sweep::Sweep;
@@ -41,6 +41,13 @@ pub enum TrendError {
     },
     #[error("--cell {cell}: the grid has cells 0 to {last}")]
     Cell { cell: usize, last: usize },
+}
+
+impl crate::error::Classify for TrendError {
+    /// No runs, runs of different grids, or a `--cell` outside the grid: bad input.
+    fn class(&self) -> crate::error::ErrorClass {
+        crate::error::ErrorClass::BadInput
+    }
 }
 
 /// What a run did relative to its baseline.
@@ -170,9 +177,9 @@ pub fn trend(runs: &[TrendRun], alpha: f64, chosen: &[usize]) -> Result<Trend, T
     if let Some(&cell) = chosen.iter().find(|&&c| c > last) {
         return Err(TrendError::Cell { cell, last });
     }
-    let best = crate::report::limits::headline_indices(sweep);
+    let best = crate::limits::headline_indices(sweep);
     let mut followed: Vec<usize> = (0..sweep.scenes.len())
-        .map(|s| crate::report::cell_index(sweep, s, &best))
+        .map(|s| crate::limits::cell_index(sweep, s, &best))
         .collect();
     followed.extend(chosen.iter().copied());
     followed.extend(results.iter().flat_map(|r| r.changed.iter().map(|c| c.old_cell)));
@@ -191,7 +198,7 @@ pub fn trend(runs: &[TrendRun], alpha: f64, chosen: &[usize]) -> Result<Trend, T
                     .iter()
                     .zip(&params.values)
                     .filter(|(a, _)| a.values.len() > 1)
-                    .map(|(a, v)| format!("{}={}", a.kind.name(), crate::report::value_label(a.kind, *v)))
+                    .map(|(a, v)| format!("{}={}", a.kind.name(), crate::limits::value_label(a.kind, *v)))
                     .collect::<Vec<_>>()
                     .join(", "),
                 interval: counts

@@ -43,16 +43,6 @@ pub enum Failure {
     Verdict(u8),
 }
 
-impl Failure {
-    /// The failure as one line of text (for manifests).
-    pub fn message(&self) -> String {
-        match self {
-            Failure::BadInput(e) | Failure::Runtime(e) => format!("{e:#}"),
-            Failure::Verdict(c) => format!("verdict {c}"),
-        }
-    }
-}
-
 pub fn bad<E: Into<anyhow::Error>>(e: E) -> Failure {
     Failure::BadInput(e.into())
 }
@@ -75,18 +65,12 @@ pub fn check_flag(flag: &str, value: f64, lo: f64, hi: f64, unit: &str) -> Resul
 /// The worker pool of `--threads N` (0 = one per core): more than
 /// `driftsweep::sweep::MAX_THREADS` is bad input.
 pub fn pool(threads: usize) -> Result<rayon::ThreadPool, Failure> {
-    if threads > driftsweep::sweep::MAX_THREADS {
-        return Err(bad(anyhow!(
-            "--threads: must be in [0, {}] (0 = one per core), got {threads}",
-            driftsweep::sweep::MAX_THREADS
-        )));
-    }
-    driftsweep::sweep::thread_pool(threads).map_err(|e| runtime(anyhow!(e)))
+    driftsweep::sweep::thread_pool(threads).map_err(classified)
 }
 
 /// Creates the output folder and proves it is writable before any work is done.
 pub fn prepare_out_dir(dir: &Path) -> Result<(), Failure> {
-    driftsweep::results::run_dir::create_writable_dir(dir).map_err(|e| bad(anyhow!(e)))
+    driftsweep::results::run_dir::create_writable_dir(dir).map_err(classified)
 }
 
 /// Writes a file atomically (temporary name, then rename).
@@ -145,7 +129,7 @@ pub fn render(
     mode: driftsweep::episode::PlanningMode,
     name: &str,
 ) -> Result<(), Failure> {
-    let r = driftsweep::render::render_episode(out, ep, road, mode, name).map_err(|e| runtime(anyhow!(e)))?;
+    let r = driftsweep::render::render_episode(out, ep, road, mode, name).map_err(classified)?;
     let files: Vec<String> = r.files.iter().map(|f| f.display().to_string()).collect();
     crate::outln!(
         "Rendered {} frames into {}/frames/{{world,ego}}: {}.",

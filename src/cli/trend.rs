@@ -2,13 +2,10 @@
 //! date order from their manifests (`driftsweep::trend`); exit 1 when the latest run moved a
 //! limit significantly.
 
-use super::sweep::write_json;
-use super::{bad, runtime, write_atomic, Failure};
+use super::{bad, classified, Failure};
 use anyhow::anyhow;
-use driftsweep::report::trend::{draw_charts, trend_html, trend_json};
-use driftsweep::results::run_dir::{read_cells, read_manifest};
-use driftsweep::trend::{date_order, trend, TrendRun};
-use std::path::{Path, PathBuf};
+use driftsweep::report::trend_report;
+use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
 pub struct TrendArgs {
@@ -29,51 +26,12 @@ pub struct TrendArgs {
     cell: Vec<usize>,
 }
 
-/// The start time of a run: `started` of its manifest (or of its first run segment).
-fn started(m: &serde_json::Value) -> Option<String> {
-    m["started"]
-        .as_str()
-        .or_else(|| m["segments"][0]["started"].as_str())
-        .map(str::to_string)
-}
-
-fn read_run(dir: &Path) -> Result<TrendRun, Failure> {
-    let (sweep, cells) = read_cells(dir).map_err(|e| bad(anyhow!(e)))?;
-    let m = read_manifest(dir).map_err(|e| bad(anyhow!(e)))?;
-    let started = started(&m).ok_or_else(|| {
-        bad(anyhow!(
-            "{}: field `started` missing (not a finished results folder?)",
-            dir.join("manifest.json").display()
-        ))
-    })?;
-    Ok(TrendRun {
-        label: dir.display().to_string(),
-        started,
-        commit: m["git_commit"].as_str().unwrap_or("unknown").to_string(),
-        sweep,
-        cells,
-    })
-}
-
 pub fn run_trend(args: TrendArgs) -> Result<(), Failure> {
     if !(args.alpha > 0.0 && args.alpha < 1.0) {
         return Err(bad(anyhow!("--alpha: must be in (0, 1), got {}", args.alpha)));
     }
-    let mut runs = args.dirs.iter().map(|d| read_run(d)).collect::<Result<Vec<_>, _>>()?;
-    date_order(&mut runs);
-    let t = trend(&runs, args.alpha, &args.cell).map_err(|e| bad(anyhow!(e)))?;
-    super::prepare_out_dir(&args.out)?;
-    let charts = draw_charts(&args.out, &t).map_err(|e| runtime(anyhow!(e)))?;
-    let with_bytes = charts
-        .into_iter()
-        .map(|(c, svg)| {
-            std::fs::read(&svg)
-                .map(|b| (c, b))
-                .map_err(|e| runtime(anyhow!("reading {}: {e}", svg.display())))
-        })
-        .collect::<Result<Vec<_>, _>>()?;
-    write_json(&args.out.join("trend.json"), &trend_json(&t))?;
-    write_atomic(&args.out.join("trend.html"), trend_html(&t, &with_bytes).as_bytes()).map_err(Failure::Runtime)?;
+    let report = trend_report(&args.dirs, &args.out, args.alpha, &args.cell).map_err(classified)?;
+    let t = &report.trend;
     for (k, r) in t.runs.iter().enumerate() {
         let status = match (r.baseline, r.flagged) {
             (None, _) => "first run".to_string(),
@@ -94,7 +52,7 @@ pub fn run_trend(args: TrendArgs) -> Result<(), Failure> {
     crate::outln!(
         "wrote {}/trend.html, trend.json and {} charts (PNG and SVG)",
         args.out.display(),
-        with_bytes.len()
+        report.charts
     );
     if t.latest_flagged() {
         crate::outln!("the latest run moved a stability limit significantly");

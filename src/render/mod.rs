@@ -2,10 +2,10 @@
 //! scene frame and in the ego frame (PNG frames and animated GIFs), the sensor readings against
 //! the truth, and box plots of the measurement errors and of ε.
 
+use crate::drawing::{err, register_font, tick_decimals, tick_label, DrawError, FONT, TICKS};
 use crate::episode::{Episode, FrameRecord, PlanningMode};
 use crate::geometry::{BoxSize, OrientedBox, Pose2};
 use crate::planner::Path as PlanPath;
-use crate::report::register_font;
 use crate::road::{Road, Spline2d, WaypointFilter};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -14,7 +14,6 @@ use std::path::{Path, PathBuf};
 mod overview;
 pub use overview::episode_overview;
 
-const FONT: &str = "sans-serif";
 /// matplotlib's default colour cycle, as the published plots use for the per-lane bests.
 const LANE_COLOURS: [RGBColor; 4] = [
     RGBColor(31, 119, 180),
@@ -27,50 +26,6 @@ const PREDICTION_INDICES: [usize; 5] = [1, 11, 21, 31, 41];
 /// that a metre is as long across as up).
 const VIEW_SIZE: (u32, u32) = (900, 480);
 const VIEW_ASPECT: f64 = 0.47;
-
-fn err<E: std::fmt::Debug>(e: E) -> String {
-    format!("drawing: {e:?}")
-}
-
-/// Tick labels per axis (plotters' default mesh count, set explicitly so that the ticks below
-/// are the ones drawn).
-pub const TICKS: usize = 10;
-
-/// The fewest decimals that print every tick of `lo..hi` (plotters' key points for `labels`
-/// ticks) as a distinct label within a tenth of the tick step of its value — so neighbouring
-/// ticks never print the same text (errors_box.png printed -0.1 for -0.12 and -0.08).
-pub fn tick_decimals(lo: f64, hi: f64, labels: usize) -> usize {
-    use plotters::coord::ranged1d::Ranged;
-    use plotters::coord::types::RangedCoordf64;
-    if !(lo.is_finite() && hi.is_finite() && hi > lo) {
-        return 2;
-    }
-    let points = RangedCoordf64::from(lo..hi).key_points(labels);
-    let step = points
-        .windows(2)
-        .map(|w| (w[1] - w[0]).abs())
-        .fold(f64::INFINITY, f64::min);
-    let step = if step.is_finite() { step } else { hi - lo };
-    (0..10)
-        .find(|&d| {
-            let labels: Vec<String> = points.iter().map(|&v| tick_label(v, d)).collect();
-            labels.windows(2).all(|w| w[0] != w[1])
-                && points
-                    .iter()
-                    .zip(&labels)
-                    .all(|(v, l)| l.parse::<f64>().is_ok_and(|x| (x - v).abs() <= 0.1 * step))
-        })
-        .unwrap_or(9)
-}
-
-fn tick_label(v: f64, decimals: usize) -> String {
-    let s = format!("{v:.decimals$}");
-    if s.trim_start_matches('-').chars().all(|c| c == '0' || c == '.') {
-        format!("{:.decimals$}", 0.0)
-    } else {
-        s
-    }
-}
 
 /// A view window of `x_span` [m] from `x_from` ahead of `centre`, its height fitted to the road
 /// (every point of `road` inside the window, 2 m margin) but never below `aspect` × the width so
@@ -169,7 +124,7 @@ fn clip(points: Vec<(f64, f64)>, x: (f64, f64), y: (f64, f64)) -> Vec<Vec<(f64, 
     runs
 }
 
-fn draw_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, v: &View<'_>) -> Result<(), String> {
+fn draw_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, v: &View<'_>) -> Result<(), DrawError> {
     area.fill(&WHITE).map_err(err)?;
     let mut chart = ChartBuilder::on(area)
         .caption(&v.title, (FONT, 15))
@@ -181,7 +136,7 @@ fn draw_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, v: &View<'_>) ->
     draw_mesh(&mut chart, v.x_range, v.y_range, (v.x_desc, v.y_desc), true)?;
     let (xr, yr) = (v.x_range, v.y_range);
     let plot = chart.plotting_area();
-    let line = |points: Vec<(f64, f64)>, style: ShapeStyle| -> Result<(), String> {
+    let line = |points: Vec<(f64, f64)>, style: ShapeStyle| -> Result<(), DrawError> {
         for run in clip(points, xr, yr) {
             plot.draw(&PathElement::new(run, style)).map_err(err)?;
         }
@@ -268,7 +223,7 @@ fn draw_mesh<'a, DB: DrawingBackend + 'a>(
     y_range: (f64, f64),
     (x_desc, y_desc): (&str, &str),
     light_lines: bool,
-) -> Result<(), String> {
+) -> Result<(), DrawError> {
     let (dx, dy) = (
         tick_decimals(x_range.0, x_range.1, TICKS),
         tick_decimals(y_range.0, y_range.1, TICKS),
@@ -292,10 +247,13 @@ fn draw_mesh<'a, DB: DrawingBackend + 'a>(
 }
 
 /// Draws one view as its own PNG and as the next frame of its GIF.
-fn draw_frame<DB: DrawingBackend>(view: &View<'_>, png: &Path, gif: &DrawingArea<DB, Shift>) -> Result<(), String> {
+fn draw_frame<DB: DrawingBackend>(view: &View<'_>, png: &Path, gif: &DrawingArea<DB, Shift>) -> Result<(), DrawError> {
     {
         let area = BitMapBackend::new(png, VIEW_SIZE).into_drawing_area();
-        draw_view(&area, view).map_err(|e| format!("{}: {e}", png.display()))?;
+        draw_view(&area, view).map_err(|e| DrawError::In {
+            path: png.display().to_string(),
+            error: Box::new(e),
+        })?;
         area.present().map_err(err)?;
     }
     draw_view(gif, view)?;
@@ -311,7 +269,7 @@ fn legend<'a, DB: DrawingBackend + 'a>(
     >,
     ego_view: bool,
     lanes: usize,
-) -> Result<(), String> {
+) -> Result<(), DrawError> {
     let mut entries: Vec<(String, ShapeStyle)> = vec![
         ("ego (true box)".into(), GREEN.stroke_width(2)),
         ("obstacles".into(), BLUE.stroke_width(2)),
@@ -344,7 +302,7 @@ fn draw_legend<'a, DB: DrawingBackend + 'a, S: Into<String>>(
     entries: impl IntoIterator<Item = (S, ShapeStyle)>,
     position: SeriesLabelPosition,
     font_size: u32,
-) -> Result<(), String> {
+) -> Result<(), DrawError> {
     for (label, style) in entries {
         chart
             .draw_series(std::iter::empty::<PathElement<(f64, f64)>>())
@@ -377,13 +335,13 @@ pub fn render_episode(
     road: &Road,
     mode: PlanningMode,
     name: &str,
-) -> Result<Rendered, String> {
+) -> Result<Rendered, DrawError> {
     register_font()?;
     let mut out = Rendered::default();
     let world_dir = dir.join("frames/world");
     let ego_dir = dir.join("frames/ego");
     for d in [&world_dir, &ego_dir] {
-        std::fs::create_dir_all(d).map_err(|e| format!("creating {}: {e}", d.display()))?;
+        crate::drawing::io(std::fs::create_dir_all(d), || format!("creating {}", d.display()))?;
     }
     let lines = boundary_lines(road);
     let world_gif = dir.join("world.gif");
@@ -478,7 +436,7 @@ fn series_chart<DB: DrawingBackend>(
     y_label: &str,
     t_max: f64,
     series: &[Series<'_>],
-) -> Result<(), String> {
+) -> Result<(), DrawError> {
     let values = series.iter().flat_map(|s| s.1.iter().map(|p| p.1));
     let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
     let (lo, hi) = if lo.is_finite() && hi > lo {
@@ -527,7 +485,7 @@ fn series_chart<DB: DrawingBackend>(
 }
 
 /// The paper's sensor-reading figure: measured vs true speed and yaw rate, and their errors.
-fn sensor_plot(dir: &Path, ep: &Episode, name: &str) -> Result<PathBuf, String> {
+fn sensor_plot(dir: &Path, ep: &Episode, name: &str) -> Result<PathBuf, DrawError> {
     let path = dir.join("sensors.png");
     let area = BitMapBackend::new(&path, (1100, 760)).into_drawing_area();
     area.fill(&WHITE).map_err(err)?;
@@ -588,7 +546,7 @@ fn sensor_plot(dir: &Path, ep: &Episode, name: &str) -> Result<PathBuf, String> 
 }
 
 /// The paper's error box plots: measurement errors and the pose-change errors ε (Δx, Δy, Δθ).
-fn error_boxes(dir: &Path, ep: &Episode, name: &str) -> Result<PathBuf, String> {
+fn error_boxes(dir: &Path, ep: &Episode, name: &str) -> Result<PathBuf, DrawError> {
     let path = dir.join("errors_box.png");
     let area = BitMapBackend::new(&path, (1250, 460)).into_drawing_area();
     area.fill(&WHITE).map_err(err)?;

@@ -1,9 +1,9 @@
 //! One picture of a whole episode (the worst cells of `report.html`).
 
 use super::{boundary_lines, clip, draw_legend, draw_mesh, err, polygon, FONT};
+use crate::drawing::{register_font, DrawError};
 use crate::episode::{Episode, PlanningMode};
 use crate::geometry::{BoxSize, OrientedBox};
-use crate::report::register_font;
 use crate::road::Road;
 use plotters::prelude::*;
 use std::path::Path;
@@ -12,10 +12,18 @@ use std::path::Path;
 /// the road, the true ego path with its box every second, the obstacles at the last frame with
 /// their paths, and where the episode ended. The window is fitted to the path and the road
 /// beside it, at equal scale across and up.
-pub fn episode_overview(png: &Path, ep: &Episode, road: &Road, _mode: PlanningMode, title: &str) -> Result<(), String> {
+pub fn episode_overview(
+    png: &Path,
+    ep: &Episode,
+    road: &Road,
+    _mode: PlanningMode,
+    title: &str,
+) -> Result<(), DrawError> {
     register_font()?;
     if let Some(parent) = png.parent() {
-        std::fs::create_dir_all(parent).map_err(|e| format!("creating {}: {e}", parent.display()))?;
+        crate::drawing::io(std::fs::create_dir_all(parent), || {
+            format!("creating {}", parent.display())
+        })?;
     }
     let path: Vec<(f64, f64)> = ep.records.iter().map(|r| (r.truth.pose.x, r.truth.pose.y)).collect();
     let (mut x0, mut x1, mut y0, mut y1) = path.iter().fold(
@@ -23,7 +31,7 @@ pub fn episode_overview(png: &Path, ep: &Episode, road: &Road, _mode: PlanningMo
         |(a, b, c, d), &(x, y)| (a.min(x), b.max(x), c.min(y), d.max(y)),
     );
     if !x0.is_finite() {
-        return Err("the episode has no frames to draw".into());
+        return Err(DrawError::NoFrames);
     }
     let lines = boundary_lines(road);
     for &(x, y) in lines.iter().flatten() {
@@ -68,7 +76,7 @@ pub fn episode_overview(png: &Path, ep: &Episode, road: &Road, _mode: PlanningMo
     };
     {
         let plot = chart.plotting_area();
-        let line = |points: Vec<(f64, f64)>, style: ShapeStyle| -> Result<(), String> {
+        let line = |points: Vec<(f64, f64)>, style: ShapeStyle| -> Result<(), DrawError> {
             for run in clip(points, xr, yr) {
                 plot.draw(&PathElement::new(run, style)).map_err(err)?;
             }

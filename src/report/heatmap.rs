@@ -4,7 +4,8 @@
 //! p_max boundary of the failure rate, and the rate and n of every cell. `heatmaps/figures.json`
 //! lists each figure with the cells each panel shows, so a test (or a reader) can count them.
 
-use super::{axis_title, cell_index, value_label, Metric, FONT, METRICS};
+use super::{axis_title, cell_index, value_label, Metric, ReportError, FONT, METRICS};
+use crate::drawing::{err, DrawError};
 use crate::results::run_dir::TableData;
 use crate::sweep::Sweep;
 use plotters::coord::Shift;
@@ -198,10 +199,6 @@ fn text_colour(v: f64, max: f64) -> RGBColor {
     }
 }
 
-fn err<E: std::fmt::Debug>(e: E) -> String {
-    format!("drawing: {e:?}")
-}
-
 /// The top of a metric's colour scale, shared by every panel and figure: 1 for rates, else the
 /// largest finite value of the column.
 pub fn scale_max(metric: &Metric, cells: &TableData) -> f64 {
@@ -227,7 +224,7 @@ fn draw_panel<DB: DrawingBackend>(
     panel: &Panel,
     cells: &TableData,
     style: &PanelStyle,
-) -> Result<Vec<usize>, String> {
+) -> Result<Vec<usize>, DrawError> {
     let (ax, ay) = (&sweep.axes[fig.x], &sweep.axes[fig.y]);
     let (xo, yo) = (numeric_order(&ax.values), numeric_order(&ay.values));
     let (nx, ny) = (xo.len(), yo.len());
@@ -346,7 +343,7 @@ fn draw_colour_bar<DB: DrawingBackend>(
     metric: &Metric,
     max: f64,
     p_max: f64,
-) -> Result<(), String> {
+) -> Result<(), DrawError> {
     let mut cb = ChartBuilder::on(bar)
         .margin_top(60)
         .margin_bottom(60)
@@ -403,7 +400,7 @@ pub fn draw_figure<DB: DrawingBackend>(
     fig: &Figure,
     cells: &TableData,
     max: f64,
-) -> Result<Vec<Vec<usize>>, String> {
+) -> Result<Vec<Vec<usize>>, DrawError> {
     root.fill(&WHITE).map_err(err)?;
     let title = format!(
         "{}{}: {} — red: failure rate = {} (the stability limit)",
@@ -460,10 +457,10 @@ pub fn draw_figure<DB: DrawingBackend>(
 
 /// Draws every heatmap figure into `dir/heatmaps/` as PNG and SVG and writes
 /// `heatmaps/figures.json`. Returns the figures with the cells each panel shows.
-pub fn heatmaps(dir: &Path, sweep: &Sweep, cells: &TableData) -> Result<Vec<Figure>, String> {
-    super::register_font()?;
+pub fn heatmaps(dir: &Path, sweep: &Sweep, cells: &TableData) -> Result<Vec<Figure>, ReportError> {
+    crate::drawing::register_font()?;
     let out = dir.join("heatmaps");
-    std::fs::create_dir_all(&out).map_err(|e| format!("creating {}: {e}", out.display()))?;
+    crate::drawing::io(std::fs::create_dir_all(&out), || format!("creating {}", out.display()))?;
     let mut drawn = Vec::new();
     for metric in METRICS {
         let max = scale_max(&metric, cells);
@@ -486,7 +483,7 @@ pub fn heatmaps(dir: &Path, sweep: &Sweep, cells: &TableData) -> Result<Vec<Figu
         }
     }
     let index = figures_json(sweep, &drawn);
-    let text = serde_json::to_string_pretty(&index).map_err(|e| e.to_string())? + "\n";
+    let text = serde_json::to_string_pretty(&index).map_err(|e| ReportError::Encode(e.to_string()))? + "\n";
     crate::results::run_dir::write_atomic(&out.join("figures.json"), text.as_bytes())?;
     Ok(drawn)
 }
@@ -517,8 +514,8 @@ pub fn figures_json(sweep: &Sweep, figures: &[Figure]) -> serde_json::Value {
 mod tests {
     use super::*;
 
-    fn resolver(path: &str) -> Result<String, String> {
-        std::fs::read_to_string(format!("{}/sweeps/{path}", env!("CARGO_MANIFEST_DIR"))).map_err(|e| e.to_string())
+    fn resolver(path: &str) -> Result<String, std::io::Error> {
+        std::fs::read_to_string(format!("{}/sweeps/{path}", env!("CARGO_MANIFEST_DIR")))
     }
 
     #[test]

@@ -4,9 +4,9 @@
 //! Images are inline (base64 `data:` URLs); no network, no script, only a small inline style
 //! sheet, so that the file opens from a CI artifact store.
 
-use super::limits::fmt_slice;
 use super::{fmt_limit, value_label, Figure, GridLimit, METRICS};
 use crate::comparison::failure_counts;
+use crate::limits::fmt_slice;
 use crate::results::run_dir::TableData;
 use crate::sweep::Sweep;
 

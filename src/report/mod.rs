@@ -4,33 +4,19 @@
 //! needed), stability limits along each axis per slice (`limits`), `report.md` and the
 //! self-contained `report.html` (`html`).
 
+mod files;
 pub mod heatmap;
 pub mod html;
-pub mod limits;
 pub mod trend;
 
+pub use crate::limits::{cell_index, fmt_limit, grid_limits, limits_json, value_label, GridLimit};
+pub use files::{compare_runs, read_trend_run, trend_report, write_report, Comparison, ReportError, TrendReport};
 pub use heatmap::{heatmaps, Figure};
-pub use limits::{fmt_limit, grid_limits, limits_json, GridLimit};
 
 use crate::results::run_dir::TableData;
 use crate::sweep::{AxisKind, Sweep};
-use plotters::prelude::*;
-use std::sync::OnceLock;
 
-pub(crate) const FONT: &str = "sans-serif";
-static FONT_BYTES: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
-
-/// Registers the bundled font once (plotters draws all text with it).
-pub fn register_font() -> Result<(), String> {
-    static DONE: OnceLock<Result<(), String>> = OnceLock::new();
-    DONE.get_or_init(|| {
-        plotters::style::register_font(FONT, FontStyle::Normal, FONT_BYTES)
-            .map_err(|_| "the bundled font is invalid".to_string())?;
-        plotters::style::register_font(FONT, FontStyle::Bold, FONT_BYTES)
-            .map_err(|_| "the bundled font is invalid".to_string())
-    })
-    .clone()
-}
+pub(crate) use crate::drawing::FONT;
 
 /// A quantity drawn as a heatmap.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -130,30 +116,6 @@ pub fn axis_symbol(kind: AxisKind) -> &'static str {
         AxisKind::Scenario(a) => a.name(),
         AxisKind::Sensor(_) => kind.name(),
     }
-}
-
-/// Tick label of an axis value.
-pub fn value_label(kind: AxisKind, v: f64) -> String {
-    let short = |x: f64| {
-        let s = format!("{x:.4}");
-        let s = s.trim_end_matches('0').trim_end_matches('.').to_string();
-        if s == "-0" {
-            "0".to_string()
-        } else {
-            s
-        }
-    };
-    if kind.is_yaw_rate() {
-        format!("{} ({:.2})", short(v), v.to_degrees())
-    } else {
-        short(v)
-    }
-}
-
-/// The row of scene `scene` with axis value indices `idx` in `cells.csv` (one row per cell, in
-/// cell order; the numbering is [`Sweep::cell_number`]'s).
-pub fn cell_index(sweep: &Sweep, scene: usize, idx: &[usize]) -> usize {
-    sweep.cell_number(scene, idx) as usize
 }
 
 /// Axis pairs drawn as heatmaps: every pair of axes with at least two values each.

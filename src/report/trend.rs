@@ -5,15 +5,12 @@
 
 use super::html::{escape, img_data, STYLE};
 use super::{fmt_limit, FONT};
+use crate::drawing::{err, DrawError};
 use crate::trend::Trend;
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
-
-fn err<E: std::fmt::Debug>(e: E) -> String {
-    format!("drawing: {e:?}")
-}
 
 /// The x label of run `k`: short commit and start date.
 pub fn run_label(trend: &Trend, k: usize) -> String {
@@ -83,7 +80,7 @@ fn draw_chart<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     trend: &Trend,
     chart: &TrendChart,
-) -> Result<(), String> {
+) -> Result<(), DrawError> {
     root.fill(&WHITE).map_err(err)?;
     let n = trend.runs.len();
     let x_range = -0.5..(n as f64 - 0.5);
@@ -117,11 +114,11 @@ fn draw_chart<DB: DrawingBackend>(
         .y_label_area_size(70)
         .build_cartesian_2d(x_range, 0.0..y_max.max(1e-9))
         .map_err(err)?;
-    let decimals = crate::render::tick_decimals(0.0, y_max.max(1e-9), crate::render::TICKS);
+    let decimals = crate::drawing::tick_decimals(0.0, y_max.max(1e-9), crate::drawing::TICKS);
     let fmt = x_axis_labels(trend);
     c.configure_mesh()
         .light_line_style(WHITE)
-        .y_labels(crate::render::TICKS)
+        .y_labels(crate::drawing::TICKS)
         .x_labels(n.clamp(2, 12))
         .x_label_formatter(&fmt)
         .y_label_formatter(&|v| format!("{v:.decimals$}"))
@@ -153,7 +150,7 @@ fn draw_limit<'a, DB: DrawingBackend + 'a>(
     c: &mut Chart<'a, DB>,
     series: &[crate::report::GridLimit],
     flagged: &[bool],
-) -> Result<(), String> {
+) -> Result<(), DrawError> {
     let top = series[0].grid_max_abs;
     let band: Vec<(f64, f64, f64)> = series
         .iter()
@@ -194,7 +191,7 @@ fn draw_cells<'a, DB: DrawingBackend + 'a>(
     c: &mut Chart<'a, DB>,
     trend: &Trend,
     flagged: &[bool],
-) -> Result<(), String> {
+) -> Result<(), DrawError> {
     for (j, cell) in trend.cells.iter().enumerate() {
         // matplotlib's cycle without its red, which marks flagged runs.
         const CYCLE: [RGBColor; 8] = [
@@ -234,9 +231,9 @@ fn draw_cells<'a, DB: DrawingBackend + 'a>(
 }
 
 /// Draws every chart into `dir` (PNG and SVG); returns the charts and their SVG paths.
-pub fn draw_charts(dir: &Path, trend: &Trend) -> Result<Vec<(TrendChart, PathBuf)>, String> {
-    super::register_font()?;
-    std::fs::create_dir_all(dir).map_err(|e| format!("creating {}: {e}", dir.display()))?;
+pub fn draw_charts(dir: &Path, trend: &Trend) -> Result<Vec<(TrendChart, PathBuf)>, DrawError> {
+    crate::drawing::register_font()?;
+    crate::drawing::io(std::fs::create_dir_all(dir), || format!("creating {}", dir.display()))?;
     let size = ((260 + 130 * trend.runs.len() as u32).clamp(900, 1800), 520);
     let mut out = Vec::new();
     for chart in charts(trend) {

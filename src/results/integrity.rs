@@ -20,16 +20,13 @@ pub enum IntegrityError {
     /// An output path exists with the wrong kind (a folder where a file goes, or the reverse).
     #[error("{path}: {problem}; remove it or choose another --out")]
     BadOutputPath { path: String, problem: String },
-    #[error("{what}: {source}")]
-    Io {
-        what: String,
-        #[source]
-        source: std::io::Error,
-    },
+    /// The I/O error is part of the message (not a `source`, so `{:#}` prints it once).
+    #[error("{what}: {error}")]
+    Io { what: String, error: std::io::Error },
 }
 
 fn io<T>(r: std::io::Result<T>, what: impl FnOnce() -> String) -> Result<T, IntegrityError> {
-    r.map_err(|source| IntegrityError::Io { what: what(), source })
+    r.map_err(|error| IntegrityError::Io { what: what(), error })
 }
 
 /// The checksum line of a chunk: a 128-bit content hash of its episode rows and its aux lines.
@@ -112,10 +109,10 @@ impl RunLock {
                     holder,
                 });
             }
-            Err(fs::TryLockError::Error(source)) => {
+            Err(fs::TryLockError::Error(error)) => {
                 return Err(IntegrityError::Io {
                     what: format!("locking {}", path.display()),
-                    source,
+                    error,
                 })
             }
         }

@@ -9,9 +9,11 @@ use crate::scene::Scene;
 use crate::sensors::SensorModel;
 use serde_json::{json, Value};
 
+mod error;
 pub mod integrity;
 pub mod run_dir;
 pub mod table;
+pub use error::ResultsError;
 use std::fmt::Write;
 
 /// The columns of `trace.csv`, in order.

@@ -1,6 +1,8 @@
 //! A small typed table, written as CSV (exact shortest round-trip floats, so that outputs are
 //! byte-identical across runs) and as Parquet through polars (the only user of polars).
 
+use crate::results::error::io;
+use crate::results::ResultsError;
 use polars::prelude::{
     BooleanChunkedBuilder, ChunkedBuilder, Column, DataFrame, Float64Type, IntoSeries, NamedFrom, ParquetWriter,
     PolarsError, PrimitiveChunkedBuilder, Series, StatisticsOptions, StringChunkedBuilder, UInt64Type,
@@ -85,10 +87,14 @@ impl Schema {
     }
 
     /// Parses one CSV line written by [`row_csv`] back into values.
-    pub fn parse(&self, line: &str) -> Result<Vec<Value>, String> {
+    pub fn parse(&self, line: &str) -> Result<Vec<Value>, ResultsError> {
         let fields: Vec<&str> = line.split(',').collect();
         if fields.len() != self.columns.len() {
-            return Err(format!("expected {} fields, got {}", self.columns.len(), fields.len()));
+            return Err(ResultsError::Malformed(format!(
+                "expected {} fields, got {}",
+                self.columns.len(),
+                fields.len()
+            )));
         }
         fields
             .iter()
@@ -97,7 +103,7 @@ impl Schema {
                 if f.is_empty() && *kind != Kind::Str {
                     return Ok(Value::Null);
                 }
-                let bad = |e: String| format!("column {name}: `{f}`: {e}");
+                let bad = |e: String| ResultsError::Malformed(format!("column {name}: `{f}`: {e}"));
                 Ok(match kind {
                     Kind::U64 => Value::U64(f.parse().map_err(|e: std::num::ParseIntError| bad(e.to_string()))?),
                     Kind::F64 => Value::F64(f.parse().map_err(|e: std::num::ParseFloatError| bad(e.to_string()))?),
@@ -161,12 +167,12 @@ pub fn data_frame(schema: &Schema, rows: &[Vec<Value>]) -> Result<DataFrame, Pol
 }
 
 /// Writes the rows as one Parquet file.
-pub fn write_parquet(path: &std::path::Path, schema: &Schema, rows: &[Vec<Value>]) -> Result<(), String> {
-    let mut df = data_frame(schema, rows).map_err(|e| e.to_string())?;
-    let file = std::fs::File::create(path).map_err(|e| format!("creating {}: {e}", path.display()))?;
+pub fn write_parquet(path: &std::path::Path, schema: &Schema, rows: &[Vec<Value>]) -> Result<(), ResultsError> {
+    let mut df = data_frame(schema, rows).map_err(encode)?;
+    let file = io(std::fs::File::create(path), || format!("creating {}", path.display()))?;
     ParquetWriter::new(file)
         .finish(&mut df)
-        .map_err(|e| format!("writing {}: {e}", path.display()))?;
+        .map_err(|e| ResultsError::Encode(format!("writing {}: {e}", path.display())))?;
     Ok(())
 }
 
@@ -205,9 +211,9 @@ fn column_builders(schema: &Schema) -> Vec<ColumnBuilder> {
 }
 
 impl BatchedParquet {
-    pub fn create(path: &std::path::Path, schema: &Schema) -> Result<Self, String> {
-        let empty = data_frame(schema, &[]).map_err(|e| e.to_string())?;
-        let file = std::fs::File::create(path).map_err(|e| format!("creating {}: {e}", path.display()))?;
+    pub fn create(path: &std::path::Path, schema: &Schema) -> Result<Self, ResultsError> {
+        let empty = data_frame(schema, &[]).map_err(encode)?;
+        let file = io(std::fs::File::create(path), || format!("creating {}", path.display()))?;
         // No column statistics, one encoder thread: less state held until the footer.
         let writer = ParquetWriter::new(file)
             .with_statistics(StatisticsOptions {
@@ -218,7 +224,7 @@ impl BatchedParquet {
             })
             .set_parallel(false)
             .batched(empty.schema())
-            .map_err(|e| format!("writing {}: {e}", path.display()))?;
+            .map_err(|e| ResultsError::Encode(format!("writing {}: {e}", path.display())))?;
         Ok(BatchedParquet {
             writer: Some(writer),
             path: path.to_path_buf(),
@@ -251,7 +257,7 @@ impl BatchedParquet {
     }
 
     /// Writes the buffered rows as one row group.
-    pub fn flush(&mut self, schema: &Schema) -> Result<(), String> {
+    pub fn flush(&mut self, schema: &Schema) -> Result<(), ResultsError> {
         if self.rows == 0 {
             return Ok(());
         }
@@ -266,31 +272,41 @@ impl BatchedParquet {
                 ColumnBuilder::Str(b) => b.finish().into_series().into(),
             })
             .collect();
-        let df = DataFrame::new(cols).map_err(|e| e.to_string())?;
-        let w = self.writer.as_mut().ok_or("writer already finished")?;
+        let df = DataFrame::new(cols).map_err(encode)?;
+        let w = self
+            .writer
+            .as_mut()
+            .ok_or_else(|| ResultsError::Encode("writer already finished".to_string()))?;
         w.write_batch(&df)
-            .map_err(|e| format!("writing {}: {e}", self.path.display()))
+            .map_err(|e| ResultsError::Encode(format!("writing {}: {e}", self.path.display())))
     }
 
-    pub fn finish(mut self, schema: &Schema) -> Result<(), String> {
+    pub fn finish(mut self, schema: &Schema) -> Result<(), ResultsError> {
         self.flush(schema)?;
         if let Some(w) = self.writer.take() {
             w.finish()
-                .map_err(|e| format!("finishing {}: {e}", self.path.display()))?;
+                .map_err(|e| ResultsError::Encode(format!("finishing {}: {e}", self.path.display())))?;
         }
         Ok(())
     }
 }
 
 /// Writes a whole CSV file (header + rows).
-pub fn write_csv(path: &std::path::Path, schema: &Schema, rows: &[Vec<Value>]) -> Result<(), String> {
-    let mut out =
-        std::io::BufWriter::new(std::fs::File::create(path).map_err(|e| format!("creating {}: {e}", path.display()))?);
-    writeln!(out, "{}", schema.header()).map_err(|e| e.to_string())?;
+pub fn write_csv(path: &std::path::Path, schema: &Schema, rows: &[Vec<Value>]) -> Result<(), ResultsError> {
+    let what = || format!("writing {}", path.display());
+    let mut out = std::io::BufWriter::new(io(std::fs::File::create(path), || {
+        format!("creating {}", path.display())
+    })?);
+    io(writeln!(out, "{}", schema.header()), what)?;
     for r in rows {
-        writeln!(out, "{}", row_csv(r)).map_err(|e| e.to_string())?;
+        io(writeln!(out, "{}", row_csv(r)), what)?;
     }
-    out.flush().map_err(|e| format!("writing {}: {e}", path.display()))
+    io(out.flush(), what)
+}
+
+/// A polars error as [`ResultsError::Encode`].
+fn encode(e: PolarsError) -> ResultsError {
+    ResultsError::Encode(e.to_string())
 }
 
 #[cfg(test)]

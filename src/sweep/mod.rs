@@ -21,6 +21,7 @@ pub use runner::*;
 pub use spec::{AxisRange, AxisSpec, AxisValues, StatisticsSpec, SweepSpec};
 
 use crate::episode::{self, EpisodeConfig, PlanningMode};
+use crate::error::{Classify, ErrorClass};
 use crate::failure::FailureRule;
 use crate::metrics::LyapunovSettings;
 use crate::profile::Profile;
@@ -97,15 +98,54 @@ pub enum SweepError {
     Referenced { file: String, source_error: String },
 }
 
-/// Files a sweep refers to, resolved by the caller (relative to the sweep file).
-pub trait Resolver {
-    /// The text of the file `path` as written in the sweep file, or an error message.
-    fn read(&self, path: &str) -> Result<String, String>;
+impl Classify for SweepError {
+    /// Every sweep error is in a file the user gave (the sweep file or a file it refers to).
+    fn class(&self) -> ErrorClass {
+        ErrorClass::BadInput
+    }
 }
 
-impl<F: Fn(&str) -> Result<String, String>> Resolver for F {
-    fn read(&self, path: &str) -> Result<String, String> {
-        self(path)
+/// A file a sweep refers to that the resolver could not provide; the message names the path
+/// and why (it becomes part of a [`SweepError`], so bad input).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{message}")]
+pub struct ResolveError {
+    pub message: String,
+}
+
+impl ResolveError {
+    pub fn new(message: impl Into<String>) -> Self {
+        ResolveError {
+            message: message.into(),
+        }
+    }
+}
+
+impl From<String> for ResolveError {
+    fn from(message: String) -> Self {
+        ResolveError { message }
+    }
+}
+
+impl From<std::io::Error> for ResolveError {
+    fn from(e: std::io::Error) -> Self {
+        ResolveError::new(e.to_string())
+    }
+}
+
+/// Files a sweep refers to, resolved by the caller (relative to the sweep file).
+pub trait Resolver {
+    /// The text of the file `path` as written in the sweep file.
+    fn read(&self, path: &str) -> Result<String, ResolveError>;
+}
+
+impl<F, E> Resolver for F
+where
+    F: Fn(&str) -> Result<String, E>,
+    E: Into<ResolveError>,
+{
+    fn read(&self, path: &str) -> Result<String, ResolveError> {
+        self(path).map_err(Into::into)
     }
 }
 
@@ -183,12 +223,12 @@ impl Sweep {
             .map(|a| Axis::from_spec(&ctx, &a.key, &a.values))
             .collect::<Result<Vec<_>, _>>()?;
         let families: Vec<&Family> = scenes.iter().filter_map(|(_, e)| e.family()).collect();
-        scenario_runs::check_axes(&families, &axes).map_err(|(key, problem)| match problem {
-            Ok(p) => ctx.key(&format!("axes.{key}"), p),
-            Err(e) => ctx.referenced(e),
+        scenario_runs::check_axes(&families, &axes).map_err(|e| match e {
+            scenario_runs::AxisCheckError::NoFamily { key, problem } => ctx.key(&format!("axes.{key}"), problem),
+            scenario_runs::AxisCheckError::Family(e) => ctx.referenced(e.to_string()),
         })?;
         let stats = check_statistics(&ctx, spec.statistics.as_ref(), profile.hyper.dt)?;
-        let read = |path: &str| resolver.read(path);
+        let read = |path: &str| resolver.read(path).map_err(|e| e.message);
         let (truth, texts) = crate::vehicle::TruthSettings::from_keys(
             spec.truth.as_deref(),
             spec.vehicle.as_deref(),
@@ -254,8 +294,10 @@ fn read_scenes(
     }
     let mut scenes = Vec::new();
     for (i, path) in paths.iter().enumerate() {
-        let scene_text = resolver.read(path).map_err(|e| ctx.key(&format!("scenes[{i}]"), e))?;
-        let scene = scenario_runs::load_entry(&scene_text, path).map_err(|e| ctx.referenced(e))?;
+        let scene_text = resolver
+            .read(path)
+            .map_err(|e| ctx.key(&format!("scenes[{i}]"), e.message))?;
+        let scene = scenario_runs::load_entry(&scene_text, path).map_err(|e| ctx.referenced(e.to_string()))?;
         hashed.push(scene_text);
         scenes.push((path.clone(), scene));
     }
@@ -352,7 +394,9 @@ fn build_roads(
         .enumerate()
         .map(|(i, (path, entry))| {
             let referenced = |e: String| ctx.referenced(format!("scene {path}: {e}"));
-            let (scene, family) = entry.nominal(master_seed, i, profile.hyper.maxt).map_err(referenced)?;
+            let (scene, family) = entry
+                .nominal(master_seed, i, profile.hyper.maxt)
+                .map_err(|e| referenced(e.to_string()))?;
             let road = scene
                 .road(sw.projection, sw.waypoint_filter)
                 .map_err(|e| referenced(e.to_string()))?;
@@ -473,8 +517,8 @@ pub struct CellParams {
 mod tests {
     use super::*;
 
-    fn resolver(path: &str) -> Result<String, String> {
-        std::fs::read_to_string(format!("{}/sweeps/{path}", env!("CARGO_MANIFEST_DIR"))).map_err(|e| e.to_string())
+    fn resolver(path: &str) -> Result<String, std::io::Error> {
+        std::fs::read_to_string(format!("{}/sweeps/{path}", env!("CARGO_MANIFEST_DIR")))
     }
 
     const BASE: &str = r#"

@@ -3,9 +3,11 @@
 //! count.
 
 use super::{CellParams, Sweep};
-use crate::episode::{self, Episode, EpisodeSeed, Outcome, PlanningMode};
+use crate::episode::{self, Episode, EpisodeError, EpisodeSeed, Outcome, PlanningMode};
+use crate::error::{Classify, ErrorClass};
 use crate::metrics::{episode_metrics, lyapunov, EpisodeMetrics, Lyapunov};
 use crate::scenario_runs;
+use crate::scenario_runs::ScenarioRunError;
 use crate::scene::Scene;
 use rayon::prelude::*;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -34,8 +36,30 @@ pub struct UnitResult {
     pub control: Option<Outcome>,
 }
 
+/// Why a unit has no episode: its scene could not be built, the episode failed with an error,
+/// or it panicked. The message is what the row's `error` column records. Runtime: the sweep
+/// was valid, this unit could not be run.
+#[derive(Debug, thiserror::Error)]
+pub enum UnitError {
+    #[error(transparent)]
+    Scene(#[from] ScenarioRunError),
+    #[error(transparent)]
+    Episode(#[from] EpisodeError),
+    /// A panic, with its message when it had one.
+    #[error("{}", match .0 { Some(m) => format!("panic: {m}"), None => "panic".to_string() })]
+    Panic(Option<String>),
+    #[error("panic while computing metrics")]
+    MetricsPanic,
+}
+
+impl Classify for UnitError {
+    fn class(&self) -> ErrorClass {
+        ErrorClass::Runtime
+    }
+}
+
 /// Runs one episode of a sweep (the seed is (master seed, replicate), whatever the cell).
-pub fn run_episode(sweep: &Sweep, unit: u64, collect_candidates: bool) -> Result<Episode, String> {
+pub fn run_episode(sweep: &Sweep, unit: u64, collect_candidates: bool) -> Result<Episode, UnitError> {
     let (cell, replicate) = sweep.unit(unit);
     let params = sweep.cell(cell);
     let scene = scenario_runs::unit_scene(sweep, &params, replicate)?;
@@ -49,7 +73,7 @@ fn run_episode_on(
     params: &CellParams,
     replicate: u64,
     collect_candidates: bool,
-) -> Result<Episode, String> {
+) -> Result<Episode, UnitError> {
     let seed = EpisodeSeed {
         master: sweep.master_seed,
         replicate,
@@ -59,14 +83,11 @@ fn run_episode_on(
         episode::run_with_truth(scene, &sweep.profile, &params.sensors, &config, seed, &params.truth)
     })) {
         Ok(Ok(ep)) => Ok(ep),
-        Ok(Err(e)) => Err(e.to_string()),
-        Err(panic) => Err(match panic.downcast_ref::<&str>() {
-            Some(s) => format!("panic: {s}"),
-            None => match panic.downcast_ref::<String>() {
-                Some(s) => format!("panic: {s}"),
-                None => "panic".to_string(),
-            },
-        }),
+        Ok(Err(e)) => Err(UnitError::Episode(e)),
+        Err(panic) => Err(UnitError::Panic(match panic.downcast_ref::<&str>() {
+            Some(s) => Some(s.to_string()),
+            None => panic.downcast_ref::<String>().cloned(),
+        })),
     }
 }
 
@@ -92,7 +113,7 @@ pub fn measure_unit(sweep: &Sweep, unit: u64, collect_candidates: bool) -> (Unit
         (Err(_), true) => vec![f64::NAN; scenario_runs::scenario_columns(sweep).len()],
     };
     let control = families.then(|| scenario_runs::control_outcome(sweep, &params, replicate));
-    let measured = unit_scene.and_then(|u| {
+    let measured = unit_scene.map_err(UnitError::from).and_then(|u| {
         let ep = run_episode_on(sweep, &u.scene, &params, replicate, collect_candidates)?;
         catch_unwind(AssertUnwindSafe(|| {
             let (scene, road) = (&*u.scene, &*u.road);
@@ -106,7 +127,7 @@ pub fn measure_unit(sweep: &Sweep, unit: u64, collect_candidates: bool) -> (Unit
             );
             (ep, m, l)
         }))
-        .map_err(|_| "panic while computing metrics".to_string())
+        .map_err(|_| UnitError::MetricsPanic)
     });
     let wall_ms = started.elapsed().as_secs_f64() * 1e3;
     let result = |metrics, lyapunov, failure, error| UnitResult {
@@ -128,8 +149,13 @@ pub fn measure_unit(sweep: &Sweep, unit: u64, collect_candidates: bool) -> (Unit
             let failure = metrics.is_failure(&sweep.failure);
             (result(metrics, lyapunov, failure, ep.error.clone()), Some(ep))
         }
-        Err(message) => (
-            result(EpisodeMetrics::error(), Lyapunov::empty(), false, Some(message)),
+        Err(error) => (
+            result(
+                EpisodeMetrics::error(),
+                Lyapunov::empty(),
+                false,
+                Some(error.to_string()),
+            ),
             None,
         ),
     }
@@ -162,14 +188,32 @@ pub fn run_jobs(jobs: &[(&Sweep, u64)], pool: &rayon::ThreadPool) -> Vec<UnitRes
 pub const MAX_THREADS: usize = 256;
 
 /// A thread pool with `threads` workers (0 = one per core, at most [`MAX_THREADS`]).
-pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, String> {
+pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, PoolError> {
     if threads > MAX_THREADS {
-        return Err(format!(
-            "--threads: must be in [0, {MAX_THREADS}] (0 = one per core), got {threads}"
-        ));
+        return Err(PoolError::TooManyThreads { threads });
     }
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
-        .map_err(|e| e.to_string())
+        .map_err(|e| PoolError::Build(e.to_string()))
+}
+
+/// Why a worker pool could not be made.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PoolError {
+    /// More threads than [`MAX_THREADS`]: bad input.
+    #[error("--threads: must be in [0, {MAX_THREADS}] (0 = one per core), got {threads}")]
+    TooManyThreads { threads: usize },
+    /// The operating system refused the threads: runtime.
+    #[error("{0}")]
+    Build(String),
+}
+
+impl Classify for PoolError {
+    fn class(&self) -> ErrorClass {
+        match self {
+            PoolError::TooManyThreads { .. } => ErrorClass::BadInput,
+            PoolError::Build(_) => ErrorClass::Runtime,
+        }
+    }
 }

@@ -1,10 +1,11 @@
 //! The layout of a run folder, shards and chunks: chunk files written atomically with their
 //! checksum last, verified on resume; the run's folders and its manifest's text.
 
-use super::io;
 use super::schema::{episode_row, episode_schema};
+use crate::results::error::{io, output_folder};
 use crate::results::integrity::{check_chunk, chunk_checksum, ChunkProblem, PathKind};
 use crate::results::table::row_csv;
+use crate::results::ResultsError;
 use crate::sweep::{Sweep, UnitResult};
 use std::collections::BTreeSet;
 use std::fs;
@@ -71,7 +72,7 @@ pub fn chunk_units(sweep: &Sweep, shard: Shard, k: u64) -> Vec<u64> {
 }
 
 /// Writes `contents` to `path` through a temporary file and a rename.
-pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), String> {
+pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), ResultsError> {
     let tmp = path.with_extension(format!(
         "{}.tmp",
         path.extension().and_then(|e| e.to_str()).unwrap_or("")
@@ -80,6 +81,12 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), String> {
     io(fs::rename(&tmp, path), || {
         format!("renaming {} to {}", tmp.display(), path.display())
     })
+}
+
+/// Writes `v` to `path` as pretty JSON with a final newline (temporary name, then rename).
+pub fn write_json(path: &Path, v: &serde_json::Value) -> Result<(), ResultsError> {
+    let text = serde_json::to_string_pretty(v).map_err(|e| ResultsError::Encode(e.to_string()))? + "\n";
+    write_atomic(path, text.as_bytes())
 }
 
 /// The auxiliary line of a unit: `unit,wall_ms,norm norm ...`.
@@ -94,7 +101,7 @@ pub(super) fn chunk_path(dir: &Path, k: u64, ext: &str) -> PathBuf {
 
 /// Writes chunk `k` of a run: traces of kept episodes, the aux file, then the episode rows
 /// (whose presence marks the chunk as done).
-pub fn write_chunk(dir: &Path, k: u64, sweep: &Sweep, results: &[UnitResult]) -> Result<(), String> {
+pub fn write_chunk(dir: &Path, k: u64, sweep: &Sweep, results: &[UnitResult]) -> Result<(), ResultsError> {
     for r in results {
         if let Some(ep) = &r.episode {
             let path = dir.join(TRACE_DIR).join(format!("unit-{}.csv", r.unit));
@@ -118,7 +125,7 @@ pub fn write_chunk(dir: &Path, k: u64, sweep: &Sweep, results: &[UnitResult]) ->
 }
 
 /// Indices of every chunk with any file (rows, aux or checksum) in a run folder.
-pub(super) fn chunk_indices(dir: &Path) -> Result<BTreeSet<u64>, String> {
+pub(super) fn chunk_indices(dir: &Path) -> Result<BTreeSet<u64>, ResultsError> {
     let chunks = dir.join(CHUNK_DIR);
     let mut found = BTreeSet::new();
     if !chunks.exists() {
@@ -141,13 +148,16 @@ pub(super) fn chunk_indices(dir: &Path) -> Result<BTreeSet<u64>, String> {
 
 /// A chunk's rows and aux lines, verified against its checksum. `Ok(Err(problem))` when the
 /// chunk cannot be trusted; `Err` on an IO error other than a missing file.
-pub(super) fn read_chunk(dir: &Path, k: u64) -> Result<Result<(String, String), ChunkProblem>, String> {
-    let read = |ext: &str| -> Result<Option<String>, String> {
+pub(super) fn read_chunk(dir: &Path, k: u64) -> Result<Result<(String, String), ChunkProblem>, ResultsError> {
+    let read = |ext: &str| -> Result<Option<String>, ResultsError> {
         let path = chunk_path(dir, k, ext);
         match fs::read(&path) {
             Ok(bytes) => Ok(Some(String::from_utf8(bytes).unwrap_or_default())),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-            Err(e) => Err(format!("reading {}: {e}", path.display())),
+            Err(error) => Err(ResultsError::Io {
+                what: format!("reading {}", path.display()),
+                error,
+            }),
         }
     };
     let (csv, aux, sum) = (read("csv")?, read("aux")?, read("sum")?);
@@ -165,7 +175,7 @@ pub struct ChunkScan {
 }
 
 /// Verifies every chunk of a run folder against its checksum (resume reruns the bad ones).
-pub fn scan_chunks(dir: &Path) -> Result<ChunkScan, String> {
+pub fn scan_chunks(dir: &Path) -> Result<ChunkScan, ResultsError> {
     let mut scan = ChunkScan::default();
     for k in chunk_indices(dir)? {
         match read_chunk(dir, k)? {
@@ -179,13 +189,18 @@ pub fn scan_chunks(dir: &Path) -> Result<ChunkScan, String> {
 }
 
 /// Removes every file of chunk `k` (before it is run again).
-pub fn remove_chunk(dir: &Path, k: u64) -> Result<(), String> {
+pub fn remove_chunk(dir: &Path, k: u64) -> Result<(), ResultsError> {
     for ext in ["sum", "csv", "aux"] {
         let path = chunk_path(dir, k, ext);
         match fs::remove_file(&path) {
             Ok(()) => {}
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-            Err(e) => return Err(format!("removing {}: {e}", path.display())),
+            Err(error) => {
+                return Err(ResultsError::Io {
+                    what: format!("removing {}", path.display()),
+                    error,
+                })
+            }
         }
     }
     Ok(())
@@ -197,21 +212,21 @@ pub fn chunk_rows_path(dir: &Path, k: u64) -> PathBuf {
 }
 
 /// Creates the folders of a run.
-pub fn create_run_dir_guard(dir: &Path) -> Result<(), String> {
+pub fn create_run_dir_guard(dir: &Path) -> Result<(), ResultsError> {
     create_writable_dir(dir)?;
     for d in [dir.join(CHUNK_DIR), dir.join(TRACE_DIR)] {
-        io(fs::create_dir_all(&d), || format!("creating {}", d.display()))?;
+        output_folder(fs::create_dir_all(&d), || format!("creating {}", d.display()))?;
     }
     Ok(())
 }
 
 /// Creates an output folder and proves it is writable, before any work is done.
-pub fn create_writable_dir(dir: &Path) -> Result<(), String> {
-    io(fs::create_dir_all(dir), || {
+pub fn create_writable_dir(dir: &Path) -> Result<(), ResultsError> {
+    output_folder(fs::create_dir_all(dir), || {
         format!("creating output folder {}", dir.display())
     })?;
     let probe = dir.join(".driftsweep-write-test");
-    io(fs::write(&probe, b""), || {
+    output_folder(fs::write(&probe, b""), || {
         format!("output folder {} is not writable", dir.display())
     })?;
     let _ = fs::remove_file(probe);

@@ -2,22 +2,23 @@
 //! `episodes.*`, `cells.*` and `timings.csv`.
 
 use super::chunks::{chunk_indices, chunk_path, read_chunk, TRACE_DIR};
-use super::io;
 use super::schema::{cells_row, cells_schema, episode_schema};
 use crate::episode::Outcome;
 use crate::metrics::LyapunovKind;
+use crate::results::error::{broken, io};
 use crate::results::table::{write_csv, write_parquet, BatchedParquet, Schema, Value};
+use crate::results::ResultsError;
 use crate::stats::{cell_stats, EpisodeSummary};
 use crate::sweep::Sweep;
 use std::fs;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-fn outcome_from_name(name: &str) -> Result<Outcome, String> {
+fn outcome_from_name(name: &str) -> Result<Outcome, ResultsError> {
     Outcome::ALL
         .into_iter()
         .find(|o| o.name() == name)
-        .ok_or_else(|| format!("unknown outcome `{name}`"))
+        .ok_or_else(|| broken(format!("unknown outcome `{name}`")))
 }
 
 fn kind_from_name(name: &str) -> LyapunovKind {
@@ -47,10 +48,10 @@ struct SummaryColumns {
 }
 
 impl SummaryColumns {
-    fn new(s: &Schema) -> Result<Self, String> {
+    fn new(s: &Schema) -> Result<Self, ResultsError> {
         let i = |n: &str| {
             s.index(n)
-                .ok_or_else(|| format!("the episode schema has no column {n} (a bug)"))
+                .ok_or_else(|| broken(format!("the episode schema has no column {n} (a bug)")))
         };
         let mut eps = [[0; 3]; 3];
         for (row, c) in eps.iter_mut().zip(["eps_x", "eps_y", "eps_yaw"]) {
@@ -114,7 +115,7 @@ struct ChunkStream {
 }
 
 impl ChunkStream {
-    fn open(dir: &Path) -> Result<Self, String> {
+    fn open(dir: &Path) -> Result<Self, ResultsError> {
         let chunks: Vec<u64> = chunk_indices(dir)?.into_iter().collect();
         Ok(ChunkStream {
             dir: dir.to_path_buf(),
@@ -125,7 +126,7 @@ impl ChunkStream {
     }
 
     /// The next (unit, episode row line, aux line), or None at the end.
-    fn next(&mut self) -> Result<Option<(u64, String, String)>, String> {
+    fn next(&mut self) -> Result<Option<(u64, String, String)>, ResultsError> {
         loop {
             if let Some(r) = self.rows.next() {
                 return Ok(Some(r));
@@ -136,21 +137,21 @@ impl ChunkStream {
             self.next_chunk += 1;
             let csv_path = chunk_path(&self.dir, k, "csv");
             let (csv, aux) = read_chunk(&self.dir, k)?.map_err(|problem| {
-                format!(
+                broken(format!(
                     "chunk {} {}; rerun the sweep with --resume to recompute it",
                     csv_path.display(),
                     problem.describe()
-                )
+                ))
             })?;
             let lines: Vec<&str> = csv.lines().skip(1).collect();
             let aux_lines: Vec<&str> = aux.lines().collect();
             if lines.len() != aux_lines.len() {
-                return Err(format!(
+                return Err(broken(format!(
                     "{}: {} rows but {} aux lines",
                     csv_path.display(),
                     lines.len(),
                     aux_lines.len()
-                ));
+                )));
             }
             let mut rows = Vec::with_capacity(lines.len());
             for (l, a) in lines.iter().zip(&aux_lines) {
@@ -158,7 +159,7 @@ impl ChunkStream {
                     .split(',')
                     .next()
                     .and_then(|u| u.parse().ok())
-                    .ok_or_else(|| format!("{}: a row without a unit number", csv_path.display()))?;
+                    .ok_or_else(|| broken(format!("{}: a row without a unit number", csv_path.display())))?;
                 rows.push((unit, l.to_string(), a.to_string()));
             }
             self.rows = rows.into_iter();
@@ -183,7 +184,7 @@ const PARQUET_BATCH_ROWS: usize = 8192;
 /// Builds `episodes.*`, `cells.*` and `timings.csv` in `out` from the chunks of `sources` (one
 /// folder for a single run, one per shard for a merge), streaming units in order. Every unit
 /// must be present exactly once.
-pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalSummary, String> {
+pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalSummary, ResultsError> {
     let schema = episode_schema(sweep);
     let cols = SummaryColumns::new(&schema)?;
     let total = sweep.units();
@@ -196,7 +197,10 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
     let mut episodes_csv = BufWriter::new(io(fs::File::create(&episodes_tmp), || {
         format!("creating {}", episodes_tmp.display())
     })?);
-    let write_err = |e: std::io::Error| format!("writing {}: {e}", episodes_tmp.display());
+    let write_err = |error: std::io::Error| ResultsError::Io {
+        what: format!("writing {}", episodes_tmp.display()),
+        error,
+    };
     writeln!(episodes_csv, "{}", schema.header()).map_err(write_err)?;
     let parquet_tmp = out.join("episodes.parquet.tmp");
     let mut parquet = BatchedParquet::create(&parquet_tmp, &schema)?;
@@ -205,7 +209,10 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
     let mut timings = BufWriter::new(io(fs::File::create(&timings_tmp), || {
         format!("creating {}", timings_tmp.display())
     })?);
-    let timings_err = |e: std::io::Error| format!("writing {}: {e}", timings_tmp.display());
+    let timings_err = |error: std::io::Error| ResultsError::Io {
+        what: format!("writing {}", timings_tmp.display()),
+        error,
+    };
     writeln!(timings, "unit,wall_ms").map_err(timings_err)?;
     let cells_schema = cells_schema(sweep);
     let mut cell_rows: Vec<Vec<Value>> = Vec::new();
@@ -221,17 +228,20 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
     for expected in 0..total {
         let (unit, source) = next_unit(&heads, sources, expected, total)?;
         let Some((_, line, aux)) = heads[source].take() else {
-            return Err(format!("{}: unit {unit}: no row to read", sources[source].display()));
+            return Err(broken(format!(
+                "{}: unit {unit}: no row to read",
+                sources[source].display()
+            )));
         };
         heads[source] = streams[source].next()?;
         let row = schema
             .parse(&line)
-            .map_err(|e| format!("{}: unit {unit}: {e}", sources[source].display()))?;
+            .map_err(|e| broken(format!("{}: unit {unit}: {e}", sources[source].display())))?;
         if get_u(&row, cols.unit) != unit || get_u(&row, cols.cell) != unit / sweep.replicates {
-            return Err(format!(
+            return Err(broken(format!(
                 "{}: unit {unit}: the row does not belong to this sweep",
                 sources[source].display()
-            ));
+            )));
         }
         writeln!(episodes_csv, "{line}").map_err(write_err)?;
         let (wall, norms) = split_aux(&aux);
@@ -259,10 +269,10 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
         }
     }
     if let Some((unit, i)) = heads.iter().enumerate().find_map(|(i, h)| h.as_ref().map(|h| (h.0, i))) {
-        return Err(format!(
+        return Err(broken(format!(
             "{}: unit {unit} is beyond the sweep's {total} units",
             sources[i].display()
-        ));
+        )));
     }
     parquet.finish(&schema)?;
     episodes_csv.flush().map_err(write_err)?;
@@ -296,7 +306,7 @@ fn next_unit(
     sources: &[PathBuf],
     expected: u64,
     total: u64,
-) -> Result<(u64, usize), String> {
+) -> Result<(u64, usize), ResultsError> {
     // The smallest head is the next unit.
     let pick = heads
         .iter()
@@ -306,20 +316,20 @@ fn next_unit(
     let (unit, source) = match pick {
         Some(p) => p,
         None => {
-            return Err(format!(
+            return Err(broken(format!(
                 "unit {expected} is missing: no run folder produced it (of {total} units)"
-            ))
+            )))
         }
     };
     if unit != expected {
-        return Err(if unit < expected {
+        return Err(broken(if unit < expected {
             format!(
                 "unit {unit} appears more than once (again in {})",
                 sources[source].display()
             )
         } else {
             format!("unit {expected} is missing: no run folder produced it (of {total} units)")
-        });
+        }));
     }
     Ok((unit, source))
 }
@@ -340,7 +350,7 @@ fn split_aux(aux: &str) -> (&str, Vec<f64>) {
 }
 
 /// The episode summary read back from an episode-table row and its error norms.
-fn episode_summary(row: &[Value], cols: &SummaryColumns, norms: Vec<f64>) -> Result<EpisodeSummary, String> {
+fn episode_summary(row: &[Value], cols: &SummaryColumns, norms: Vec<f64>) -> Result<EpisodeSummary, ResultsError> {
     let outcome = outcome_from_name(get_s(row, cols.outcome))?;
     let failure = get_b(row, cols.failure);
     Ok(EpisodeSummary {
@@ -361,7 +371,7 @@ fn episode_summary(row: &[Value], cols: &SummaryColumns, norms: Vec<f64>) -> Res
 }
 
 /// Traces of the sources (shards) are gathered into the output folder.
-fn gather_traces(out: &Path, sources: &[PathBuf]) -> Result<(), String> {
+fn gather_traces(out: &Path, sources: &[PathBuf]) -> Result<(), ResultsError> {
     let out_traces = out.join(TRACE_DIR);
     io(fs::create_dir_all(&out_traces), || {
         format!("creating {}", out_traces.display())

@@ -3,7 +3,9 @@
 //! keys, as the untyped manifest was, so existing folders keep their shape and resume.
 
 use super::chunks::{write_atomic, MANIFEST};
-use super::{io, Shard};
+use super::Shard;
+use crate::results::error::read_input;
+use crate::results::ResultsError;
 use crate::sweep::Sweep;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -235,32 +237,31 @@ impl Manifest {
     }
 
     /// The manifest as written: pretty JSON, keys sorted, a final newline.
-    pub fn to_json_text(&self) -> Result<String, String> {
-        let value = serde_json::to_value(self).map_err(|e| format!("manifest: {e}"))?;
-        serde_json::to_string_pretty(&value)
-            .map(|t| t + "\n")
-            .map_err(|e| format!("manifest: {e}"))
+    pub fn to_json_text(&self) -> Result<String, ResultsError> {
+        let encode = |e: serde_json::Error| ResultsError::Encode(format!("manifest: {e}"));
+        let value = serde_json::to_value(self).map_err(encode)?;
+        serde_json::to_string_pretty(&value).map(|t| t + "\n").map_err(encode)
     }
 
     /// Writes `dir/manifest.json` (temporary name, then rename).
-    pub fn write(&self, dir: &Path) -> Result<(), String> {
+    pub fn write(&self, dir: &Path) -> Result<(), ResultsError> {
         write_atomic(&dir.join(MANIFEST), self.to_json_text()?.as_bytes())
     }
 
     /// Reads `dir/manifest.json`.
-    pub fn read(dir: &Path) -> Result<Manifest, String> {
+    pub fn read(dir: &Path) -> Result<Manifest, ResultsError> {
         let path = dir.join(MANIFEST);
-        let text = io(std::fs::read_to_string(&path), || format!("reading {}", path.display()))?;
-        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+        let text = read_input(std::fs::read_to_string(&path), || format!("reading {}", path.display()))?;
+        serde_json::from_str(&text).map_err(|e| ResultsError::Malformed(format!("{}: {e}", path.display())))
     }
 }
 
 /// Reads a run folder's manifest as untyped JSON (for the report's and trend's display of
 /// any field).
-pub fn read_manifest(dir: &Path) -> Result<serde_json::Value, String> {
+pub fn read_manifest(dir: &Path) -> Result<serde_json::Value, ResultsError> {
     let path = dir.join(MANIFEST);
-    let text = io(std::fs::read_to_string(&path), || format!("reading {}", path.display()))?;
-    serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+    let text = read_input(std::fs::read_to_string(&path), || format!("reading {}", path.display()))?;
+    serde_json::from_str(&text).map_err(|e| ResultsError::Malformed(format!("{}: {e}", path.display())))
 }
 
 #[cfg(test)]

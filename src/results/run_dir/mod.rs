@@ -10,26 +10,27 @@
 //!
 //! Files: [`chunks`] (layout, shards, chunk files and their checksums, folders), [`manifest`]
 //! (the typed manifest, written and read there only), [`schema`] (the columns and rows of `episodes.csv` and `cells.csv`), [`finalize`]
-//! (streaming the chunks into the final tables), [`readers`] (reading finalised folders back).
+//! (streaming the chunks into the final tables), [`readers`] (reading finalised folders back),
+//! [`run`] (the results-folder API: open, resume, run chunks, finalise, merge shards; the
+//! manifest's status), [`replay`] (one unit rerun from the manifest).
 
 mod chunks;
 mod finalize;
 mod manifest;
 mod readers;
+mod replay;
+mod run;
 mod schema;
 
 pub use chunks::{
     chunk_count, chunk_rows_path, chunk_units, create_run_dir_guard, create_writable_dir, remove_chunk, scan_chunks,
-    write_atomic, write_chunk, ChunkScan, Shard, CHUNK_DIR, MANIFEST, OUTPUT_PATHS, TRACE_DIR,
+    write_atomic, write_chunk, write_json, ChunkScan, Shard, CHUNK_DIR, MANIFEST, OUTPUT_PATHS, TRACE_DIR,
 };
 pub use finalize::{finalize, FinalSummary};
 pub use manifest::{
     read_manifest, Manifest, ManifestAxis, ManifestShard, ManifestStatistics, RunContext, RunSegment, RunState,
 };
 pub use readers::{episode_line, read_cells, sweep_from_manifest, TableData};
+pub use replay::{replay_unit, Replayed, StoredRow};
+pub use run::{lock_and_check, LoadedSweep, MergePlan, Notice, RunEnv, ShardMerge, SweepRun};
 pub use schema::{cells_row, cells_schema, episode_row, episode_schema};
-
-/// An IO result with `what()` (the operation and path) in its error.
-fn io<T>(r: std::io::Result<T>, what: impl FnOnce() -> String) -> Result<T, String> {
-    r.map_err(|e| format!("{}: {e}", what()))
-}

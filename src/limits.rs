@@ -3,11 +3,35 @@
 //! rate exceeds p_max, by linear interpolation between grid values in order of |value|, with the
 //! crossings of the Clopper–Pearson bounds as its uncertainty. `limits.json` holds them all; the
 //! headline slice has every other axis at its smallest |value| (its best sensor; in the smoke
-//! sweep the paper's baseline).
+//! sweep the paper's baseline). Sans-IO, below `trend` and `report`, which both use it (issue 9:
+//! it was `report::limits`, and `trend` imported it from the layer above).
 
-use super::cell_index;
 use crate::results::run_dir::TableData;
 use crate::sweep::{AxisKind, Sweep};
+
+/// Tick label of an axis value.
+pub fn value_label(kind: AxisKind, v: f64) -> String {
+    let short = |x: f64| {
+        let s = format!("{x:.4}");
+        let s = s.trim_end_matches('0').trim_end_matches('.').to_string();
+        if s == "-0" {
+            "0".to_string()
+        } else {
+            s
+        }
+    };
+    if kind.is_yaw_rate() {
+        format!("{} ({:.2})", short(v), v.to_degrees())
+    } else {
+        short(v)
+    }
+}
+
+/// The row of scene `scene` with axis value indices `idx` in `cells.csv` (one row per cell, in
+/// cell order; the numbering is [`Sweep::cell_number`]'s).
+pub fn cell_index(sweep: &Sweep, scene: usize, idx: &[usize]) -> usize {
+    sweep.cell_number(scene, idx) as usize
+}
 
 /// The stability limit along one axis in one slice of the others.
 #[derive(Debug, Clone, PartialEq)]
@@ -186,7 +210,7 @@ pub fn fmt_slice(sweep: &Sweep, l: &GridLimit) -> String {
     l.fixed
         .iter()
         .filter(|(k, _)| sweep.axes.iter().any(|a| a.kind == *k && a.values.len() > 1))
-        .map(|(k, v)| format!("{} = {}", k.name(), super::value_label(*k, *v)))
+        .map(|(k, v)| format!("{} = {}", k.name(), value_label(*k, *v)))
         .collect::<Vec<_>>()
         .join(", ")
 }
