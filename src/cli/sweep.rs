@@ -200,8 +200,11 @@ pub fn sweep(args: SweepArgs) -> Result<(), Failure> {
         out.display()
     );
     let mut progress = Progress::new(units_in_shard, run.units_at_start());
-    run.run_remaining(&pool, &mut |results| progress.add(results))
-        .map_err(classified)?;
+    let mut show = |results: &[_]| {
+        progress.add(results);
+        std::ops::ControlFlow::Continue(())
+    };
+    run.run_remaining(&pool, &mut show).map_err(classified)?;
     progress.finish();
     let elapsed = run.elapsed_s();
     if shard.count > 1 {

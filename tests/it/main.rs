@@ -10,6 +10,7 @@ mod paper;
 mod reliability;
 mod report;
 mod road_end;
+mod run_dir;
 mod scenario;
 mod snapshot;
 mod support;

@@ -23,6 +23,7 @@ use crate::results::ResultsError;
 use crate::sweep::{run_units, ResolveError, Sweep, SweepError, UnitResult};
 use std::cell::RefCell;
 use std::collections::BTreeSet;
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
 /// How often `units_done` is written while chunks finish [s].
@@ -286,12 +287,14 @@ impl<'a> SweepRun<'a> {
     }
 
     /// Runs every chunk not yet done on `pool`, in chunk order, writing each as it finishes and
-    /// `units_done` at most once a second; `progress` sees each chunk's results.
+    /// `units_done` at most once a second; `progress` sees each chunk's results and may stop
+    /// the run after any chunk (`ControlFlow::Break`: the folder is left as a killed run
+    /// leaves it, to be resumed). True when every chunk is done.
     pub fn run_remaining(
         &mut self,
         pool: &rayon::ThreadPool,
-        progress: &mut dyn FnMut(&[UnitResult]),
-    ) -> Result<(), ResultsError> {
+        progress: &mut dyn FnMut(&[UnitResult]) -> ControlFlow<()>,
+    ) -> Result<bool, ResultsError> {
         let sweep = &self.loaded.sweep;
         for k in 0..self.chunks() {
             if self.done.contains(&k) {
@@ -301,12 +304,15 @@ impl<'a> SweepRun<'a> {
             write_chunk(&self.out, k, sweep, &results)?;
             self.done.insert(k);
             self.units_done += results.len() as u64;
-            progress(&results);
-            if self.env.monotonic_s() - self.last_write_s >= PROGRESS_WRITE_INTERVAL_S {
+            let flow = progress(&results);
+            if flow.is_break() || self.env.monotonic_s() - self.last_write_s >= PROGRESS_WRITE_INTERVAL_S {
                 self.write(RunState::Running)?;
             }
+            if flow.is_break() {
+                return Ok(false);
+            }
         }
-        Ok(())
+        Ok(true)
     }
 
     /// Marks a shard's folder complete (its chunks are merged later, with [`ShardMerge`]).
