@@ -20,7 +20,7 @@ fn main() -> Result<(), String> {
         .nth(1)
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from("results/paper"));
-    let (sweep, _) = sweep_from_manifest(&dir)?;
+    let (sweep, _) = sweep_from_manifest(&dir).map_err(|e| e.to_string())?;
     let axis = |k: AxisKind| {
         sweep
             .axes
@@ -46,10 +46,10 @@ fn main() -> Result<(), String> {
             idx[v] = iv;
             idx[w] = iw;
             let unit = cell_index(&sweep, s, &idx) as u64 * sweep.replicates;
-            let ep = run_episode(&sweep, unit, true)?;
+            let ep = run_episode(&sweep, unit, true).map_err(|e| e.to_string())?;
             let out = dir.join("figures").join(format!("{}__{name}", sweep_scene.scene.name));
             let label = format!("{} {name} (unit {unit})", sweep_scene.scene.name);
-            let r = render_episode(&out, &ep, sweep.road(s), sweep.mode, &label)?;
+            let r = render_episode(&out, &ep, sweep.road(s), sweep.mode, &label).map_err(|e| e.to_string())?;
             println!(
                 "{label}: {} after {} frames → {} ({} files)",
                 ep.outcome.name(),

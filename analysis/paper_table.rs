@@ -18,7 +18,11 @@ fn main() -> Result<(), String> {
     } else {
         vec![PathBuf::from("results/paper"), PathBuf::from("results/paper_clean")]
     };
-    let tables: Vec<_> = dirs.iter().map(|d| read_cells(d)).collect::<Result<_, _>>()?;
+    let tables: Vec<_> = dirs
+        .iter()
+        .map(|d| read_cells(d))
+        .collect::<Result<_, _>>()
+        .map_err(|e| e.to_string())?;
     let (sweep, first) = &tables[0];
     let profiles: Vec<String> = tables.iter().map(|(s, _)| s.profile.name.clone()).collect();
     println!(

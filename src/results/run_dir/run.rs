@@ -493,8 +493,8 @@ impl ShardMerge<'_> {
 
     /// Builds the tables from the chunks of every shard (the manifest records a failure).
     pub fn finalize_tables(&mut self) -> Result<FinalSummary, ResultsError> {
-        finalize(&self.out, &self.plan.dirs, &self.plan.sweep)
-            .or_else(|e| Err(self.fail(e).unwrap_or_else(|unrecorded| unrecorded)))
+        let finalized = finalize(&self.out, &self.plan.dirs, &self.plan.sweep);
+        finalized.map_err(|e| self.fail(e).unwrap_or_else(|unrecorded| unrecorded))
     }
 
     /// Records `error` (status `failed`) and hands it back, or the error of writing the
