@@ -72,40 +72,17 @@ const INDEX_VARS: [&str; 3] = [
 ];
 
 fn parse_shard(args: &SweepArgs) -> Result<Shard, Failure> {
-    let shard = if let Some(spec) = &args.shard {
-        let (i, n) = spec
-            .split_once('/')
-            .ok_or_else(|| bad(anyhow!("--shard: expected I/N (e.g. 0/3), got `{spec}`")))?;
-        let index: u64 = i
-            .trim()
-            .parse()
-            .map_err(|_| bad(anyhow!("--shard: index `{i}` is not a non-negative integer")))?;
-        let count: u64 = n
-            .trim()
-            .parse()
-            .map_err(|_| bad(anyhow!("--shard: count `{n}` is not a positive integer")))?;
-        Shard { index, count }
+    if let Some(spec) = &args.shard {
+        Shard::parse(spec).map_err(classified)
     } else if let Some(count) = args.shard_count {
         let (var, value) = INDEX_VARS
             .iter()
             .find_map(|v| std::env::var(v).ok().map(|x| (*v, x)))
             .ok_or_else(|| bad(anyhow!("--shard-count: none of {} is set", INDEX_VARS.join(", "))))?;
-        let index = value
-            .trim()
-            .parse()
-            .map_err(|_| bad(anyhow!("{var}=`{value}` is not a non-negative integer")))?;
-        Shard { index, count }
+        Shard::from_variable(count, var, &value).map_err(classified)
     } else {
-        Shard::WHOLE
-    };
-    if shard.count == 0 || shard.index >= shard.count {
-        return Err(bad(anyhow!(
-            "shard {}/{}: need 0 <= I < N and N >= 1",
-            shard.index,
-            shard.count
-        )));
+        Ok(Shard::WHOLE)
     }
-    Ok(shard)
 }
 
 /// Loads a sweep file, reading referenced files relative to it and recording their texts.

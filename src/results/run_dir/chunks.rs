@@ -57,6 +57,61 @@ impl Shard {
     }
 }
 
+/// A shard that cannot be: not `I/N`, not integers, or not 0 <= I < N. Bad input (a flag or an
+/// array-job variable).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ShardError {
+    #[error("--shard: expected I/N (e.g. 0/3), got `{0}`")]
+    NotIOverN(String),
+    #[error("--shard: index `{0}` is not a non-negative integer")]
+    Index(String),
+    #[error("--shard: count `{0}` is not a positive integer")]
+    Count(String),
+    /// An array-job variable (`SLURM_ARRAY_TASK_ID`, ...) that is not an index.
+    #[error("{var}=`{value}` is not a non-negative integer")]
+    Variable { var: String, value: String },
+    #[error("shard {index}/{count}: need 0 <= I < N and N >= 1")]
+    OutOfRange { index: u64, count: u64 },
+}
+
+impl crate::error::Classify for ShardError {
+    fn class(&self) -> crate::error::ErrorClass {
+        crate::error::ErrorClass::BadInput
+    }
+}
+
+impl Shard {
+    /// Shard `I/N` as written after `--shard`.
+    pub fn parse(spec: &str) -> Result<Shard, ShardError> {
+        let (i, n) = spec
+            .split_once('/')
+            .ok_or_else(|| ShardError::NotIOverN(spec.to_string()))?;
+        let index = i.trim().parse().map_err(|_| ShardError::Index(i.to_string()))?;
+        let count = n.trim().parse().map_err(|_| ShardError::Count(n.to_string()))?;
+        Shard { index, count }.checked()
+    }
+
+    /// Shard `value` of `count`, the index read from the array-job variable `var`.
+    pub fn from_variable(count: u64, var: &str, value: &str) -> Result<Shard, ShardError> {
+        let index = value.trim().parse().map_err(|_| ShardError::Variable {
+            var: var.to_string(),
+            value: value.to_string(),
+        })?;
+        Shard { index, count }.checked()
+    }
+
+    /// This shard if 0 <= index < count.
+    pub fn checked(self) -> Result<Shard, ShardError> {
+        if self.count == 0 || self.index >= self.count {
+            return Err(ShardError::OutOfRange {
+                index: self.index,
+                count: self.count,
+            });
+        }
+        Ok(self)
+    }
+}
+
 /// Number of chunks of a shard.
 pub fn chunk_count(sweep: &Sweep, shard: Shard) -> u64 {
     shard.units(sweep.units()).div_ceil(sweep.chunk_units)
@@ -236,6 +291,23 @@ pub fn create_writable_dir(dir: &Path) -> Result<(), ResultsError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn shards_parse_with_the_messages_of_the_flags_issue9() {
+        assert_eq!(Shard::parse(" 1/3"), Ok(Shard { index: 1, count: 3 }));
+        for (spec, message) in [
+            ("13", "--shard: expected I/N (e.g. 0/3), got `13`"),
+            ("a/3", "--shard: index `a` is not a non-negative integer"),
+            ("1/b", "--shard: count `b` is not a positive integer"),
+            ("3/3", "shard 3/3: need 0 <= I < N and N >= 1"),
+            ("0/0", "shard 0/0: need 0 <= I < N and N >= 1"),
+        ] {
+            assert_eq!(Shard::parse(spec).map_err(|e| e.to_string()), Err(message.to_string()));
+        }
+        let e = Shard::from_variable(4, "SLURM_ARRAY_TASK_ID", "x").expect_err("not an index");
+        assert_eq!(e.to_string(), "SLURM_ARRAY_TASK_ID=`x` is not a non-negative integer");
+        assert_eq!(crate::error::Classify::class(&e), crate::error::ErrorClass::BadInput);
+    }
 
     #[test]
     fn shards_partition_the_units() {

@@ -24,7 +24,7 @@ mod schema;
 
 pub use chunks::{
     chunk_count, chunk_rows_path, chunk_units, create_run_dir_guard, create_writable_dir, remove_chunk, scan_chunks,
-    write_atomic, write_chunk, write_json, ChunkScan, Shard, CHUNK_DIR, MANIFEST, OUTPUT_PATHS, TRACE_DIR,
+    write_atomic, write_chunk, write_json, ChunkScan, Shard, ShardError, CHUNK_DIR, MANIFEST, OUTPUT_PATHS, TRACE_DIR,
 };
 pub use finalize::{finalize, FinalSummary};
 pub use manifest::{
