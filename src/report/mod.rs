@@ -1,8 +1,9 @@
 //! Pictures and report text of a results folder (engine.md §7): heatmaps of the failure rates,
 //! terminal-ball radius and max ‖ε‖ over every pair of swept axes as small multiples
-//! (`heatmap`; plotters, PNG and SVG, with the bundled DejaVu Sans so that no system font is
-//! needed), stability limits along each axis per slice (`limits`), `report.md` and the
-//! self-contained `report.html` (`html`).
+//! (`heatmap`; plotters, PNG and SVG, with the bundled DejaVu Sans of `crate::drawing` so that
+//! no system font is needed), the stability limits of `crate::limits`, `report.md`, the
+//! self-contained `report.html` (`html`), the trend pages (`trend`), and the files of results
+//! folders written from them (`files`: `write_report`, `compare_runs`, `trend_report`).
 
 mod files;
 pub mod heatmap;
