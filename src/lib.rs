@@ -4,6 +4,7 @@
 //! Layers (a module may use only the layers below it): `geometry`, `poly` → `road` → `scene`,
 //! `sensors` → `profile`, `planner` → `episode` → `metrics`. See ARCHITECTURE.md.
 
+pub mod bench;
 pub mod comparison;
 pub mod episode;
 pub mod error;
@@ -17,6 +18,7 @@ pub mod render;
 pub mod report;
 pub mod results;
 pub mod road;
+pub mod run_settings;
 pub mod scenario;
 pub mod scenario_runs;
 pub mod scene;

@@ -61,17 +61,6 @@ pub fn runtime<E: Into<anyhow::Error>>(e: E) -> Failure {
     Failure::Runtime(e.into())
 }
 
-/// Checks that `value` of flag `flag` is finite and within [lo, hi].
-pub fn check_flag(flag: &str, value: f64, lo: f64, hi: f64, unit: &str) -> Result<f64, Failure> {
-    if value.is_finite() && (lo..=hi).contains(&value) {
-        Ok(value)
-    } else {
-        Err(bad(anyhow!(
-            "--{flag}: must be a finite number in [{lo}, {hi}] {unit}, got {value}"
-        )))
-    }
-}
-
 /// The worker pool of `--threads N` (0 = one per core): more than
 /// `driftsweep::sweep::MAX_THREADS` is bad input.
 pub fn pool(threads: usize) -> Result<rayon::ThreadPool, Failure> {

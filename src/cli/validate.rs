@@ -2,13 +2,12 @@
 //! search): flags, files, progress and exit codes. The statistics and the verdict live in the
 //! library (`driftsweep::validation`, `driftsweep::stats`).
 
-use super::sweep::{write_json, LoadedSweep};
-use super::{bad, runtime, Failure};
+use super::sweep::write_json;
+use super::{bad, classified, runtime, Failure};
 use anyhow::{anyhow, Context};
 use driftsweep::results::run_dir::{create_run_dir_guard, RunContext, RunState, Shard};
-use driftsweep::sweep::{run_units, AxisKind, AxisSpec, AxisValues, SweepSpec};
-use driftsweep::validation::{self, Overrides, PointStatus, Spec, SpecMode, Validation, Verdict};
-use serde_json::json;
+use driftsweep::validation::limit::{self, LimitSettings};
+use driftsweep::validation::{self, report, run, Overrides, Verdict};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -100,13 +99,9 @@ impl ValidateArgs {
     }
 }
 
-/// Loads the sweep of one point (its texts recorded for a manifest).
-fn load_point(spec: &Spec, scene: &str, values: &[f64], replicates: u64) -> Result<LoadedSweep, Failure> {
-    let point = spec.point_sweep(scene, values, replicates, spec.master_seed);
-    super::sweep::load_sweep_spec(&point, &format!("{} (point sweep)", spec.file), Path::new("")).map_err(|e| match e {
-        Failure::BadInput(e) => bad(anyhow!("spec file {}: {e:#}", spec.file)),
-        other => other,
-    })
+/// Reads the files a point sweep names (absolute or relative to the working directory).
+fn read_file(p: &str) -> Result<String, String> {
+    std::fs::read_to_string(p).map_err(|e| format!("reading {p}: {e}"))
 }
 
 pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
@@ -117,68 +112,32 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
     let base = args.spec.parent().map(Path::to_path_buf).unwrap_or_default();
     let mut spec = validation::parse(&text, &file, &base, &args.overrides()).map_err(bad)?;
     if let Some(only) = &args.scene {
-        spec.scenes
-            .retain(|s| Path::new(s).file_stem().is_some_and(|f| f == only.as_str()));
-        if spec.scenes.is_empty() {
+        if !run::retain_scene(&mut spec, only) {
             return Err(bad(anyhow!("--scene: `{only}` is not one of the spec's scenes")));
         }
     }
     let pool = super::pool(args.threads)?;
-    let zeros = vec![0.0; spec.bounds.len()];
-    let scene_sweeps = spec
-        .scenes
-        .iter()
-        .map(|s| load_point(&spec, s, &zeros, 1).map(|l| l.sweep))
-        .collect::<Result<Vec<_>, _>>()?;
+    let scene_sweeps = run::scene_sweeps(&spec, &read_file).map_err(classified)?;
     let out = args
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("results").join(format!("validate-{}", spec.name)));
     create_run_dir_guard(&out).map_err(|e| bad(anyhow!(e)))?;
-    let mode = match &spec.mode {
-        SpecMode::WorstCase => "worst case".to_string(),
-        SpecMode::Fleet(d) => format!("fleet ({})", d.describe()),
-    };
-    crate::errln!(
-        "{}: {mode}, {} scene(s), p_max {} at {:.1} % confidence, indifference zone [{}, {}], batches of {}",
-        spec.name,
-        spec.scenes.len(),
-        spec.p_max,
-        100.0 * (1.0 - spec.alpha),
-        spec.p_indifferent,
-        spec.p_max,
-        spec.budget.batch
-    );
+    crate::errln!("{}", report::header_line(&spec));
     let started = Instant::now();
-    let mut last = Instant::now();
-    let deadline_s = spec.budget.max_minutes.map(|m| m * 60.0);
-    let v = validation::validate(&spec, &scene_sweeps, &pool, |episodes| {
-        let elapsed = started.elapsed().as_secs_f64();
-        if last.elapsed().as_secs_f64() >= 5.0 {
-            last = Instant::now();
-            crate::errln!(
-                "progress: {episodes} episodes in {elapsed:.0} s ({:.1} episodes/s)",
-                episodes as f64 / elapsed.max(1e-9)
-            );
-        }
-        deadline_s.is_none_or(|d| elapsed < d)
-    });
-    let wall_s = started.elapsed().as_secs_f64();
-    for p in v.points.iter().filter(|p| p.status == PointStatus::Undecided) {
-        crate::errln!(
-            "  undecided: {} after {} episodes ({} failures, interval [{:.4}, {:.4}]); needs about {} more",
-            point_label(&spec, p),
-            p.test.n,
-            p.test.failures,
-            p.interval.0,
-            p.interval.1,
-            p.still_needed.unwrap_or(0)
-        );
+    let clock = || started.elapsed().as_secs_f64();
+    let (v, wall_s) = run::validate_with_budget(&spec, &scene_sweeps, &pool, &clock, &mut |l| crate::errln!("{l}"));
+    for line in report::undecided_lines(&spec, &v) {
+        crate::errln!("{line}");
     }
-    let worst = &v.points[v.worst];
-    let (unit, values) = worst.first_failure.clone().unwrap_or_else(|| (0, worst.values.clone()));
-    let loaded = load_point(&spec, &spec.scenes[worst.scene], &values, unit + 1)?;
     let dir = out.join("worst");
+    let worst = run::worst_replay(&v, &dir.display().to_string(), &out.join("replay").display().to_string());
+    let scene = &spec.scenes[v.points[v.worst].scene];
+    let point = spec.point_sweep(scene, &worst.values, worst.unit + 1, spec.master_seed);
+    let loaded = super::sweep::load_sweep_spec(&point, &run::point_file_name(&spec), Path::new("")).map_err(|e| match e {
+        Failure::BadInput(e) => bad(anyhow!("spec file {}: {e:#}", spec.file)),
+        other => other,
+    })?;
     create_run_dir_guard(&dir).map_err(|e| runtime(anyhow!(e)))?;
     let (host, now) = (super::host_name(), super::now_rfc3339());
     let run = RunContext {
@@ -190,45 +149,14 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
     };
     let m = super::sweep::manifest(&loaded, &run, RunState::Validate, 0);
     m.write(&dir).map_err(|e| runtime(anyhow!(e)))?;
-    let replay = format!(
-        "driftsweep replay {} --unit {unit} --render --out {}",
-        dir.display(),
-        out.join("replay").display()
-    );
     if args.render_worst {
-        let sweep = &loaded.sweep;
-        let ep = driftsweep::sweep::run_episode(sweep, unit, true)
-            .map_err(|e| runtime(anyhow!("worst point, unit {unit}: {e}")))?;
-        let pictures = out.join("worst-episode");
-        super::prepare_out_dir(&pictures)?;
-        let (cell, replicate) = sweep.unit(unit);
-        let unit_scene = driftsweep::scenario_runs::unit_scene(sweep, &sweep.cell(cell), replicate)
-            .map_err(|e| runtime(anyhow!("worst point, unit {unit}: {e}")))?;
-        super::render(
-            &pictures,
-            &ep,
-            &unit_scene.road,
-            sweep.mode,
-            &sweep.scenes[0].scene.name,
-        )?;
+        render_worst(&loaded.sweep, worst.unit, &out.join("worst-episode"))?;
     }
-    let report = report_json(&spec, &mode, &v, &replay, unit, &values, wall_s);
-    write_json(&out.join("validate.json"), &report)?;
-    super::write_atomic(
-        &out.join("validate.md"),
-        report_md(&spec, &mode, &v, &replay, wall_s, args.render_worst).as_bytes(),
-    )
-    .map_err(Failure::Runtime)?;
-    crate::outln!(
-        "{}: {} ({mode}; {} points, {} episodes of which {} in the search, {wall_s:.0} s). {} Wrote {} and validate.md. Worst point: replay with `{replay}`.",
-        spec.name,
-        v.verdict.name(),
-        v.points.len(),
-        v.search_episodes + v.confirm_episodes,
-        v.search_episodes,
-        why(&spec, &v),
-        out.join("validate.json").display(),
-    );
+    write_json(&out.join("validate.json"), &report::report_json(&spec, &v, &worst, wall_s))?;
+    let md = report::report_md(&spec, &v, &worst.command, wall_s, args.render_worst);
+    super::write_atomic(&out.join("validate.md"), md.as_bytes()).map_err(Failure::Runtime)?;
+    let json_path = out.join("validate.json").display().to_string();
+    crate::outln!("{}", report::summary_line(&spec, &v, wall_s, &json_path, &worst.command));
     match v.verdict {
         Verdict::Pass => Ok(()),
         Verdict::Fail => Err(Failure::Verdict(1)),
@@ -236,162 +164,15 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
     }
 }
 
-/// Why the verdict is what it is, in one sentence.
-fn why(spec: &Spec, v: &Validation) -> String {
-    let conf = 100.0 * (1.0 - spec.alpha);
-    match v.verdict {
-        Verdict::Pass => format!(
-            "Every tested point's own anytime-valid test shows its failure rate below {} at {conf:.1} % confidence (intersection–union test: no multiplicity correction needed).",
-            spec.p_max
-        ),
-        Verdict::Fail => format!(
-            "{} point(s) exceed p_max = {} with family-wise error ≤ {:.3} (Holm over {} points).",
-            v.points.iter().filter(|p| p.status == PointStatus::Fail).count(),
-            spec.p_max,
-            spec.alpha,
-            v.points.len()
-        ),
-        Verdict::Inconclusive => {
-            let open: Vec<&validation::PointOutcome> =
-                v.points.iter().filter(|p| p.status == PointStatus::Undecided).collect();
-            let need: u64 = open.iter().filter_map(|p| p.still_needed).sum();
-            format!(
-                "The budget ({}) ran out with {} point(s) undecided; they need about {need} more episodes in all (see validate.md).",
-                if v.stopped_by_caller {
-                    format!("{} minutes", spec.budget.max_minutes.unwrap_or(0.0))
-                } else {
-                    format!("{} episodes", v.max_episodes)
-                },
-                open.len()
-            )
-        }
-    }
-}
-
-fn point_label(spec: &Spec, p: &validation::PointOutcome) -> String {
-    let scene = Path::new(&spec.scenes[p.scene])
-        .file_stem()
-        .map(|s| s.to_string_lossy().to_string())
-        .unwrap_or_default();
-    if p.values.is_empty() {
-        return format!("{scene} fleet");
-    }
-    let v: Vec<String> = spec
-        .bounds
-        .iter()
-        .zip(&p.values)
-        .map(|((k, _), v)| format!("{}={v:.4}", k.name()))
-        .collect();
-    format!("{scene} {} [{}]", p.kind, v.join(", "))
-}
-
-fn report_json(
-    spec: &Spec,
-    mode: &str,
-    v: &Validation,
-    replay: &str,
-    unit: u64,
-    values: &[f64],
-    wall_s: f64,
-) -> serde_json::Value {
-    let axes = |vals: &[f64]| -> Vec<serde_json::Value> {
-        spec.bounds
-            .iter()
-            .zip(vals)
-            .map(|((k, _), x)| json!({"axis": k.name(), "unit": k.unit(), "value": x}))
-            .collect()
-    };
-    let points: Vec<serde_json::Value> = v
-        .points
-        .iter()
-        .map(|p| {
-            json!({
-                "scene": spec.scenes[p.scene], "kind": p.kind, "parameters": axes(&p.values),
-                "verdict": p.status.name(), "episodes": p.test.n, "failures": p.test.failures,
-                "failure_rate": p.test.failures as f64 / p.test.n.max(1) as f64,
-                "interval": [p.interval.0, p.interval.1], "fail_p_value": p.test.fail_p_value(),
-                "episodes_still_needed": p.still_needed, "first_failing_unit": p.first_failure.as_ref().map(|f| f.0),
-            })
-        })
-        .collect();
-    let searches: Vec<serde_json::Value> = v
-        .searches
-        .iter()
-        .map(|s| json!({"scene": spec.scenes[s.scene], "worst": axes(&s.worst), "score": s.score, "points_scored": s.points_scored, "episodes": s.episodes}))
-        .collect();
-    json!({
-        "spec": spec.name, "spec_file": spec.file, "mode": mode, "verdict": v.verdict.name(), "why": why(spec, v),
-        "p_max": spec.p_max, "confidence": 1.0 - spec.alpha, "indifference": [spec.p_indifferent, spec.p_max],
-        "box": spec.bounds.iter().map(|(k, b)| { let (lo, hi) = validation::spec::axis_range(*k, *b); json!({"axis": k.name(), "unit": k.unit(), "lo": lo, "hi": hi}) }).collect::<Vec<_>>(),
-        "method": "per point: Robbins' beta-binomial mixture martingales, one-sided (prior Beta(1, 1/indifference - 1) truncated to each side of p_max), anytime-valid; PASS: every point's own level-alpha test (intersection-union); FAIL: Holm over the points' anytime-valid p-values",
-        "episodes": v.search_episodes + v.confirm_episodes, "search_episodes": v.search_episodes,
-        "max_episodes": v.max_episodes, "wall_s": wall_s, "search": searches, "search_skipped": v.search_skipped, "points": points,
-        "worst": {"point": worst_label(spec, v), "replay_unit": unit, "parameters": axes(values), "replay": replay},
-    })
-}
-
-fn worst_label(spec: &Spec, v: &Validation) -> String {
-    point_label(spec, &v.points[v.worst])
-}
-
-fn report_md(spec: &Spec, mode: &str, v: &Validation, replay: &str, wall_s: f64, rendered: bool) -> String {
-    let mut md = format!(
-        "# Validation of `{}`: {}\n\n{}\n\n- Spec file: `{}`; mode: {mode}.\n- Requirement: failure rate ≤ {} at {:.1} % confidence; indifference zone [{}, {}].\n- Episodes: {} ({} in the worst-point search), budget {} episodes{}; {wall_s:.0} s.\n\n## Box\n\n| parameter | from | to |\n|---|---|---|\n",
-        spec.name,
-        v.verdict.name(),
-        why(spec, v),
-        spec.file,
-        spec.p_max,
-        100.0 * (1.0 - spec.alpha),
-        spec.p_indifferent,
-        spec.p_max,
-        v.search_episodes + v.confirm_episodes,
-        v.search_episodes,
-        v.max_episodes,
-        spec.budget.max_minutes.map(|m| format!(" or {m} minutes")).unwrap_or_default(),
-    );
-    for (k, b) in &spec.bounds {
-        let (lo, hi) = validation::spec::axis_range(*k, *b);
-        md.push_str(&format!("| {} | {lo} {u} | {hi} {u} |\n", k.name(), u = k.unit()));
-    }
-    if let Some(why) = &v.search_skipped {
-        md.push_str(&format!("\n## Worst-point search\n\nSkipped: {why}.\n"));
-    }
-    if !v.searches.is_empty() {
-        md.push_str("\n## Worst-point search\n\nCross-entropy search on common-random-number replicates (severity: 1 per failure, else 0.5·exp(−gap/0.5 m)).\n\n| scene | worst point found | score | points | episodes |\n|---|---|---|---|---|\n");
-        for s in &v.searches {
-            let vals: Vec<String> = s.worst.iter().map(|x| format!("{x:.4}")).collect();
-            md.push_str(&format!(
-                "| {} | [{}] | {:.3} | {} | {} |\n",
-                spec.scenes[s.scene],
-                vals.join(", "),
-                s.score,
-                s.points_scored,
-                s.episodes
-            ));
-        }
-    }
-    md.push_str("\n## Points\n\nIntervals are anytime-valid one-sided bounds at level α each.\n\n| point | verdict | episodes | failures | interval | still needed |\n|---|---|---|---|---|---|\n");
-    for p in &v.points {
-        md.push_str(&format!(
-            "| {} | {} | {} | {} | [{:.4}, {:.4}] | {} |\n",
-            point_label(spec, p),
-            p.status.name(),
-            p.test.n,
-            p.test.failures,
-            p.interval.0,
-            p.interval.1,
-            p.still_needed.map(|n| format!("≈ {n}")).unwrap_or_default()
-        ));
-    }
-    md.push_str(&format!(
-        "\n## Worst point\n\n{}\n\nReplay it (and draw it) with\n\n    {replay}\n",
-        worst_label(spec, v)
-    ));
-    if rendered {
-        md.push_str("\n![the worst point's episode](worst-episode/world.gif)\n\nIn the ego frame: [ego.gif](worst-episode/ego.gif); sensors: [sensors.png](worst-episode/sensors.png).\n");
-    }
-    md
+/// Replays the worst point's episode and draws it into `pictures`.
+fn render_worst(sweep: &driftsweep::sweep::Sweep, unit: u64, pictures: &Path) -> Result<(), Failure> {
+    let ep = driftsweep::sweep::run_episode(sweep, unit, true)
+        .map_err(|e| runtime(anyhow!("worst point, unit {unit}: {e}")))?;
+    super::prepare_out_dir(pictures)?;
+    let (cell, replicate) = sweep.unit(unit);
+    let unit_scene = driftsweep::scenario_runs::unit_scene(sweep, &sweep.cell(cell), replicate)
+        .map_err(|e| runtime(anyhow!("worst point, unit {unit}: {e}")))?;
+    super::render(pictures, &ep, &unit_scene.road, sweep.mode, &sweep.scenes[0].scene.name)
 }
 
 #[derive(clap::Args, Debug)]
@@ -437,16 +218,29 @@ pub struct LimitArgs {
     out: Option<PathBuf>,
 }
 
-/// Adaptive stability-limit search: bisection whose decisions come from Wald's SPRT of
-/// p_max/2 against 2·p_max on batches of episodes, run by the sweep runner with its seeding.
+/// Adaptive stability-limit search (`driftsweep::validation::limit`): the flags checked, the
+/// files resolved, the search run and `limit.json` written.
 pub fn limit(args: LimitArgs) -> Result<(), Failure> {
-    use driftsweep::stats::{bisect_limit, Sprt, SprtDecision};
-    check_limit_flags(&args)?;
+    let settings = LimitSettings {
+        axis: args.axis.clone(),
+        lo: args.lo,
+        hi: args.hi,
+        p_max: args.p_max,
+        alpha: args.alpha,
+        tolerance: args.tolerance,
+        batch: args.batch,
+        max_episodes: args.max_episodes,
+        fixed: args.fixed.clone(),
+        profile: args.profile.clone(),
+        estimator: args.estimator.clone(),
+        seed: args.seed,
+    };
+    settings.check().map_err(classified)?;
     let pool = super::pool(args.threads)?;
     let scene_abs = std::fs::canonicalize(&args.scene)
         .with_context(|| format!("reading scene file {}", args.scene.display()))
         .map_err(bad)?;
-    let fixed = fixed_axes(&args.fixed)?;
+    settings.fixed_axes().map_err(classified)?;
     let profile = if driftsweep::profile::Profile::preset(&args.profile).is_some() {
         args.profile.clone()
     } else {
@@ -459,145 +253,18 @@ pub fn limit(args: LimitArgs) -> Result<(), Failure> {
         .file_stem()
         .map(|s| s.to_string_lossy().to_string())
         .unwrap_or_default();
-    let mut failure: Option<Failure> = None;
-    let mut decide = |v: f64| -> (Option<SprtDecision>, u64) {
-        let point = limit_point(&args, &scene_abs.display().to_string(), &profile, &fixed, v);
-        let loaded = match super::sweep::load_sweep_spec(&point, "limit", Path::new("/")) {
-            Ok(l) => l,
-            Err(e) => {
-                failure.get_or_insert(e);
-                return (None, 0);
-            }
-        };
-        let mut sprt = Sprt::new(args.p_max / 2.0, 2.0 * args.p_max, args.alpha, args.alpha);
-        let mut next = 0;
-        while sprt.decision().is_none() && next < args.max_episodes {
-            let units: Vec<u64> = (next..(next + args.batch).min(args.max_episodes)).collect();
-            next += units.len() as u64;
-            for r in run_units(&loaded.sweep, &units, &pool) {
-                sprt.update(r.failure);
-            }
-        }
-        crate::errln!(
-            "  {} = {v:.5}: {:?} after {} episodes ({} failures)",
-            args.axis,
-            sprt.decision(),
-            sprt.n,
-            sprt.failures
-        );
-        (sprt.decision(), sprt.n)
-    };
-    let search = bisect_limit(args.lo, args.hi, args.tolerance, 40, &mut decide);
-    if let Some(f) = failure {
-        return Err(f);
-    }
+    let scene = scene_abs.display().to_string();
+    let search = limit::search_limit(&settings, &scene, &profile, &pool, &read_file, &mut |l| {
+        crate::errln!("{l}")
+    })
+    .map_err(classified)?;
     let out = args
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("results").join(format!("limit-{scene_name}-{}", args.axis)));
     create_run_dir_guard(&out).map_err(|e| bad(anyhow!(e)))?;
-    let steps: Vec<serde_json::Value> = search
-        .steps
-        .iter()
-        .map(|s| json!({"value": s.value, "decision": s.decision.map(|d| format!("{d:?}").to_lowercase()), "episodes": s.episodes}))
-        .collect();
-    let report = json!({
-        "scene": scene_name, "axis": args.axis, "p_max": args.p_max, "alpha": args.alpha, "fixed": args.fixed,
-        "profile": args.profile, "bracket": [search.lo, search.hi], "decisions": steps, "episodes": search.episodes,
-        "method": "bisection; each decision is Wald's SPRT of p_max/2 against 2 p_max on batches of episodes",
-    });
-    write_json(&out.join("limit.json"), &report)?;
-    crate::outln!(
-        "{scene_name}: the {} limit (failure rate crossing {}) lies in [{:.5}, {:.5}] after {} decisions and {} episodes. Wrote {}.",
-        args.axis,
-        args.p_max,
-        search.lo,
-        search.hi,
-        search.steps.len(),
-        search.episodes,
-        out.join("limit.json").display()
-    );
+    write_json(&out.join("limit.json"), &limit::limit_report(&settings, &scene_name, &search))?;
+    let json_path = out.join("limit.json").display().to_string();
+    crate::outln!("{}", limit::limit_summary(&settings, &scene_name, &search, &json_path));
     Ok(())
-}
-
-/// Every flag of `limit` range-checked before any work, naming the flag and its range.
-fn check_limit_flags(args: &LimitArgs) -> Result<(), Failure> {
-    AxisKind::ALL
-        .into_iter()
-        .find(|a| a.name() == args.axis)
-        .ok_or_else(|| {
-            bad(anyhow!(
-                "--axis: unknown `{}`; accepted: {}",
-                args.axis,
-                AxisKind::ALL.map(|a| a.name()).join(", ")
-            ))
-        })?;
-    let open_unit = |flag: &str, x: f64, hi: f64| -> Result<f64, Failure> {
-        if x.is_finite() && x > 0.0 && x < hi {
-            Ok(x)
-        } else {
-            Err(bad(anyhow!("--{flag}: must be a number in (0, {hi}), got {x}")))
-        }
-    };
-    open_unit("p-max", args.p_max, 0.5)?;
-    open_unit("alpha", args.alpha, 0.5)?;
-    super::check_flag("lo", args.lo, -50.0, 50.0, "(the axis unit)")?;
-    super::check_flag("hi", args.hi, -50.0, 50.0, "(the axis unit)")?;
-    if args.lo >= args.hi {
-        return Err(bad(anyhow!("--lo must be below --hi, got [{}, {}]", args.lo, args.hi)));
-    }
-    if !(args.tolerance.is_finite() && args.tolerance > 0.0 && args.tolerance <= args.hi - args.lo) {
-        return Err(bad(anyhow!(
-            "--tolerance: must be in (0, hi - lo] = (0, {}], got {}",
-            args.hi - args.lo,
-            args.tolerance
-        )));
-    }
-    let int_flag = |flag: &str, x: u64, lo: u64, hi: u64| -> Result<u64, Failure> {
-        if (lo..=hi).contains(&x) {
-            Ok(x)
-        } else {
-            Err(bad(anyhow!("--{flag}: must be an integer in [{lo}, {hi}], got {x}")))
-        }
-    };
-    int_flag("batch", args.batch, 1, 100_000)?;
-    int_flag("max-episodes", args.max_episodes, 1, 1_000_000)?;
-    Ok(())
-}
-
-/// `--fixed AXIS=VALUE` flags as one-value axes.
-fn fixed_axes(flags: &[String]) -> Result<Vec<AxisSpec>, Failure> {
-    let mut fixed = Vec::new();
-    for f in flags {
-        let (k, v) = f
-            .split_once('=')
-            .ok_or_else(|| bad(anyhow!("--fixed: expected AXIS=VALUE, got `{f}`")))?;
-        let v: f64 = v
-            .parse()
-            .map_err(|_| bad(anyhow!("--fixed {k}: `{v}` is not a number")))?;
-        fixed.push(AxisSpec {
-            key: k.to_string(),
-            values: AxisValues::List(vec![v]),
-        });
-    }
-    Ok(fixed)
-}
-
-/// The sweep of one decision of the limit search: `--max-episodes` replicates at `axis = v`.
-fn limit_point(args: &LimitArgs, scene: &str, profile: &str, fixed: &[AxisSpec], v: f64) -> SweepSpec {
-    let mut axes = vec![AxisSpec {
-        key: args.axis.clone(),
-        values: AxisValues::List(vec![v]),
-    }];
-    axes.extend(fixed.iter().cloned());
-    SweepSpec {
-        name: "limit".to_string(),
-        scenes: vec![scene.to_string()],
-        profile: Some(profile.to_string()),
-        estimator: Some(args.estimator.clone()),
-        replicates: args.max_episodes,
-        master_seed: Some(args.seed),
-        axes,
-        ..SweepSpec::default()
-    }
 }

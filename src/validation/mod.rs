@@ -9,6 +9,9 @@
 //! through `keep_going`, when a time budget is spent.
 
 pub mod fleet;
+pub mod limit;
+pub mod report;
+pub mod run;
 pub mod search;
 pub mod sequential;
 pub mod spec;
