@@ -88,8 +88,8 @@ struct RunArgs {
     /// Scene file (published JSON format, optional `stop_target`).
     #[arg(long, value_name = "FILE")]
     scene: PathBuf,
-    /// Planner profile: `reference`, `clean` or a profile TOML file.
-    #[arg(long, default_value = "reference", value_name = "reference|clean|FILE")]
+    /// Planner profile: `reference` (the default of every command), `clean` or a profile TOML file.
+    #[arg(long, default_value = driftsweep::profile::DEFAULT_PROFILE, value_name = "reference|clean|FILE")]
     profile: String,
     #[arg(long, value_enum, default_value = "local")]
     mode: ModeArg,

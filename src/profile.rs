@@ -3,9 +3,13 @@
 //! quirks included; `clean` fixes them. Both ship as TOML files under `sweeps/planners/`.
 
 use crate::road::{LaneMembership, Projection, RoadEnd, WaypointFilter};
+use serde::{Deserialize, Serialize};
+
+mod keyed;
 
 /// How the 51 trajectory sample times are built (planner-spec 4.1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum TimeGrid {
     /// t_{k+1} = t_k + dt by repeated floating-point addition; "inside" means t_k ≤ T.
     Accumulated,
@@ -14,7 +18,8 @@ pub enum TimeGrid {
 }
 
 /// How the carried-over plan is moved into the new (estimated) frame (planner-spec 3.6).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum PoseUpdate {
     /// (x, y, ψ) − (Δx, Δy, Δψ) component by component, as published.
     ComponentWise,
@@ -23,14 +28,16 @@ pub enum PoseUpdate {
 }
 
 /// Which obstacle becomes a lane's leader (planner-spec 6.1, Q3).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum LeaderSelection {
     LastInList,
     Nearest,
 }
 
 /// Which leader speed the following gaps use (planner-spec 6.2, Q4).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum LeaderSpeed {
     /// The speed at start-up, never updated.
     InitialTwist,
@@ -39,7 +46,8 @@ pub enum LeaderSpeed {
 }
 
 /// How kinematic limits are compared (planner-spec 4.8, Q7).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum LimitCompare {
     /// |trunc(value)| > limit, as published.
     IntegerTruncated,
@@ -47,7 +55,8 @@ pub enum LimitCompare {
 }
 
 /// Lateral end offsets of the velocity-keeping family (planner-spec 4.3, Q10).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum LateralOffsets {
     /// −H + j·d_road_w while ≤ H (asymmetric, no 0).
     FromRightEdge,
@@ -56,14 +65,16 @@ pub enum LateralOffsets {
 }
 
 /// The ego's start heading inside a lane (planner-spec 7.1, Q21).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum InitialHeading {
     FirstSegmentChord,
     SplineTangent,
 }
 
 /// How often obstacles are predicted (planner-spec 5.4, Q14).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum ObstaclePrediction {
     /// Once per lane iteration (1–3 times per frame), as published.
     PerLane,
@@ -71,7 +82,8 @@ pub enum ObstaclePrediction {
 }
 
 /// Angle difference used for path curvature (planner-spec 4.6, Q20).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum CurvatureAngle {
     /// |Δψ| > π/2 folded by π, as published.
     Fold,
@@ -79,7 +91,8 @@ pub enum CurvatureAngle {
 }
 
 /// Heading of path samples that do not move (a following path that stops inside the horizon).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum StationaryHeading {
     /// atan2 of the (zero) step, as published: 0 rad, the planning frame's x axis, so the ego
     /// boxes of the stopped tail point along the ego frame's x axis in local mode but along the
@@ -89,8 +102,10 @@ pub enum StationaryHeading {
     HoldPrevious,
 }
 
-/// All compatibility switches of a profile.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// All compatibility switches of a profile: the `[switches]` table of a profile file (a new switch
+/// is one field here; its values are its enum's variants in snake_case).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
 pub struct Switches {
     pub projection: Projection,
     pub time_grid: TimeGrid,
@@ -117,8 +132,10 @@ pub struct Switches {
     pub guard_short_horizons: bool,
 }
 
-/// Planner hyperparameters (planner-spec 1.3), SI units.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Planner hyperparameters (planner-spec 1.3), SI units: the `[hyper]` table of a profile file
+/// (a new one is a field here and its range in [`HYPER_RANGES`]).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
 pub struct Hyper {
     /// Limit on |ṡ| [m/s].
     pub max_speed: f64,
@@ -161,8 +178,9 @@ pub struct Hyper {
     pub klane: f64,
 }
 
-/// A resolved planner profile.
-#[derive(Debug, Clone, PartialEq)]
+/// A resolved planner profile, in the file format's shape.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
 pub struct Profile {
     pub name: String,
     pub switches: Switches,
@@ -178,160 +196,96 @@ pub enum ProfileError {
     Key { file: String, key: String, problem: String },
 }
 
+/// The profile of every command whose file or flags do not name one (`run`, `sweep`, `limit`,
+/// `validate`): `reference`, the published behaviour (issue 9).
+pub const DEFAULT_PROFILE: &str = "reference";
+
 /// The shipped `reference` profile text.
 pub const REFERENCE_TOML: &str = include_str!("../sweeps/planners/reference.toml");
 /// The shipped `clean` profile text.
 pub const CLEAN_TOML: &str = include_str!("../sweeps/planners/clean.toml");
 
-mod file {
-    use serde::{Deserialize, Serialize};
+/// The accepted range of each hyperparameter: (key, lo, hi, lo excluded); hi is included.
+pub const HYPER_RANGES: &[(&str, f64, f64, bool)] = &[
+    ("max_speed", 0.0, 100.0, true),
+    ("max_accel", 0.0, 100.0, true),
+    ("max_curvature", 0.0, 1000.0, true),
+    ("max_yaw_rate", 0.0, 100.0, true),
+    ("d_road_w", 0.01, 10.0, false),
+    ("dt", 0.01, 0.5, false),
+    ("maxt", 0.1, 5.0, false),
+    ("mint", 0.1, 5.0, false),
+    ("t_sample_step", 0.01, 5.0, false),
+    ("v_sample_step", 0.01, 10.0, false),
+    ("n_s_sample", 0.0, 20.0, false),
+    ("obstacle_clearance", 0.0, 5.0, false),
+    ("kd", 0.0, 1e6, false),
+    ("k_ed", 0.0, 1e6, false),
+    ("k_ev", 0.0, 1e6, false),
+    ("k_es", 0.0, 1e6, false),
+    ("k_ef", 0.0, 1e6, false),
+    ("kv", 0.0, 1e6, false),
+    ("ka", 0.0, 1e6, false),
+    ("kj", 0.0, 1e6, false),
+    ("kt", 0.0, 1e6, false),
+    ("ko", 0.0, 1e6, false),
+    ("klat", 0.0, 1e6, false),
+    ("klon", 0.0, 1e6, false),
+    ("klane", 0.0, 1e6, false),
+];
 
-    #[derive(Debug, Clone, Deserialize, Serialize)]
-    #[serde(deny_unknown_fields)]
-    pub struct ProfileFile {
-        pub name: String,
-        pub switches: SwitchesFile,
-        pub hyper: HyperFile,
+impl Hyper {
+    /// The hyperparameters as (key, value), in the file's order.
+    fn entries(&self) -> Vec<(String, f64)> {
+        match toml::Value::try_from(self) {
+            Ok(toml::Value::Table(t)) => t.into_iter().filter_map(|(k, v)| v.as_float().map(|x| (k, x))).collect(),
+            _ => Vec::new(),
+        }
     }
 
-    #[derive(Debug, Clone, Deserialize, Serialize)]
-    #[serde(deny_unknown_fields)]
-    pub struct SwitchesFile {
-        pub projection: String,
-        pub time_grid: String,
-        pub pose_update: String,
-        pub leader_selection: String,
-        pub leader_speed: String,
-        pub limit_compare: String,
-        pub yaw_rate_check: bool,
-        pub lateral_offsets: String,
-        pub initial_heading: String,
-        pub obstacle_prediction: String,
-        pub road_end: String,
-        pub waypoint_filter: String,
-        pub lane_membership: String,
-        pub curvature_angle: String,
-        pub stationary_heading: String,
-        pub snap_obstacle_pose: bool,
-        pub guard_short_horizons: bool,
-    }
-
-    #[derive(Debug, Clone, Deserialize, Serialize)]
-    #[serde(deny_unknown_fields)]
-    pub struct HyperFile {
-        pub max_speed: f64,
-        pub max_accel: f64,
-        pub max_curvature: f64,
-        pub max_yaw_rate: f64,
-        pub d_road_w: f64,
-        pub dt: f64,
-        pub maxt: f64,
-        pub mint: f64,
-        pub t_sample_step: f64,
-        pub v_sample_step: f64,
-        pub n_s_sample: f64,
-        pub obstacle_clearance: f64,
-        pub kd: f64,
-        pub k_ed: f64,
-        pub k_ev: f64,
-        pub k_es: f64,
-        pub k_ef: f64,
-        pub kv: f64,
-        pub ka: f64,
-        pub kj: f64,
-        pub kt: f64,
-        pub ko: f64,
-        pub klat: f64,
-        pub klon: f64,
-        pub klane: f64,
-    }
-}
-
-fn pick<T: Copy>(file: &str, key: &str, value: &str, options: &[(&str, T)]) -> Result<T, ProfileError> {
-    options
-        .iter()
-        .find(|(name, _)| *name == value)
-        .map(|(_, v)| *v)
-        .ok_or_else(|| ProfileError::Key {
+    /// Every value within its [`HYPER_RANGES`] entry, and `mint` ≤ `maxt`.
+    fn check(&self, file: &str) -> Result<(), ProfileError> {
+        let key_error = |key: &str, problem: String| ProfileError::Key {
             file: file.to_string(),
-            key: format!("switches.{key}"),
-            problem: format!(
-                "unknown value \"{value}\"; accepted: {}",
-                options
-                    .iter()
-                    .map(|(n, _)| format!("\"{n}\""))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ),
-        })
+            key: format!("hyper.{key}"),
+            problem,
+        };
+        for (key, v) in self.entries() {
+            let &(_, lo, hi, lo_open) = HYPER_RANGES
+                .iter()
+                .find(|r| r.0 == key)
+                .ok_or_else(|| key_error(&key, "has no accepted range (add it to HYPER_RANGES)".into()))?;
+            let ok = v.is_finite() && (if lo_open { v > lo } else { v >= lo }) && v <= hi;
+            if !ok {
+                let open = if lo_open { "(" } else { "[" };
+                return Err(key_error(&key, format!("must be in {open}{lo}, {hi}], got {v}")));
+            }
+        }
+        if self.mint > self.maxt {
+            return Err(key_error(
+                "mint",
+                format!("must be <= hyper.maxt ({}), got {}", self.maxt, self.mint),
+            ));
+        }
+        Ok(())
+    }
 }
-
-fn name_of<T: Copy + PartialEq>(value: T, options: &[(&'static str, T)]) -> &'static str {
-    options
-        .iter()
-        .find(|(_, v)| *v == value)
-        .map(|(n, _)| *n)
-        .unwrap_or("?")
-}
-
-const PROJECTION: &[(&str, Projection)] = &[("grid", Projection::Grid), ("exact", Projection::Exact)];
-const TIME_GRID: &[(&str, TimeGrid)] = &[
-    ("accumulated", TimeGrid::Accumulated),
-    ("integer_index", TimeGrid::IntegerIndex),
-];
-const POSE_UPDATE: &[(&str, PoseUpdate)] = &[("component_wise", PoseUpdate::ComponentWise), ("se2", PoseUpdate::Se2)];
-const LEADER_SELECTION: &[(&str, LeaderSelection)] = &[
-    ("last_in_list", LeaderSelection::LastInList),
-    ("nearest", LeaderSelection::Nearest),
-];
-const LEADER_SPEED: &[(&str, LeaderSpeed)] = &[
-    ("initial_twist", LeaderSpeed::InitialTwist),
-    ("table_at_time", LeaderSpeed::TableAtTime),
-];
-const LIMIT_COMPARE: &[(&str, LimitCompare)] = &[
-    ("integer_truncated", LimitCompare::IntegerTruncated),
-    ("real", LimitCompare::Real),
-];
-const LATERAL_OFFSETS: &[(&str, LateralOffsets)] = &[
-    ("from_right_edge", LateralOffsets::FromRightEdge),
-    ("symmetric_with_zero", LateralOffsets::SymmetricWithZero),
-];
-const INITIAL_HEADING: &[(&str, InitialHeading)] = &[
-    ("first_segment_chord", InitialHeading::FirstSegmentChord),
-    ("spline_tangent", InitialHeading::SplineTangent),
-];
-const OBSTACLE_PREDICTION: &[(&str, ObstaclePrediction)] = &[
-    ("per_lane", ObstaclePrediction::PerLane),
-    ("once_per_frame", ObstaclePrediction::OncePerFrame),
-];
-const ROAD_END: &[(&str, RoadEnd)] = &[
-    ("nan_ignored", RoadEnd::NanIgnored),
-    ("drop", RoadEnd::Drop),
-    ("extend", RoadEnd::Extend),
-];
-const WAYPOINT_FILTER: &[(&str, WaypointFilter)] = &[
-    ("collinear_reference", WaypointFilter::CollinearReference),
-    ("dedupe_only", WaypointFilter::DedupeOnly),
-];
-const LANE_MEMBERSHIP: &[(&str, LaneMembership)] = &[
-    ("boundary_foot_box", LaneMembership::BoundaryFootBox),
-    ("frenet", LaneMembership::Frenet),
-];
-const STATIONARY_HEADING: &[(&str, StationaryHeading)] = &[
-    ("chord", StationaryHeading::Chord),
-    ("hold_previous", StationaryHeading::HoldPrevious),
-];
-const CURVATURE_ANGLE: &[(&str, CurvatureAngle)] = &[("fold", CurvatureAngle::Fold), ("wrap", CurvatureAngle::Wrap)];
 
 impl Profile {
     /// The shipped `reference` preset.
     pub fn reference() -> Profile {
-        Profile::from_toml(REFERENCE_TOML, "sweeps/planners/reference.toml").expect("the shipped preset is valid")
+        Self::shipped(REFERENCE_TOML, "sweeps/planners/reference.toml")
     }
 
     /// The shipped `clean` preset.
     pub fn clean() -> Profile {
-        Profile::from_toml(CLEAN_TOML, "sweeps/planners/clean.toml").expect("the shipped preset is valid")
+        Self::shipped(CLEAN_TOML, "sweeps/planners/clean.toml")
+    }
+
+    fn shipped(text: &str, file: &str) -> Profile {
+        // The shipped files are compiled in and parsed by `presets_round_trip_through_their_text`
+        // in every test run, so this cannot fail in a released binary.
+        Profile::from_toml(text, file).expect("the shipped preset is valid")
     }
 
     /// A preset by name (`reference` or `clean`).
@@ -345,145 +299,35 @@ impl Profile {
 
     /// Parses and validates a profile file. `file` names the source in messages.
     pub fn from_toml(text: &str, file: &str) -> Result<Profile, ProfileError> {
-        let raw: file::ProfileFile = crate::scene::parse_toml(text).map_err(|message| ProfileError::Parse {
+        let table: toml::Table = crate::scene::parse_toml(text).map_err(|message| ProfileError::Parse {
             file: file.to_string(),
             message,
         })?;
-        let s = &raw.switches;
-        let switches = Switches {
-            projection: pick(file, "projection", &s.projection, PROJECTION)?,
-            time_grid: pick(file, "time_grid", &s.time_grid, TIME_GRID)?,
-            pose_update: pick(file, "pose_update", &s.pose_update, POSE_UPDATE)?,
-            leader_selection: pick(file, "leader_selection", &s.leader_selection, LEADER_SELECTION)?,
-            leader_speed: pick(file, "leader_speed", &s.leader_speed, LEADER_SPEED)?,
-            limit_compare: pick(file, "limit_compare", &s.limit_compare, LIMIT_COMPARE)?,
-            yaw_rate_check: s.yaw_rate_check,
-            lateral_offsets: pick(file, "lateral_offsets", &s.lateral_offsets, LATERAL_OFFSETS)?,
-            initial_heading: pick(file, "initial_heading", &s.initial_heading, INITIAL_HEADING)?,
-            obstacle_prediction: pick(file, "obstacle_prediction", &s.obstacle_prediction, OBSTACLE_PREDICTION)?,
-            road_end: pick(file, "road_end", &s.road_end, ROAD_END)?,
-            waypoint_filter: pick(file, "waypoint_filter", &s.waypoint_filter, WAYPOINT_FILTER)?,
-            lane_membership: pick(file, "lane_membership", &s.lane_membership, LANE_MEMBERSHIP)?,
-            curvature_angle: pick(file, "curvature_angle", &s.curvature_angle, CURVATURE_ANGLE)?,
-            stationary_heading: pick(file, "stationary_heading", &s.stationary_heading, STATIONARY_HEADING)?,
-            snap_obstacle_pose: s.snap_obstacle_pose,
-            guard_short_horizons: s.guard_short_horizons,
-        };
-        let h = &raw.hyper;
-        let key = |k: &str, v: f64, lo: f64, hi: f64, lo_open: bool| -> Result<f64, ProfileError> {
-            let ok = v.is_finite() && (if lo_open { v > lo } else { v >= lo }) && v <= hi;
-            if ok {
-                Ok(v)
-            } else {
-                Err(ProfileError::Key {
-                    file: file.to_string(),
-                    key: format!("hyper.{k}"),
-                    problem: format!("must be in {}{lo}, {hi}], got {v}", if lo_open { "(" } else { "[" }),
-                })
-            }
-        };
-        let weight = |k: &str, v: f64| key(k, v, 0.0, 1e6, false);
-        let hyper = Hyper {
-            max_speed: key("max_speed", h.max_speed, 0.0, 100.0, true)?,
-            max_accel: key("max_accel", h.max_accel, 0.0, 100.0, true)?,
-            max_curvature: key("max_curvature", h.max_curvature, 0.0, 1000.0, true)?,
-            max_yaw_rate: key("max_yaw_rate", h.max_yaw_rate, 0.0, 100.0, true)?,
-            d_road_w: key("d_road_w", h.d_road_w, 0.01, 10.0, false)?,
-            dt: key("dt", h.dt, 0.01, 0.5, false)?,
-            maxt: key("maxt", h.maxt, 0.1, 5.0, false)?,
-            mint: key("mint", h.mint, 0.1, 5.0, false)?,
-            t_sample_step: key("t_sample_step", h.t_sample_step, 0.01, 5.0, false)?,
-            v_sample_step: key("v_sample_step", h.v_sample_step, 0.01, 10.0, false)?,
-            n_s_sample: key("n_s_sample", h.n_s_sample, 0.0, 20.0, false)?,
-            obstacle_clearance: key("obstacle_clearance", h.obstacle_clearance, 0.0, 5.0, false)?,
-            kd: weight("kd", h.kd)?,
-            k_ed: weight("k_ed", h.k_ed)?,
-            k_ev: weight("k_ev", h.k_ev)?,
-            k_es: weight("k_es", h.k_es)?,
-            k_ef: weight("k_ef", h.k_ef)?,
-            kv: weight("kv", h.kv)?,
-            ka: weight("ka", h.ka)?,
-            kj: weight("kj", h.kj)?,
-            kt: weight("kt", h.kt)?,
-            ko: weight("ko", h.ko)?,
-            klat: weight("klat", h.klat)?,
-            klon: weight("klon", h.klon)?,
-            klane: weight("klane", h.klane)?,
-        };
-        if hyper.mint > hyper.maxt {
-            return Err(ProfileError::Key {
+        let profile: Profile = keyed::from_table(&table).map_err(|e| match e.key {
+            Some(key) => ProfileError::Key {
                 file: file.to_string(),
-                key: "hyper.mint".to_string(),
-                problem: format!("must be <= hyper.maxt ({}), got {}", hyper.maxt, hyper.mint),
-            });
-        }
-        Ok(Profile {
-            name: raw.name,
-            switches,
-            hyper,
-        })
+                key,
+                problem: e.problem,
+            },
+            None => ProfileError::Parse {
+                file: file.to_string(),
+                message: e.problem,
+            },
+        })?;
+        profile.hyper.check(file)?;
+        Ok(profile)
     }
 
     /// The profile as TOML text in the file format (for manifests and summaries).
     pub fn to_toml(&self) -> String {
-        let s = &self.switches;
-        let h = &self.hyper;
-        let f = file::ProfileFile {
-            name: self.name.clone(),
-            switches: file::SwitchesFile {
-                projection: name_of(s.projection, PROJECTION).into(),
-                time_grid: name_of(s.time_grid, TIME_GRID).into(),
-                pose_update: name_of(s.pose_update, POSE_UPDATE).into(),
-                leader_selection: name_of(s.leader_selection, LEADER_SELECTION).into(),
-                leader_speed: name_of(s.leader_speed, LEADER_SPEED).into(),
-                limit_compare: name_of(s.limit_compare, LIMIT_COMPARE).into(),
-                yaw_rate_check: s.yaw_rate_check,
-                lateral_offsets: name_of(s.lateral_offsets, LATERAL_OFFSETS).into(),
-                initial_heading: name_of(s.initial_heading, INITIAL_HEADING).into(),
-                obstacle_prediction: name_of(s.obstacle_prediction, OBSTACLE_PREDICTION).into(),
-                road_end: name_of(s.road_end, ROAD_END).into(),
-                waypoint_filter: name_of(s.waypoint_filter, WAYPOINT_FILTER).into(),
-                lane_membership: name_of(s.lane_membership, LANE_MEMBERSHIP).into(),
-                curvature_angle: name_of(s.curvature_angle, CURVATURE_ANGLE).into(),
-                stationary_heading: name_of(s.stationary_heading, STATIONARY_HEADING).into(),
-                snap_obstacle_pose: s.snap_obstacle_pose,
-                guard_short_horizons: s.guard_short_horizons,
-            },
-            hyper: file::HyperFile {
-                max_speed: h.max_speed,
-                max_accel: h.max_accel,
-                max_curvature: h.max_curvature,
-                max_yaw_rate: h.max_yaw_rate,
-                d_road_w: h.d_road_w,
-                dt: h.dt,
-                maxt: h.maxt,
-                mint: h.mint,
-                t_sample_step: h.t_sample_step,
-                v_sample_step: h.v_sample_step,
-                n_s_sample: h.n_s_sample,
-                obstacle_clearance: h.obstacle_clearance,
-                kd: h.kd,
-                k_ed: h.k_ed,
-                k_ev: h.k_ev,
-                k_es: h.k_es,
-                k_ef: h.k_ef,
-                kv: h.kv,
-                ka: h.ka,
-                kj: h.kj,
-                kt: h.kt,
-                ko: h.ko,
-                klat: h.klat,
-                klon: h.klon,
-                klane: h.klane,
-            },
-        };
-        toml::to_string(&f).expect("a profile always serialises")
+        // Strings, booleans and finite floats in tables: TOML can always write them.
+        toml::to_string(self).expect("a profile always serialises")
     }
 
     /// The profile as a JSON value (same content as [`Profile::to_toml`]).
     pub fn to_json(&self) -> serde_json::Value {
-        let v: toml::Value = toml::from_str(&self.to_toml()).expect("own output parses");
-        serde_json::to_value(v).expect("TOML values convert to JSON")
+        // JSON can hold every value of a profile (strings, booleans, finite floats).
+        serde_json::to_value(self).expect("a profile converts to JSON")
     }
 }
 
@@ -498,6 +342,23 @@ mod tests {
             assert_eq!(p, again);
         }
         assert_ne!(Profile::reference().switches, Profile::clean().switches);
+    }
+
+    #[test]
+    fn every_hyperparameter_has_one_range_issue9() {
+        let keys: Vec<String> = Profile::reference().hyper.entries().into_iter().map(|(k, _)| k).collect();
+        let ranged: Vec<String> = HYPER_RANGES.iter().map(|r| r.0.to_string()).collect();
+        assert_eq!(keys, ranged);
+    }
+
+    #[test]
+    fn unknown_and_missing_keys_name_the_key_issue9() {
+        let bad = REFERENCE_TOML.replace("yaw_rate_check = false", "yaw_rate_check = \"no\"");
+        let e = Profile::from_toml(&bad, "p.toml").unwrap_err().to_string();
+        assert!(e.contains("p.toml") && e.contains("switches.yaw_rate_check") && e.contains("boolean"), "{e}");
+        let bad = REFERENCE_TOML.replace("[hyper]", "[hyper]\nspeed = 3.0");
+        let e = Profile::from_toml(&bad, "p.toml").unwrap_err().to_string();
+        assert!(e.contains("hyper.speed") && e.contains("max_speed"), "{e}");
     }
 
     #[test]

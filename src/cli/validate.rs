@@ -205,7 +205,8 @@ pub struct LimitArgs {
     /// Fixed values of the other axes, e.g. --fixed speed_sigma=0.1 --fixed yaw_rate_sigma=0.03.
     #[arg(long, value_name = "AXIS=VALUE")]
     fixed: Vec<String>,
-    #[arg(long, default_value = "clean")]
+    /// Planner profile: `reference` (the default of every command), `clean` or a profile TOML file.
+    #[arg(long, default_value = driftsweep::profile::DEFAULT_PROFILE, value_name = "reference|clean|FILE")]
     profile: String,
     #[arg(long, default_value = "planned_plus_noise")]
     estimator: String,

@@ -4,7 +4,8 @@
 use super::*;
 
 /// What happens to an obstacle predicted past the end of its lane (planner-spec 5.7, Q19).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum RoadEnd {
     /// The published behaviour: poses become NaN and are silently ignored.
     NanIgnored,
@@ -60,7 +61,8 @@ pub fn shift_waypoints(
 }
 
 /// How lane membership of a point is decided (planner-spec 2.8, quirk Q12).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum LaneMembership {
     /// The published test: the axis-aligned box spanned by the foot points on both boundaries.
     BoundaryFootBox,

@@ -178,7 +178,8 @@ pub struct RefPoint {
 }
 
 /// How Cartesian points are projected onto a spline (planner-spec 2.4).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Projection {
     /// The published grid search (10, 1, 0.1, 0.01 m): the result lies on a 0.01 m grid and the
     /// along-track residual is discarded (quirk Q11).
@@ -188,7 +189,8 @@ pub enum Projection {
 }
 
 /// How waypoints are cleaned before a spline is built (planner-spec 2.1, quirk Q18).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum WaypointFilter {
     /// The published collinearity filter (compares unfiltered neighbours, never the last point).
     CollinearReference,

@@ -19,7 +19,8 @@ pub struct SweepSpec {
     pub name: String,
     /// Scene files as written (relative to the sweep file).
     pub scenes: Vec<String>,
-    /// A preset name (`reference`, `clean`) or a profile file; default `clean`.
+    /// A preset name (`reference`, `clean`) or a profile file; default
+    /// [`crate::profile::DEFAULT_PROFILE`] (`reference`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub profile: Option<String>,
     /// Estimator name; default `planned_plus_noise`.

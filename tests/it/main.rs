@@ -4,6 +4,7 @@
 mod analysis;
 mod cli;
 mod cluster;
+mod default_profile;
 mod fuzz;
 mod golden;
 mod paper;
