@@ -168,6 +168,13 @@ pub struct FailureKeyError {
     pub problem: String,
 }
 
+/// Bad input: a `[failure]` table.
+impl crate::error::Classify for FailureKeyError {
+    fn class(&self) -> crate::error::ErrorClass {
+        crate::error::ErrorClass::BadInput
+    }
+}
+
 /// The keys of the `[failure]` table.
 pub const FAILURE_KEYS: [&str; 5] = [
     "off_road_tolerance_m",

@@ -196,6 +196,13 @@ pub enum ProfileError {
     Key { file: String, key: String, problem: String },
 }
 
+/// Bad input: a profile file.
+impl crate::error::Classify for ProfileError {
+    fn class(&self) -> crate::error::ErrorClass {
+        crate::error::ErrorClass::BadInput
+    }
+}
+
 /// The profile of every command whose file or flags do not name one (`run`, `sweep`, `limit`,
 /// `validate`): `reference`, the published behaviour (issue 9).
 pub const DEFAULT_PROFILE: &str = "reference";

@@ -26,6 +26,13 @@ pub enum SceneError {
     },
 }
 
+/// Bad input: a scene file.
+impl crate::error::Classify for SceneError {
+    fn class(&self) -> crate::error::ErrorClass {
+        crate::error::ErrorClass::BadInput
+    }
+}
+
 /// The scene file as written (serde). Scenario families build one of these and validate it
 /// through [`Scene::from_file`], so a generated scene and its `scene.json` are the same thing.
 pub mod file {

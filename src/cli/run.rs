@@ -27,7 +27,7 @@ fn load_scene(path: &Path) -> Result<Scene, Failure> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("reading scene file {}", path.display()))
         .map_err(bad)?;
-    Scene::from_json(&text, &path.display().to_string()).map_err(bad)
+    Scene::from_json(&text, &path.display().to_string()).map_err(classified)
 }
 
 /// Resolves `reference`, `clean` or a profile file.
@@ -44,7 +44,7 @@ pub fn load_profile(spec: &str) -> Result<Profile, Failure> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("reading profile file {spec}"))
         .map_err(bad)?;
-    Profile::from_toml(&text, spec).map_err(bad)
+    Profile::from_toml(&text, spec).map_err(classified)
 }
 
 /// The library value of a clap value: looked up by the one name the library spells.
@@ -64,7 +64,7 @@ pub fn run(args: crate::RunArgs) -> Result<(), Failure> {
     let profile = load_profile(&args.profile)?;
     let frame_s = profile.hyper.dt;
     let file_suite = match &args.sensors {
-        Some(path) => Some(parse_sensor_file(&read(path, "sensors")?, &path.display().to_string(), frame_s).map_err(bad)?),
+        Some(path) => Some(parse_sensor_file(&read(path, "sensors")?, &path.display().to_string(), frame_s).map_err(classified)?),
         None => None,
     };
     let flags = SensorFlags {
@@ -75,7 +75,7 @@ pub fn run(args: crate::RunArgs) -> Result<(), Failure> {
     };
     let (sensors, suite) = settings::run_sensors(file_suite, args.paper_baseline, &flags, frame_s)?;
     let vehicle = args.vehicle.as_ref().map(|path| {
-        move || parse_vehicle_file(&read(path, "vehicle")?, &path.display().to_string(), frame_s).map_err(bad)
+        move || parse_vehicle_file(&read(path, "vehicle")?, &path.display().to_string(), frame_s).map_err(classified)
     });
     let truth = settings::run_truth(matches!(args.truth, crate::TruthArg::Tracked), vehicle, suite)?;
     let mode = by_name(args.mode, PlanningMode::from_name, "mode")?;
@@ -92,7 +92,7 @@ pub fn run(args: crate::RunArgs) -> Result<(), Failure> {
         .map_err(bad)?;
     let road = scene
         .road(profile.switches.projection, profile.switches.waypoint_filter)
-        .map_err(|e| bad(anyhow!(e)))?;
+        .map_err(classified)?;
     let metrics = episode_metrics(&ep, scene.lane_width, road.left_edge_offset_m, road.lanes.len());
     let mut run_settings = settings_json(&scene, &profile, &sensors, &config, seed);
     let file_name = |p: &Option<std::path::PathBuf>| p.as_ref().map(|p| p.display().to_string());

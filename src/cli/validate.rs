@@ -110,7 +110,7 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
         .map_err(bad)?;
     let file = args.spec.display().to_string();
     let base = args.spec.parent().map(Path::to_path_buf).unwrap_or_default();
-    let mut spec = validation::parse(&text, &file, &base, &args.overrides()).map_err(bad)?;
+    let mut spec = validation::parse(&text, &file, &base, &args.overrides()).map_err(classified)?;
     if let Some(only) = &args.scene {
         if !run::retain_scene(&mut spec, only) {
             return Err(bad(anyhow!("--scene: `{only}` is not one of the spec's scenes")));

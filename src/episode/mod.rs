@@ -106,6 +106,13 @@ pub enum EpisodeError {
     NeedsTrackedTruth(&'static str),
 }
 
+/// Bad input: every variant is about the inputs (scene geometry, sensors, frame limit, datasheet, estimator and truth).
+impl crate::error::Classify for EpisodeError {
+    fn class(&self) -> crate::error::ErrorClass {
+        crate::error::ErrorClass::BadInput
+    }
+}
+
 /// The estimate of one step, carried into the next frame and recorded in its row (all zero
 /// before the first step).
 #[derive(Debug, Clone, Copy, Default)]

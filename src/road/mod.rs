@@ -215,6 +215,13 @@ pub enum RoadError {
     NonFiniteWaypoint { index: usize, x: f64, y: f64 },
 }
 
+/// Bad input: road geometry built from the input waypoints.
+impl crate::error::Classify for RoadError {
+    fn class(&self) -> crate::error::ErrorClass {
+        crate::error::ErrorClass::BadInput
+    }
+}
+
 impl Spline2d {
     /// Builds the spline through `points` after filtering them.
     pub fn new(points: &[Point], filter: WaypointFilter) -> Result<Self, RoadError> {

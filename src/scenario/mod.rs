@@ -42,6 +42,13 @@ pub enum ScenarioError {
     Generated { file: String, problem: String },
 }
 
+/// Bad input: a scenario-family file (a drawn scene the loader refuses is the family's ranges' fault).
+impl crate::error::Classify for ScenarioError {
+    fn class(&self) -> crate::error::ErrorClass {
+        crate::error::ErrorClass::BadInput
+    }
+}
+
 /// The generator of the scenario of (master seed, replicate) for the family at `index` in a
 /// sweep's `scenes` list: ChaCha stream 2^32 + index of the replicate's key, so the sensor
 /// streams are untouched and replicate r draws the same scenario in every cell.

@@ -403,6 +403,13 @@ pub struct DatasheetError {
     pub problem: String,
 }
 
+/// Bad input: a sensor file.
+impl crate::error::Classify for DatasheetError {
+    fn class(&self) -> crate::error::ErrorClass {
+        crate::error::ErrorClass::BadInput
+    }
+}
+
 impl Parameter {
     /// The index of the parameter named `dotted` in [`PARAMETERS`].
     pub fn index_of(dotted: &str) -> Option<usize> {

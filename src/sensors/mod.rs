@@ -139,6 +139,13 @@ pub enum SensorParamError {
     },
 }
 
+/// Bad input: a sensor parameter out of range.
+impl crate::error::Classify for SensorParamError {
+    fn class(&self) -> crate::error::ErrorClass {
+        crate::error::ErrorClass::BadInput
+    }
+}
+
 impl SensorModel {
     /// Checks every parameter against [`PARAMETER_RANGES`].
     pub fn validate(&self) -> Result<(), SensorParamError> {

@@ -84,15 +84,8 @@ pub struct CellStats {
 /// Computes the statistics of one cell from its episodes (any order; reductions are serial).
 pub fn cell_stats(episodes: &[EpisodeSummary], alpha: f64) -> CellStats {
     let n = episodes.len() as u64;
-    let mut outcome_counts = [0u64; Outcome::ALL.len()];
-    for e in episodes {
-        let i = Outcome::ALL
-            .iter()
-            .position(|o| *o == e.outcome)
-            .expect("every outcome is listed");
-        outcome_counts[i] += 1;
-    }
-    let count = |o: Outcome| outcome_counts[Outcome::ALL.iter().position(|x| *x == o).expect("listed")];
+    let count = |o: Outcome| episodes.iter().filter(|e| e.outcome == o).count() as u64;
+    let outcome_counts = Outcome::ALL.map(count);
     let ran = n - count(Outcome::Error);
     let failures = episodes.iter().filter(|e| e.failure).count() as u64;
     let valid: Vec<&EpisodeSummary> = episodes.iter().filter(|e| e.outcome != Outcome::Error).collect();

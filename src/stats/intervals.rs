@@ -14,8 +14,13 @@ pub struct Interval {
 /// Standard normal quantile of `p` (statrs).
 pub fn normal_quantile(p: f64) -> f64 {
     use statrs::distribution::Normal;
-    let n = Normal::new(0.0, 1.0).expect("standard normal");
-    n.inverse_cdf(p)
+    Normal::standard().inverse_cdf(p)
+}
+
+/// The `p` quantile of Beta(a, b); NaN unless both shapes are positive (the callers' shapes are
+/// at least 1 by construction, so this is never NaN there).
+fn beta_quantile(a: f64, b: f64, p: f64) -> f64 {
+    Beta::new(a, b).map_or(f64::NAN, |d| d.inverse_cdf(p))
 }
 
 /// Two-sided Wilson score interval for `successes` out of `n` at confidence `1 − alpha`.
@@ -47,16 +52,12 @@ pub fn clopper_pearson(successes: u64, n: u64, alpha: f64) -> Interval {
     let lo = if successes == 0 {
         0.0
     } else {
-        Beta::new(x, nf - x + 1.0)
-            .expect("positive shape parameters")
-            .inverse_cdf(alpha / 2.0)
+        beta_quantile(x, nf - x + 1.0, alpha / 2.0)
     };
     let hi = if successes == n {
         1.0
     } else {
-        Beta::new(x + 1.0, nf - x)
-            .expect("positive shape parameters")
-            .inverse_cdf(1.0 - alpha / 2.0)
+        beta_quantile(x + 1.0, nf - x, 1.0 - alpha / 2.0)
     };
     Interval { lo, hi }
 }
@@ -67,9 +68,7 @@ pub fn clopper_pearson_upper(successes: u64, n: u64, alpha: f64) -> f64 {
         return 1.0;
     }
     let x = successes as f64;
-    Beta::new(x + 1.0, n as f64 - x)
-        .expect("positive shape parameters")
-        .inverse_cdf(1.0 - alpha)
+    beta_quantile(x + 1.0, n as f64 - x, 1.0 - alpha)
 }
 
 /// Smallest n such that zero failures in n trials bound the failure rate below `p_max` at
@@ -102,7 +101,14 @@ pub fn quantile_with_bounds(values: &[f64], q: f64, alpha: f64) -> QuantileEstim
         };
     }
     let value = crate::metrics::quantile_sorted(&v, q);
-    let b = Binomial::new(q, n as u64).expect("q in [0, 1]");
+    let Ok(b) = Binomial::new(q, n as u64) else {
+        // q outside [0, 1]: no quantile to bound.
+        return QuantileEstimate {
+            value,
+            lo: f64::NAN,
+            hi: f64::NAN,
+        };
+    };
     // lo = X_(l) with the largest l such that P(B ≤ l − 1) ≤ alpha/2 (B ~ Bin(n, q));
     // hi = X_(u) with the smallest u such that P(B ≥ u) ≤ alpha/2.
     let mut lo = f64::NAN;
@@ -128,9 +134,7 @@ pub fn clopper_pearson_lower(successes: u64, n: u64, alpha: f64) -> f64 {
         return 0.0;
     }
     let x = successes as f64;
-    Beta::new(x, n as f64 - x + 1.0)
-        .expect("positive shape parameters")
-        .inverse_cdf(alpha)
+    beta_quantile(x, n as f64 - x + 1.0, alpha)
 }
 
 #[cfg(test)]

@@ -23,6 +23,13 @@ pub enum SpecError {
     Referenced { file: String, problem: String },
 }
 
+/// Bad input: a spec file or a flag overriding one of its keys.
+impl crate::error::Classify for SpecError {
+    fn class(&self) -> crate::error::ErrorClass {
+        crate::error::ErrorClass::BadInput
+    }
+}
+
 /// What the requirement is about.
 #[derive(Debug, Clone, PartialEq)]
 pub enum SpecMode {

@@ -89,6 +89,13 @@ pub struct VehicleError {
     pub problem: String,
 }
 
+/// Bad input: a vehicle file.
+impl crate::error::Classify for VehicleError {
+    fn class(&self) -> crate::error::ErrorClass {
+        crate::error::ErrorClass::BadInput
+    }
+}
+
 /// (key, lowest, highest, unit, factor to SI, setter) of every vehicle-file key.
 type Setter = fn(&mut Vehicle, f64);
 const KEYS: &[(&str, f64, f64, &str, f64, Setter)] = &[
