@@ -245,7 +245,10 @@ impl Hyper {
     /// The hyperparameters as (key, value), in the file's order.
     fn entries(&self) -> Vec<(String, f64)> {
         match toml::Value::try_from(self) {
-            Ok(toml::Value::Table(t)) => t.into_iter().filter_map(|(k, v)| v.as_float().map(|x| (k, x))).collect(),
+            Ok(toml::Value::Table(t)) => t
+                .into_iter()
+                .filter_map(|(k, v)| v.as_float().map(|x| (k, x)))
+                .collect(),
             _ => Vec::new(),
         }
     }
@@ -353,7 +356,12 @@ mod tests {
 
     #[test]
     fn every_hyperparameter_has_one_range_issue9() {
-        let keys: Vec<String> = Profile::reference().hyper.entries().into_iter().map(|(k, _)| k).collect();
+        let keys: Vec<String> = Profile::reference()
+            .hyper
+            .entries()
+            .into_iter()
+            .map(|(k, _)| k)
+            .collect();
         let ranged: Vec<String> = HYPER_RANGES.iter().map(|r| r.0.to_string()).collect();
         assert_eq!(keys, ranged);
     }
@@ -362,7 +370,10 @@ mod tests {
     fn unknown_and_missing_keys_name_the_key_issue9() {
         let bad = REFERENCE_TOML.replace("yaw_rate_check = false", "yaw_rate_check = \"no\"");
         let e = Profile::from_toml(&bad, "p.toml").unwrap_err().to_string();
-        assert!(e.contains("p.toml") && e.contains("switches.yaw_rate_check") && e.contains("boolean"), "{e}");
+        assert!(
+            e.contains("p.toml") && e.contains("switches.yaw_rate_check") && e.contains("boolean"),
+            "{e}"
+        );
         let bad = REFERENCE_TOML.replace("[hyper]", "[hyper]\nspeed = 3.0");
         let e = Profile::from_toml(&bad, "p.toml").unwrap_err().to_string();
         assert!(e.contains("hyper.speed") && e.contains("max_speed"), "{e}");

@@ -180,7 +180,12 @@ pub fn episodes(runs: usize, published_ms: Option<f64>, sink: &mut Sink<'_>) -> 
 
 /// Part 2: `wanted` units (0: all) of `sweep` (named `file` in the output), spread evenly over
 /// its grid, on 1 and 2 threads, three rounds.
-pub fn throughput(sweep: &Sweep, file: &str, wanted: u64, sink: &mut Sink<'_>) -> Result<serde_json::Value, BenchError> {
+pub fn throughput(
+    sweep: &Sweep,
+    file: &str,
+    wanted: u64,
+    sink: &mut Sink<'_>,
+) -> Result<serde_json::Value, BenchError> {
     let total = sweep.units();
     let take = if wanted == 0 { total } else { wanted.min(total) };
     let stride = (total / take.max(1)).max(1);
@@ -256,7 +261,13 @@ pub fn memory_sweep(episodes: u64, frames: u64) -> SweepSpec {
 
 /// Part 3: 1000 and `large` episodes as `exe sweep` child processes in `dir` (removed after),
 /// their peak RSS from their manifests.
-pub fn memory(exe: &Path, dir: &Path, large: u64, frames: u64, sink: &mut Sink<'_>) -> Result<serde_json::Value, BenchError> {
+pub fn memory(
+    exe: &Path,
+    dir: &Path,
+    large: u64,
+    frames: u64,
+    sink: &mut Sink<'_>,
+) -> Result<serde_json::Value, BenchError> {
     std::fs::create_dir_all(dir).map_err(io(format!("creating {}", dir.display())))?;
     let result = memory_sweeps(exe, dir, large, frames, sink);
     std::fs::remove_dir_all(dir).ok();
@@ -315,12 +326,13 @@ fn memory_sweeps(
             )));
         }
         let manifest_path = out.join("manifest.json");
-        let text = std::fs::read_to_string(&manifest_path).map_err(io(format!("reading {}", manifest_path.display())))?;
+        let text =
+            std::fs::read_to_string(&manifest_path).map_err(io(format!("reading {}", manifest_path.display())))?;
         let manifest: serde_json::Value = serde_json::from_str(&text)
             .map_err(|e| BenchError::Failed(format!("parsing {}: {e}", manifest_path.display())))?;
-        let peak = manifest["peak_rss_mib"]
-            .as_f64()
-            .ok_or_else(|| BenchError::Failed(format!("{} has no peak_rss_mib (not Linux?)", manifest_path.display())))?;
+        let peak = manifest["peak_rss_mib"].as_f64().ok_or_else(|| {
+            BenchError::Failed(format!("{} has no peak_rss_mib (not Linux?)", manifest_path.display()))
+        })?;
         sink.say(format!(
             "memory: {episodes} episodes ({frames} frames each, 2 threads): peak RSS {peak:.1} MiB, {wall:.1} s"
         ));

@@ -110,7 +110,12 @@ pub fn side_by_side(
 /// Per configuration (scene, profile): the wall times of its processes [ms].
 type Timings = Vec<((&'static str, &'static str), Vec<f64>)>;
 
-fn rounds(cfg: &SideBySide<'_>, exe: &Path, dir: &Path, sink: &mut Sink<'_>) -> Result<(Vec<f64>, Timings), BenchError> {
+fn rounds(
+    cfg: &SideBySide<'_>,
+    exe: &Path,
+    dir: &Path,
+    sink: &mut Sink<'_>,
+) -> Result<(Vec<f64>, Timings), BenchError> {
     let mut ours: Timings = Vec::new();
     for (name, text) in SCENES {
         let path = dir.join(format!("{name}.json"));

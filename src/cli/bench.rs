@@ -78,7 +78,8 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
             rounds: args.process_rounds,
             process_runs: args.process_runs,
         };
-        let (figures, published) = bench::side_by_side::side_by_side(&cfg, &exe, &tmp("-process"), &mut sink).map_err(classified)?;
+        let (figures, published) =
+            bench::side_by_side::side_by_side(&cfg, &exe, &tmp("-process"), &mut sink).map_err(classified)?;
         report["processes"] = figures;
         published_ms = published;
     }
@@ -88,16 +89,22 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
     if !args.skip_throughput {
         let file = &args.sweep;
         let text = std::fs::read_to_string(file)
-            .with_context(|| format!("reading sweep file {} (run from the repository root or pass --sweep)", file.display()))
+            .with_context(|| {
+                format!(
+                    "reading sweep file {} (run from the repository root or pass --sweep)",
+                    file.display()
+                )
+            })
             .map_err(bad)?;
         let base = file.parent().map(Path::to_path_buf).unwrap_or_default();
         let loaded = load_sweep_text(&text, &file.display().to_string(), &base)?;
-        report["throughput"] = bench::throughput(&loaded.sweep, &file.display().to_string(), args.sweep_units, &mut sink)
-            .map_err(classified)?;
+        report["throughput"] =
+            bench::throughput(&loaded.sweep, &file.display().to_string(), args.sweep_units, &mut sink)
+                .map_err(classified)?;
     }
     if !args.skip_memory {
-        report["memory"] = bench::memory(&exe, &tmp(""), args.memory_episodes, args.memory_frames, &mut sink)
-            .map_err(classified)?;
+        report["memory"] =
+            bench::memory(&exe, &tmp(""), args.memory_episodes, args.memory_frames, &mut sink).map_err(classified)?;
     }
     crate::outln!(
         "\nOne run of `driftsweep bench` ({date}, commit {}, {}, {} cores):\n\n{}",

@@ -49,7 +49,10 @@ pub fn load_profile(spec: &str) -> Result<Profile, Failure> {
 
 /// The library value of a clap value: looked up by the one name the library spells.
 fn by_name<T>(value: impl ValueEnum, from_name: fn(&str) -> Option<T>, flag: &str) -> Result<T, Failure> {
-    let name = value.to_possible_value().map(|v| v.get_name().to_string()).unwrap_or_default();
+    let name = value
+        .to_possible_value()
+        .map(|v| v.get_name().to_string())
+        .unwrap_or_default();
     from_name(&name).ok_or_else(|| bad(anyhow!("--{flag}: unknown `{name}`")))
 }
 
@@ -64,7 +67,9 @@ pub fn run(args: crate::RunArgs) -> Result<(), Failure> {
     let profile = load_profile(&args.profile)?;
     let frame_s = profile.hyper.dt;
     let file_suite = match &args.sensors {
-        Some(path) => Some(parse_sensor_file(&read(path, "sensors")?, &path.display().to_string(), frame_s).map_err(classified)?),
+        Some(path) => {
+            Some(parse_sensor_file(&read(path, "sensors")?, &path.display().to_string(), frame_s).map_err(classified)?)
+        }
         None => None,
     };
     let flags = SensorFlags {
@@ -97,8 +102,18 @@ pub fn run(args: crate::RunArgs) -> Result<(), Failure> {
     let mut run_settings = settings_json(&scene, &profile, &sensors, &config, seed);
     let file_name = |p: &Option<std::path::PathBuf>| p.as_ref().map(|p| p.display().to_string());
     let (sensors_file, vehicle_file) = (file_name(&args.sensors), file_name(&args.vehicle));
-    settings::add_run_settings(&mut run_settings, &truth, sensors_file.as_deref(), vehicle_file.as_deref());
-    let summary = summary_json(&ep, &metrics, &driftsweep::failure::FailureRule::default(), run_settings);
+    settings::add_run_settings(
+        &mut run_settings,
+        &truth,
+        sensors_file.as_deref(),
+        vehicle_file.as_deref(),
+    );
+    let summary = summary_json(
+        &ep,
+        &metrics,
+        &driftsweep::failure::FailureRule::default(),
+        run_settings,
+    );
     let trace_path = args.out.join("trace.csv");
     let summary_path = args.out.join("summary.json");
     write_atomic(&trace_path, trace_csv(&ep).as_bytes()).map_err(Failure::Runtime)?;
@@ -113,7 +128,10 @@ pub fn run(args: crate::RunArgs) -> Result<(), Failure> {
         seed: args.seed,
     };
     let written = [trace_path.display().to_string(), summary_path.display().to_string()];
-    crate::outln!("{}", settings::summary_line(&d, &ep, &metrics, [&written[0], &written[1]]));
+    crate::outln!(
+        "{}",
+        settings::summary_line(&d, &ep, &metrics, [&written[0], &written[1]])
+    );
     if args.render {
         super::render(&args.out, &ep, &road, config.mode, &scene.name)?;
     }

@@ -57,45 +57,22 @@ pub struct ValidateArgs {
 impl ValidateArgs {
     /// The flags that override spec keys, as (key, flag, value).
     fn overrides(&self) -> Overrides {
-        let mut o = Vec::new();
-        let mut f = |key: &str, flag: &str, v: Option<toml::Value>| {
-            if let Some(v) = v {
-                o.push((key.to_string(), flag.to_string(), v));
-            }
-        };
-        f("requirement.p_max", "p-max", self.p_max.map(toml::Value::Float));
-        f(
-            "requirement.confidence",
-            "confidence",
-            self.confidence.map(toml::Value::Float),
-        );
-        f(
-            "requirement.indifference",
-            "indifference",
-            self.indifference.map(toml::Value::Float),
-        );
-        f(
-            "budget.interior_points",
-            "interior-points",
-            self.interior_points.map(toml::Value::Integer),
-        );
-        f("budget.batch", "batch", self.batch.map(toml::Value::Integer));
-        f(
-            "budget.max_episodes",
-            "max-episodes",
-            self.max_episodes.map(toml::Value::Integer),
-        );
-        f(
-            "budget.max_minutes",
-            "max-minutes",
-            self.max_minutes.map(toml::Value::Float),
-        );
-        f(
-            "search.generations",
-            "search-generations",
-            self.search_generations.map(toml::Value::Integer),
-        );
-        Overrides(o)
+        let float = |v: Option<f64>| v.map(toml::Value::Float);
+        let int = |v: Option<i64>| v.map(toml::Value::Integer);
+        let given = [
+            ("requirement.p_max", "p-max", float(self.p_max)),
+            ("requirement.confidence", "confidence", float(self.confidence)),
+            ("requirement.indifference", "indifference", float(self.indifference)),
+            ("budget.interior_points", "interior-points", int(self.interior_points)),
+            ("budget.batch", "batch", int(self.batch)),
+            ("budget.max_episodes", "max-episodes", int(self.max_episodes)),
+            ("budget.max_minutes", "max-minutes", float(self.max_minutes)),
+            ("search.generations", "search-generations", int(self.search_generations)),
+        ];
+        let given = given
+            .into_iter()
+            .filter_map(|(key, flag, v)| Some((key.to_string(), flag.to_string(), v?)));
+        Overrides(given.collect())
     }
 }
 
@@ -131,13 +108,18 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
         crate::errln!("{line}");
     }
     let dir = out.join("worst");
-    let worst = run::worst_replay(&v, &dir.display().to_string(), &out.join("replay").display().to_string());
+    let worst = run::worst_replay(
+        &v,
+        &dir.display().to_string(),
+        &out.join("replay").display().to_string(),
+    );
     let scene = &spec.scenes[v.points[v.worst].scene];
     let point = spec.point_sweep(scene, &worst.values, worst.unit + 1, spec.master_seed);
-    let loaded = super::sweep::load_sweep_spec(&point, &run::point_file_name(&spec), Path::new("")).map_err(|e| match e {
-        Failure::BadInput(e) => bad(anyhow!("spec file {}: {e:#}", spec.file)),
-        other => other,
-    })?;
+    let loaded =
+        super::sweep::load_sweep_spec(&point, &run::point_file_name(&spec), Path::new("")).map_err(|e| match e {
+            Failure::BadInput(e) => bad(anyhow!("spec file {}: {e:#}", spec.file)),
+            other => other,
+        })?;
     create_run_dir_guard(&dir).map_err(|e| runtime(anyhow!(e)))?;
     let (host, now) = (super::host_name(), super::now_rfc3339());
     let run = RunContext {
@@ -152,11 +134,17 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
     if args.render_worst {
         render_worst(&loaded.sweep, worst.unit, &out.join("worst-episode"))?;
     }
-    write_json(&out.join("validate.json"), &report::report_json(&spec, &v, &worst, wall_s))?;
+    write_json(
+        &out.join("validate.json"),
+        &report::report_json(&spec, &v, &worst, wall_s),
+    )?;
     let md = report::report_md(&spec, &v, &worst.command, wall_s, args.render_worst);
     super::write_atomic(&out.join("validate.md"), md.as_bytes()).map_err(Failure::Runtime)?;
     let json_path = out.join("validate.json").display().to_string();
-    crate::outln!("{}", report::summary_line(&spec, &v, wall_s, &json_path, &worst.command));
+    crate::outln!(
+        "{}",
+        report::summary_line(&spec, &v, wall_s, &json_path, &worst.command)
+    );
     match v.verdict {
         Verdict::Pass => Ok(()),
         Verdict::Fail => Err(Failure::Verdict(1)),
@@ -264,7 +252,10 @@ pub fn limit(args: LimitArgs) -> Result<(), Failure> {
         .clone()
         .unwrap_or_else(|| PathBuf::from("results").join(format!("limit-{scene_name}-{}", args.axis)));
     create_run_dir_guard(&out).map_err(|e| bad(anyhow!(e)))?;
-    write_json(&out.join("limit.json"), &limit::limit_report(&settings, &scene_name, &search))?;
+    write_json(
+        &out.join("limit.json"),
+        &limit::limit_report(&settings, &scene_name, &search),
+    )?;
     let json_path = out.join("limit.json").display().to_string();
     crate::outln!("{}", limit::limit_summary(&settings, &scene_name, &search, &json_path));
     Ok(())

@@ -33,7 +33,10 @@ impl de::Error for KeyedError {
 
     fn unknown_variant(variant: &str, expected: &'static [&'static str]) -> Self {
         let accepted: Vec<String> = expected.iter().map(|n| format!("\"{n}\"")).collect();
-        Self::custom(format!("unknown value \"{variant}\"; accepted: {}", accepted.join(", ")))
+        Self::custom(format!(
+            "unknown value \"{variant}\"; accepted: {}",
+            accepted.join(", ")
+        ))
     }
 }
 
@@ -68,7 +71,9 @@ impl<'de, 'a> MapAccess<'de> for Entries<'a> {
     }
 
     fn next_value_seed<V: DeserializeSeed<'de>>(&mut self, seed: V) -> Result<V::Value, KeyedError> {
-        let (key, value) = self.current.ok_or_else(|| de::Error::custom("a value without its key"))?;
+        let (key, value) = self
+            .current
+            .ok_or_else(|| de::Error::custom("a value without its key"))?;
         seed.deserialize(Value(value)).map_err(|mut e| {
             e.key = Some(match e.key.take() {
                 Some(inner) => format!("{key}.{inner}"),

@@ -145,7 +145,11 @@ impl Sweep {
         check_name(&ctx, &spec.name)?;
         let mut hashed: Vec<String> = vec![text.to_string()];
         let scenes = read_scenes(&ctx, &spec.scenes, resolver, &mut hashed)?;
-        let profile = read_profile(&ctx, spec.profile.as_deref().unwrap_or(crate::profile::DEFAULT_PROFILE), resolver)?;
+        let profile = read_profile(
+            &ctx,
+            spec.profile.as_deref().unwrap_or(crate::profile::DEFAULT_PROFILE),
+            resolver,
+        )?;
         hashed.push(profile.to_toml());
         let estimator = named(
             &ctx,

@@ -97,7 +97,10 @@ impl LimitSettings {
             }
         }
         if self.lo >= self.hi {
-            return Err(LimitError::Bracket { lo: self.lo, hi: self.hi });
+            return Err(LimitError::Bracket {
+                lo: self.lo,
+                hi: self.hi,
+            });
         }
         let width = self.hi - self.lo;
         if !(self.tolerance.is_finite() && self.tolerance > 0.0 && self.tolerance <= width) {

@@ -40,11 +40,25 @@ fn default_profile_is_the_same_everywhere_issue9() {
             .expect("runs"),
         "sweep",
     );
-    assert_eq!(json(&dir.join("sweep/manifest.json"))["profile"]["name"], "reference", "sweep");
+    assert_eq!(
+        json(&dir.join("sweep/manifest.json"))["profile"]["name"],
+        "reference",
+        "sweep"
+    );
 
     ok(
         bin()
-            .args(["limit", "--scene", scene, "--axis", "yaw_rate_offset", "--lo", "0", "--hi", "0.1"])
+            .args([
+                "limit",
+                "--scene",
+                scene,
+                "--axis",
+                "yaw_rate_offset",
+                "--lo",
+                "0",
+                "--hi",
+                "0.1",
+            ])
             .args(["--tolerance", "0.1", "--out", &out("limit")])
             .output()
             .expect("runs"),
@@ -64,7 +78,11 @@ fn default_profile_is_the_same_everywhere_issue9() {
         .args(["--max-episodes", "17", "--out", &out("validate")])
         .output()
         .expect("runs");
-    assert!(matches!(o.status.code(), Some(0 | 3)), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        matches!(o.status.code(), Some(0 | 3)),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     assert_eq!(
         json(&dir.join("validate/worst/manifest.json"))["profile"]["name"],
         "reference",
