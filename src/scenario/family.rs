@@ -1,7 +1,7 @@
 //! A validated scenario family and its generator.
 
 use super::file::{ActorFile, FamilyFile, GoalFile, RoadFile};
-use super::param::{parse_param, Param};
+use super::param::{parse_param, Param, ParamProblem};
 use super::road::{Centerline, Piece};
 use super::{ScenarioAxis, ScenarioError, BEHIND_MARGIN_M, ROAD_MARGIN_M};
 use crate::geometry::EGO_SIZE;
@@ -32,7 +32,11 @@ enum Rule {
 }
 
 impl Rule {
-    fn check(self, p: &Param) -> Result<(), String> {
+    fn check(self, p: &Param) -> Result<(), ParamProblem> {
+        self.check_problem(p).map_err(ParamProblem)
+    }
+
+    fn check_problem(self, p: &Param) -> Result<(), String> {
         let (lo, hi) = p.support();
         let within = |a: f64, b: f64, open_lo: bool, text: &str| {
             let lo_ok = if open_lo { lo > a } else { lo >= a };
@@ -182,8 +186,8 @@ impl Builder<'_> {
     }
 
     fn param(&mut self, key: &str, v: &Value, rule: Rule) -> Result<Id, ScenarioError> {
-        let param = parse_param(v).map_err(|e| self.key(key, e))?;
-        rule.check(&param).map_err(|e| self.key(key, e))?;
+        let param = parse_param(v).map_err(|e| self.key(key, e.0))?;
+        rule.check(&param).map_err(|e| self.key(key, e.0))?;
         self.params.push(NamedParam {
             path: key.to_string(),
             param,

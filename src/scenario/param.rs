@@ -60,10 +60,26 @@ impl Param {
     }
 }
 
+/// What is wrong with a parameter's value: the problem only; the caller names the key.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct ParamProblem(pub String);
+
+/// Bad input: a scenario-family parameter.
+impl crate::error::Classify for ParamProblem {
+    fn class(&self) -> crate::error::ErrorClass {
+        crate::error::ErrorClass::BadInput
+    }
+}
+
 /// Reads a parameter from a TOML value: a number, `{ uniform = [lo, hi] }`,
 /// `{ normal = [mean, sd], clip = [lo, hi] }` or `{ choice = [a, b, ...] }`. Errors are the
 /// problem only; the caller names the key.
-pub fn parse_param(v: &toml::Value) -> Result<Param, String> {
+pub fn parse_param(v: &toml::Value) -> Result<Param, ParamProblem> {
+    parse_param_problem(v).map_err(ParamProblem)
+}
+
+fn parse_param_problem(v: &toml::Value) -> Result<Param, String> {
     let number = |x: &toml::Value| -> Result<f64, String> {
         let f = match x {
             toml::Value::Float(f) => *f,
@@ -140,7 +156,7 @@ mod tests {
 
     fn p(text: &str) -> Result<Param, String> {
         let t: toml::Table = toml::from_str(&format!("x = {text}")).expect("toml");
-        parse_param(&t["x"])
+        parse_param(&t["x"]).map_err(|e| e.0)
     }
 
     #[test]

@@ -410,6 +410,27 @@ impl crate::error::Classify for DatasheetError {
     }
 }
 
+/// A datasheet parameter's value outside what it accepts (the caller names the key).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParameterError {
+    #[error("must be in [{lo}, {hi}] {unit}, got {value}")]
+    OutOfRange {
+        lo: f64,
+        hi: f64,
+        unit: &'static str,
+        value: f64,
+    },
+    #[error("must be a whole number of teeth, got {0}")]
+    NotWholeTeeth(f64),
+}
+
+/// Bad input: a value given for a datasheet parameter.
+impl crate::error::Classify for ParameterError {
+    fn class(&self) -> crate::error::ErrorClass {
+        crate::error::ErrorClass::BadInput
+    }
+}
+
 impl Parameter {
     /// The index of the parameter named `dotted` in [`PARAMETERS`].
     pub fn index_of(dotted: &str) -> Option<usize> {
@@ -417,15 +438,17 @@ impl Parameter {
     }
 
     /// Checks `value` (in the key's unit) against the range.
-    pub fn check(&self, value: f64) -> Result<(), String> {
+    pub fn check(&self, value: f64) -> Result<(), ParameterError> {
         if !value.is_finite() || value < self.lo || value > self.hi {
-            return Err(format!(
-                "must be in [{}, {}] {}, got {value}",
-                self.lo, self.hi, self.unit
-            ));
+            return Err(ParameterError::OutOfRange {
+                lo: self.lo,
+                hi: self.hi,
+                unit: self.unit,
+                value,
+            });
         }
         if self.field == Field::Teeth && value.fract() != 0.0 {
-            return Err(format!("must be a whole number of teeth, got {value}"));
+            return Err(ParameterError::NotWholeTeeth(value));
         }
         Ok(())
     }
@@ -454,7 +477,7 @@ impl Parameter {
     }
 
     /// Sets this parameter of `suite` to `value` (in the key's unit), range-checked.
-    pub fn set(&self, suite: &mut SensorSuite, value: f64) -> Result<(), String> {
+    pub fn set(&self, suite: &mut SensorSuite, value: f64) -> Result<(), ParameterError> {
         self.check(value)?;
         let si = value * self.to_si;
         let c = suite.channel_mut(self.channel);
@@ -520,7 +543,8 @@ pub fn parse_sensor_file(text: &str, file: &str, frame_s: f64) -> Result<SensorS
                 ));
             }
             seen.push(p.field);
-            p.set(&mut suite, x).map_err(|problem| err(&dotted, problem))?;
+            p.set(&mut suite, x)
+                .map_err(|problem| err(&dotted, problem.to_string()))?;
         }
     }
     check_suite(&suite, frame_s).map_err(|(key, problem)| err(&key, problem))?;
