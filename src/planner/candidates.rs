@@ -7,6 +7,7 @@ use crate::geometry::EGO_SIZE;
 use crate::poly::{time_powers, Poly5, Prepared, TimePowers};
 use crate::profile::{Hyper, LateralOffsets, LeaderSelection, LimitCompare, Profile, TimeGrid};
 use crate::road::{to_frenet, CartesianState, FrenetState, Projection, Twist};
+use std::cmp::Reverse;
 
 /// Following time gaps [s] and the one the end-s cost aims at (planner-spec 6.2).
 const FOLLOW_GAPS_S: [f64; 5] = [2.0, 2.5, 3.0, 3.5, 4.0];
@@ -52,6 +53,9 @@ pub(super) struct Profiles {
     pub(super) n: usize,
     pub(super) data: Vec<f64>,
     pub(super) costs: Vec<ProfileCosts>,
+    /// Per profile: what a longitudinal profile not yet sampled is made from (its rows are
+    /// zero and its cost is a lower bound until [`Builder::complete`]); None once sampled.
+    pub(super) pending: Vec<Option<LonSpec>>,
 }
 
 impl Profiles {
@@ -60,6 +64,22 @@ impl Profiles {
         self.n = n;
         self.data.clear();
         self.costs.clear();
+        self.pending.clear();
+    }
+
+    /// Whether profile `i` is not sampled yet (its cost only a lower bound).
+    #[inline]
+    pub(super) fn is_pending(&self, i: usize) -> bool {
+        self.pending[i].is_some()
+    }
+
+    /// The four sample rows of profile `i`.
+    fn rows_mut(&mut self, i: usize) -> [&mut [f64]; 4] {
+        let n = self.n;
+        let (value, rest) = self.data[4 * n * i..4 * n * (i + 1)].split_at_mut(n);
+        let (first, rest) = rest.split_at_mut(n);
+        let (second, third) = rest.split_at_mut(n);
+        [value, first, second, third]
     }
 
     pub(super) fn len(&self) -> usize {
@@ -88,14 +108,22 @@ impl Profiles {
 
     /// Appends a zeroed profile and returns its four sample rows.
     pub(super) fn push_zeroed(&mut self) -> [&mut [f64]; 4] {
-        let n = self.n;
         let base = self.data.len();
-        self.data.resize(base + 4 * n, 0.0);
-        let (value, rest) = self.data[base..].split_at_mut(n);
-        let (first, rest) = rest.split_at_mut(n);
-        let (second, third) = rest.split_at_mut(n);
-        [value, first, second, third]
+        self.data.resize(base + 4 * self.n, 0.0);
+        self.pending.push(None);
+        self.rows_mut(base / (4 * self.n.max(1)))
     }
+}
+
+/// What a longitudinal profile is made from (see [`Builder::longitudinal`]).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct LonSpec {
+    poly: Poly5,
+    horizon_s: f64,
+    /// `Some(s_f)`: hold s_f after the horizon (stopping); None: constant speed (velocity keeping).
+    hold: Option<f64>,
+    end_speed: f64,
+    end_term: f64,
 }
 
 /// An integer key that orders floats as [`f64::total_cmp`] does.
@@ -317,6 +345,14 @@ impl<'a> Builder<'a> {
     /// Longitudinal profile. `hold` is `Some(s_f)` for stopping (hold s_f after the horizon),
     /// `None` for velocity keeping (constant-speed extension at `end_speed`). Returns its index
     /// in `out`.
+    ///
+    /// With `pending` the profile is stored unsampled, with a lower bound of its cost (the cost
+    /// without its two sums, which are >= 0: every other term is computed as when sampled, from
+    /// the two or three samples it reads); [`Builder::complete`] samples it when a candidate
+    /// with it may still win. Most following profiles (one candidate each) never are; the
+    /// velocity-keeping ones, shared by every end offset, are sampled at once.
+    // The five published inputs of the profile plus where it goes and when it is sampled.
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn longitudinal(
         &self,
         poly: &Poly5,
@@ -325,13 +361,97 @@ impl<'a> Builder<'a> {
         end_speed: f64,
         end_term: f64,
         out: &mut Profiles,
+        pending: bool,
     ) -> usize {
+        let spec = LonSpec {
+            poly: *poly,
+            horizon_s,
+            hold,
+            end_speed,
+            end_term,
+        };
+        let base = out.data.len();
+        out.data.resize(base + 4 * out.n, 0.0);
+        out.pending.push(Some(spec));
+        out.costs.push(ProfileCosts {
+            cost: if pending {
+                self.longitudinal_lower_bound(&spec)
+            } else {
+                f64::NAN
+            },
+            raw: [0.0; 5],
+            ok_speed: true,
+            ok_accel: true,
+        });
+        let i = out.len() - 1;
+        if !pending {
+            self.complete(out, i);
+        }
+        i
+    }
+
+    /// Samples pending profile `i` of `lons` (see [`Builder::longitudinal`]); nothing if it
+    /// already is.
+    pub(super) fn complete(&self, lons: &mut Profiles, i: usize) {
+        if let Some(spec) = lons.pending[i].take() {
+            let costs = self.sample_longitudinal(&spec, lons.rows_mut(i));
+            lons.costs[i] = costs;
+        }
+    }
+
+    /// [`Builder::longitudinal`]'s lower bound of the cost: the same expression with the two
+    /// sums (of |s̈| and |s⃛|, each >= 0) replaced by 0, so no larger (float sums and products
+    /// of non-negative terms are monotone). The end terms read the samples the sampled rows
+    /// would hold at 0 and n − 1, computed the same way.
+    fn longitudinal_lower_bound(&self, spec: &LonSpec) -> f64 {
+        let h = &self.profile.hyper;
+        let n = self.times.t.len();
+        let n_in = self.times.inside(spec.horizon_s);
+        let poly = spec.poly.prepared();
+        let at = |k: usize| poly.eval(&self.times.powers[k]);
+        // Before the horizon the polynomial; after it the hold (stopping), or the running sum
+        // from the last polynomial sample (0 when there is none) and the end speed.
+        let (v_first, v_last, d_last) = match spec.hold {
+            Some(s_f) => {
+                let first = if n_in >= 1 { at(0).value } else { s_f };
+                let last = if n_in >= n { at(n - 1).value } else { s_f };
+                (first, last, 0.0)
+            }
+            None => {
+                let first = if n_in >= 1 { at(0).value } else { 0.0 };
+                let mut last = if n_in >= 1 { at(n_in - 1).value } else { 0.0 };
+                for _ in n_in.max(1)..n {
+                    last += spec.end_speed * h.dt;
+                }
+                let d_last = if n_in >= n { at(n - 1).first } else { spec.end_speed };
+                (first, last, d_last)
+            }
+        };
+        let c_eff = 100.0 / (v_last - v_first).max(10.0);
+        let (end_error, end_weight) = match spec.hold {
+            None => ((spec.end_term - d_last).abs(), h.k_ev),
+            Some(_) => ((spec.end_term - v_last).abs(), h.k_es),
+        };
+        let (c_sdd, c_sddd) = (0.0, 0.0);
+        h.ka * c_sdd + h.kj * c_sddd + h.kt * spec.horizon_s + end_weight * end_error + h.k_ef * c_eff
+    }
+
+    /// Samples a longitudinal profile into `rows`: its cost terms and kinematic limits.
+    fn sample_longitudinal(&self, spec: &LonSpec, rows: [&mut [f64]; 4]) -> ProfileCosts {
+        let LonSpec {
+            poly,
+            horizon_s,
+            hold,
+            end_speed,
+            end_term,
+        } = *spec;
+        let poly = &poly;
         let h = &self.profile.hyper;
         let n = self.times.t.len();
         let n_in = self.times.inside(horizon_s);
         let poly_raw = poly;
         let poly = poly.prepared();
-        let [value, first, second, third] = out.push_zeroed();
+        let [value, first, second, third] = rows;
         fill_inside(&poly, &self.times.powers[..n_in], [value, first, second, third]);
         match hold {
             Some(s_f) => value[n_in..].fill(s_f),
@@ -377,13 +497,12 @@ impl<'a> Builder<'a> {
             Some(_) => (end_term - value[n - 1]).abs(),
         };
         let end_weight = if hold.is_none() { h.k_ev } else { h.k_es };
-        out.costs.push(ProfileCosts {
+        ProfileCosts {
             raw: [c_sdd, c_sddd, c_eff, end_error, 0.0],
             cost: h.ka * c_sdd + h.kj * c_sddd + h.kt * horizon_s + end_weight * end_error + h.k_ef * c_eff,
             ok_speed,
             ok_accel,
-        });
-        out.len() - 1
+        }
     }
 }
 
@@ -414,7 +533,7 @@ pub(super) fn velocity_keeping(
     for &horizon in &horizons {
         for &v in &speeds {
             let poly = Poly5::quartic(s0, s0d, s0dd, v, 0.0, horizon);
-            b.longitudinal(&poly, horizon, None, v, req.target_speed, lons);
+            b.longitudinal(&poly, horizon, None, v, req.target_speed, lons, false);
         }
     }
     for &d_end in &offsets {
@@ -527,7 +646,7 @@ pub(super) fn following(
                 }
             };
             let lon_poly = Poly5::quintic(s0, s0d, s0dd, s_f, 0.0, 0.0, t_f);
-            let lon = b.longitudinal(&lon_poly, t_f, Some(s_f), 0.0, s_target, lons);
+            let lon = b.longitudinal(&lon_poly, t_f, Some(s_f), 0.0, s_target, lons, true);
             cands.push(Candidate {
                 lat,
                 lon,
@@ -542,42 +661,73 @@ pub(super) fn following(
     }
 }
 
-/// Kinematic feasibility (Frenet only) and cheap costs: sets every feasible candidate's cheap
-/// cost and fills `order` with (cheap cost as a total-order key, index), ascending. Returns the
-/// counts so far (generated, too fast, too much acceleration).
-pub(super) fn order_by_cheap_cost(
-    cands: &mut [Candidate],
+/// The inverse of [`total_order_key`].
+#[inline]
+pub(super) fn from_total_order_key(key: i64) -> f64 {
+    f64::from_bits((key ^ ((((key >> 63) as u64) >> 1) as i64)) as u64)
+}
+
+/// Kinematic feasibility (Frenet only) and cheap costs: fills `queue` with (cheap cost as a
+/// total-order key, index) of every candidate not known to be infeasible, and `exact` (per
+/// candidate) with whether that key is its cheap cost or, while its longitudinal profile is
+/// pending, a lower bound of it. Returns the counts so far (generated, too fast, too much
+/// acceleration).
+pub(super) fn queue_by_cheap_cost(
+    cands: &[Candidate],
     lats: &Profiles,
     lons: &Profiles,
     h: &Hyper,
-    order: &mut Vec<(i64, u32)>,
+    queue: &mut Vec<Reverse<(i64, u32)>>,
+    exact: &mut Vec<bool>,
 ) -> CandidateCounts {
     let mut counts = CandidateCounts {
         generated: cands.len() as u32,
         ..Default::default()
     };
-    for (i, c) in cands.iter_mut().enumerate() {
+    exact.clear();
+    for (i, c) in cands.iter().enumerate() {
         let lon = lons.get(c.lon);
-        if !lon.ok_speed {
+        let known = !lons.is_pending(c.lon);
+        exact.push(known);
+        if known && !lon.ok_speed {
             counts.too_fast += 1;
             continue;
         }
-        if !lon.ok_accel {
+        if known && !lon.ok_accel {
             counts.too_much_accel += 1;
             continue;
         }
-        c.cheap = h.klat * lats.get(c.lat).cost + h.klon * lon.cost;
-        order.push((total_order_key(c.cheap), i as u32));
+        queue.push(Reverse((total_order_key(cheap_cost(h, lats, lons, c)), i as u32)));
     }
-    // Keys are unique (the index breaks ties), so an unstable sort gives the order of a stable
-    // sort by `f64::total_cmp`.
-    order.sort_unstable();
     counts
+}
+
+/// The cheap cost of candidate `c` (a lower bound while its longitudinal profile is pending).
+#[inline]
+pub(super) fn cheap_cost(h: &Hyper, lats: &Profiles, lons: &Profiles, c: &Candidate) -> f64 {
+    h.klat * lats.get(c.lat).cost + h.klon * lons.get(c.lon).cost
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sort_keys_invert() {
+        for x in [
+            f64::NEG_INFINITY,
+            -1.5,
+            -0.0,
+            0.0,
+            1e-300,
+            2.5,
+            f64::INFINITY,
+            f64::NAN,
+            -f64::NAN,
+        ] {
+            assert_eq!(from_total_order_key(total_order_key(x)).to_bits(), x.to_bits());
+        }
+    }
 
     #[test]
     fn sort_keys_order_floats_as_total_cmp() {

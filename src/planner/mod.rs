@@ -33,6 +33,7 @@ use crate::road::{to_frenet, CartesianState, Spline2d, StopTarget};
 use bounds::Ends;
 use candidates::{Builder, Candidate, Profiles};
 use select::{Lane, SearchScratch};
+use std::cmp::Reverse;
 use trace::{RefCache, TraceScratch};
 
 /// Steps shorter than this count as "no motion" for [`crate::profile::StationaryHeading::HoldPrevious`] [m].
@@ -195,8 +196,10 @@ pub struct PlanScratch {
     lats: Profiles,
     lons: Profiles,
     cands: Vec<Candidate>,
-    /// (cheap cost as a total-order key, candidate index) of the feasible candidates.
-    order: Vec<(i64, u32)>,
+    /// (cheap cost or its lower bound as a total-order key, candidate index) of the candidates
+    /// not known to be infeasible, and per candidate whether its key is exact.
+    order: Vec<Reverse<(i64, u32)>>,
+    exact: Vec<bool>,
     refs: RefCache,
     trace: TraceScratch,
     /// Per obstacle and time index: the end circles of its box, and the box as a rectangle.
@@ -223,6 +226,7 @@ pub fn plan_lane_with(
         lons,
         cands,
         order,
+        exact,
         refs,
         trace,
         obstacle_ends,
@@ -236,34 +240,46 @@ pub fn plan_lane_with(
     let sw = &profile.switches;
     let f0 = to_frenet(req.lane.spline, req.start, sw.projection);
     let b = Builder::new(profile, times);
-    // Velocity keeping (planner-spec 4.4), then following / stopping (4.5, 6).
+    // Velocity keeping (planner-spec 4.4), then following / stopping (4.5, 6). Longitudinal
+    // profiles are sampled only when a candidate with one may still win (see `select::search`).
     candidates::velocity_keeping(&b, req, &f0, lats, lons, cands);
     let leader = candidates::find_leader(req, &f0, sw.projection, sw.leader_selection);
     if let Some(leader) = leader {
         candidates::following(&b, req, &f0, leader, lats, lons, cands);
     }
-    let mut counts = candidates::order_by_cheap_cost(cands, lats, lons, &profile.hyper, order);
-
-    trace.hint = None;
-    refs.reset(lons.len(), times.t.len());
     bounds::prepare_obstacles(req.obstacles, obstacle_ends, obstacle_rects);
     let lane = Lane {
         req,
         profile,
         times,
         lats,
-        lons,
         cands,
         s0: f0.s,
         collect_all,
     };
-    let mut work = SearchScratch {
-        refs,
-        trace,
-        obstacle_ends,
-        obstacle_rects,
-        rest: lower_rest,
+    let mut lazy = true;
+    let (best, feasible, counts) = loop {
+        let mut counts = candidates::queue_by_cheap_cost(cands, lats, lons, &profile.hyper, order, exact);
+        trace.hint = None;
+        refs.reset(lons.len(), times.t.len());
+        let mut work = SearchScratch {
+            refs,
+            trace,
+            obstacle_ends,
+            obstacle_rects,
+            rest: lower_rest,
+        };
+        match select::search(&lane, &b, lons, order, exact, &mut work, &mut counts, lazy) {
+            Some((best, feasible)) => break (best, feasible, counts),
+            None => {
+                // A NaN cost: search again in the sorted order, every profile sampled.
+                for i in 0..lons.len() {
+                    b.complete(lons, i);
+                }
+                order.clear();
+                lazy = false;
+            }
+        }
     };
-    let (best, feasible) = select::search(&lane, order, &mut work, &mut counts);
-    select::lane_plan(&lane, best, feasible, counts, leader.map(|l| l.0))
+    select::lane_plan(&lane, lons, best, feasible, counts, leader.map(|l| l.0))
 }

@@ -6,11 +6,15 @@
 //! the next cheap cost exceeds the best full cost.
 
 use super::bounds::Ends;
-use super::candidates::{exceeds, Candidate, Profile1d, Profiles, TimeSamples};
+use super::candidates::{
+    cheap_cost, exceeds, from_total_order_key, total_order_key, Builder, Candidate, Profile1d, Profiles, TimeSamples,
+};
 use super::trace::{trace_candidate, Geometry, HeadingFix, RefCache, TraceScratch, TraceStop};
 use super::{CandidateCounts, Costs, LanePlan, Mode, Path, PlanRequest, SHORT_PATH_M};
 use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Rect, EGO_SIZE};
 use crate::profile::Profile;
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
 
 /// One lane's sampled candidates and what the search reads.
 pub(super) struct Lane<'a> {
@@ -18,7 +22,6 @@ pub(super) struct Lane<'a> {
     pub(super) profile: &'a Profile,
     pub(super) times: &'a TimeSamples,
     pub(super) lats: &'a Profiles,
-    pub(super) lons: &'a Profiles,
     pub(super) cands: &'a [Candidate],
     /// Arc length of the start state [m].
     pub(super) s0: f64,
@@ -64,27 +67,63 @@ pub(super) struct Evaluated {
     pub(super) c_o: f64,
 }
 
-/// Branch-and-bound over the candidates in `order` (ascending cheap cost): the best candidate
-/// (lowest total; ties to the later index) and, with `collect_all`, every feasible one.
+/// Branch-and-bound over the candidates in `queue` (see [`super::candidates::queue_by_cheap_cost`]),
+/// visited in ascending cheap cost: the best candidate (lowest total; ties to the later index)
+/// and, with `collect_all`, every feasible one.
+///
+/// A candidate whose key is a lower bound (its longitudinal profile pending) is sampled when it
+/// comes first (`b`), and goes back with its cheap cost, unless infeasible. The candidates that
+/// can win are then all evaluated whatever the order (everything skipped is strictly worse
+/// than a candidate evaluated, and ties go to the later index), so the best is the one of the
+/// sorted search. That holds without NaN costs: with `lazy` a NaN cheap cost or total returns
+/// None (the caller then samples every profile and searches again without `lazy`, as the
+/// sorted search did).
 pub(super) fn search(
     lane: &Lane<'_>,
-    order: &[(i64, u32)],
+    b: &Builder<'_>,
+    lons: &mut Profiles,
+    queue: &mut Vec<Reverse<(i64, u32)>>,
+    exact: &mut [bool],
     work: &mut SearchScratch<'_>,
     counts: &mut CandidateCounts,
-) -> (Option<Evaluated>, Vec<Evaluated>) {
+    lazy: bool,
+) -> Option<(Option<Evaluated>, Vec<Evaluated>)> {
     let h = &lane.profile.hyper;
     let mut best: Option<Evaluated> = None;
     // With `collect_all`, every feasible candidate is evaluated and kept (for pictures, 4.12).
     let mut feasible: Vec<Evaluated> = Vec::new();
     let ego = Ego::new();
-    for (rank, &(_, i)) in order.iter().enumerate() {
+    let mut heap = BinaryHeap::from(std::mem::take(queue));
+    let mut nan = false;
+    let mut next = None;
+    while let Some(Reverse((key, i))) = next.take().or_else(|| heap.pop()) {
         let i = i as usize;
-        let c = &lane.cands[i];
+        let cheap = from_total_order_key(key);
         if let Some(b) = &best {
-            if !lane.collect_all && c.cheap > b.total {
-                counts.pruned += (order.len() - rank) as u32;
+            if !lane.collect_all && cheap > b.total {
+                counts.pruned += 1 + heap.len() as u32;
                 break;
             }
+        }
+        let c = Candidate { cheap, ..lane.cands[i] };
+        if !exact[i] {
+            b.complete(lons, c.lon);
+            let lon = lons.get(c.lon);
+            if !lon.ok_speed {
+                counts.too_fast += 1;
+            } else if !lon.ok_accel {
+                counts.too_much_accel += 1;
+            } else {
+                exact[i] = true;
+                let entry = Reverse((total_order_key(cheap_cost(h, lane.lats, lons, &c)), i as u32));
+                // Still the first in the queue: taken next without going through the heap.
+                if heap.peek().is_none_or(|top| entry > *top) {
+                    next = Some(entry);
+                } else {
+                    heap.push(entry);
+                }
+            }
+            continue;
         }
         // Obstacle cost, summed obstacle by obstacle as published; abandoned as soon as the
         // partial sum already makes this candidate worse than the best (the terms are >= 0).
@@ -93,10 +132,14 @@ pub(super) fn search(
         } else {
             best.as_ref().map_or(f64::INFINITY, |b| b.total)
         };
-        let Some((g, c_o)) = evaluate(lane, c, bound, &ego, work, counts) else {
+        let Some((g, c_o)) = evaluate(lane, lons, &c, bound, &ego, work, counts) else {
             continue;
         };
         let total = c.cheap + h.ko * c_o;
+        if lazy && (total.is_nan() || cheap.is_nan()) {
+            nan = true;
+            break;
+        }
         let better = match &best {
             None => true,
             Some(b) => total < b.total || (total == b.total && i > b.index),
@@ -116,13 +159,16 @@ pub(super) fn search(
             best = Some(evaluated(g));
         }
     }
-    (best, feasible)
+    *queue = heap.into_vec();
+    queue.clear();
+    (!nan).then_some((best, feasible))
 }
 
 /// Evaluates one candidate: its geometry and obstacle cost, or None (counted in `counts`) if it
 /// is off the spline, collides, is too curved, turns too fast or provably exceeds `bound`.
 fn evaluate(
     lane: &Lane<'_>,
+    lons: &Profiles,
     c: &Candidate,
     bound: f64,
     ego: &Ego,
@@ -130,7 +176,7 @@ fn evaluate(
     counts: &mut CandidateCounts,
 ) -> Option<(Geometry, f64)> {
     let (h, sw) = (&lane.profile.hyper, &lane.profile.switches);
-    let g = match trace(lane, c, bound, ego, work) {
+    let g = match trace(lane, lons, c, bound, ego, work) {
         Ok(g) => g,
         Err(TraceStop::OffSpline) => {
             counts.off_spline += 1;
@@ -170,6 +216,7 @@ fn evaluate(
 /// obstacles and the two-tier obstacle-cost lower bounds against `bound`.
 fn trace(
     lane: &Lane<'_>,
+    lons: &Profiles,
     c: &Candidate,
     bound: f64,
     ego: &Ego,
@@ -177,7 +224,7 @@ fn trace(
 ) -> Result<Geometry, TraceStop> {
     let (req, times) = (lane.req, lane.times);
     let (h, sw) = (&lane.profile.hyper, &lane.profile.switches);
-    let (lat, lon) = (lane.lats.get(c.lat), lane.lons.get(c.lon));
+    let (lat, lon) = (lane.lats.get(c.lat), lons.get(c.lon));
     let fix = (c.mode == Mode::Following && (c.stop_point - lane.s0).abs() < SHORT_PATH_M).then(|| HeadingFix {
         yaw_start: req.start.pose.yaw,
         horizon_s: c.horizon_s,
@@ -264,6 +311,7 @@ fn exact_obstacle_cost(
 /// `collect_all`, the per-offset bests (planner-spec 4.12).
 pub(super) fn lane_plan(
     lane: &Lane<'_>,
+    lons: &Profiles,
     best: Option<Evaluated>,
     mut feasible: Vec<Evaluated>,
     counts: CandidateCounts,
@@ -280,7 +328,7 @@ pub(super) fn lane_plan(
             req.lane.id,
             c,
             &lane.lats.get(c.lat),
-            &lane.lons.get(c.lon),
+            &lons.get(c.lon),
             e.geometry,
             times,
             e.total + h.klane * c_lane,
