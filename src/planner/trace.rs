@@ -156,9 +156,13 @@ impl RefCache {
 pub(super) struct TraceScratch {
     pub(super) x: Vec<f64>,
     pub(super) y: Vec<f64>,
-    pub(super) pos_known: Vec<bool>,
+    /// Per sample: the number of the candidate whose position (heading) it holds, so that a
+    /// new candidate forgets every sample by taking the next number, without clearing.
+    pub(super) pos_known: Vec<u32>,
     pub(super) yaw: Vec<f64>,
-    pub(super) yaw_known: Vec<bool>,
+    pub(super) yaw_known: Vec<u32>,
+    /// The number of the candidate in hand (never 0: a fresh row holds 0).
+    pub(super) current: u32,
     pub(super) boxes: Vec<OrientedBox>,
     /// The ego boxes of the last collision-free candidate, one per sample.
     pub(super) ego_boxes: Vec<OrientedBox>,
@@ -181,20 +185,22 @@ pub(super) struct Samples<'a> {
     pub(super) fix: Option<FixLine<'a>>,
     pub(super) x: &'a mut [f64],
     pub(super) y: &'a mut [f64],
-    pub(super) pos_known: &'a mut [bool],
+    pub(super) pos_known: &'a mut [u32],
     pub(super) yaw: &'a mut [f64],
-    pub(super) yaw_known: &'a mut [bool],
+    pub(super) yaw_known: &'a mut [u32],
+    /// The candidate's number in `pos_known` and `yaw_known`.
+    pub(super) current: u32,
     pub(super) approx: &'a mut ApproxRows,
 }
 
 impl Samples<'_> {
     #[inline]
     pub(super) fn position(&mut self, k: usize) -> (f64, f64) {
-        if !self.pos_known[k] {
+        if self.pos_known[k] != self.current {
             let r = self.refs.get(self.slot, k, self.s, self.spline);
             self.x[k] = r.x + self.d[k] * r.nx;
             self.y[k] = r.y + self.d[k] * r.ny;
-            self.pos_known[k] = true;
+            self.pos_known[k] = self.current;
         }
         (self.x[k], self.y[k])
     }
@@ -225,19 +231,19 @@ impl Samples<'_> {
     /// sample that does not move keeps the previous heading (the lane heading at sample 0);
     /// short following paths use the heading fix.
     pub(super) fn heading(&mut self, k: usize) -> f64 {
-        if self.yaw_known[k] {
+        if self.yaw_known[k] == self.current {
             return self.yaw[k];
         }
         if let Some(line) = &self.fix {
             let value = line.heading(k);
             self.yaw[k] = value;
-            self.yaw_known[k] = true;
+            self.yaw_known[k] = self.current;
             return value;
         }
         // Walk back over the samples that copy their predecessor's heading.
         let mut j = k;
         let value = loop {
-            if self.yaw_known[j] {
+            if self.yaw_known[j] == self.current {
                 break self.yaw[j];
             }
             if j + 1 >= self.m {
@@ -254,7 +260,7 @@ impl Samples<'_> {
         // Every sample from the one that fixed the value up to k copies it.
         for i in j..=k {
             self.yaw[i] = value;
-            self.yaw_known[i] = true;
+            self.yaw_known[i] = self.current;
         }
         value
     }
@@ -310,15 +316,23 @@ pub(super) fn trace_candidate(
         ego_boxes,
         hint,
         approx,
+        current,
     } = scratch;
-    // Values are read only where their flag is set (boxes: once every sample was visited), so
+    // Values are read only where their number is the candidate's (boxes: once every sample was visited), so
     // the rows keep their memory and contents between candidates.
     for v in [&mut *x, &mut *y, &mut *yaw] {
         v.resize(n.max(v.len()), 0.0);
     }
+    // A new candidate number forgets every sample (after 2^32 − 1 candidates the rows are
+    // cleared and numbering restarts at 1).
+    *current = current.wrapping_add(1);
+    if *current == 0 {
+        *current = 1;
+        pos_known.fill(0);
+        yaw_known.fill(0);
+    }
     for v in [&mut *pos_known, &mut *yaw_known] {
-        v.clear();
-        v.resize(n, false);
+        v.resize(n.max(v.len()), 0);
     }
     let ego_shape = BoxShape::new(EGO_SIZE, 0.0);
     if boxes.len() < n {
@@ -338,6 +352,7 @@ pub(super) fn trace_candidate(
         pos_known,
         yaw,
         yaw_known,
+        current: *current,
         approx,
     };
     if let Some(f) = fix {
