@@ -18,6 +18,17 @@ pub(super) struct ApproxRows {
     pub(super) axis: Vec<Option<(f64, f64)>>,
 }
 
+/// What the lower bounds of a candidate's obstacle cost found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Bound {
+    /// The sum stays at or below the bound (so far as computed).
+    Below,
+    /// The sum exceeds the bound: the candidate cannot win.
+    Exceeds,
+    /// The published boxes overlap at this sample: the candidate collides.
+    Collides(usize),
+}
+
 /// End circles of an obstacle's box at one time index (see [`OrientedBox::inscribed_ends`]);
 /// None for a non-finite box.
 pub(super) type Ends = Option<([(f64, f64); 2], f64)>;
@@ -39,16 +50,18 @@ impl Samples<'_> {
     /// reference point, which lies in the ego box whatever its heading. The distance is at most
     /// the inscribed-circle bound plus [`APPROX_MARGIN_M`].
     ///
-    /// Stops (returns true) as soon as `exceeds` holds for the running sum of the terms pushed
-    /// so far (a float sum of non-negative terms, within ~1e-14 of any other order's, which the
-    /// caller's relative margin covers).
+    /// Stops (returns [`Bound::Exceeds`]) as soon as `exceeds` holds for the running sum of the
+    /// terms pushed so far (a float sum of non-negative terms, within ~1e-14 of any other
+    /// order's, which the caller's relative margin covers). Where the circles (or the reference
+    /// point and an obstacle's circle) overlap by more than [`APPROX_MARGIN_M`], the published
+    /// boxes overlap too: it stops with [`Bound::Collides`] at that sample.
     pub(super) fn obstacle_cost_lower_bounds(
         &mut self,
         obstacles: &[Vec<Ends>],
         (ego_ends, ego_r): ([(f64, f64); 2], f64),
         out: &mut Vec<f64>,
         exceeds: impl Fn(f64) -> bool,
-    ) -> bool {
+    ) -> Bound {
         let m = self.m;
         self.approx_rows();
         let mut sum = 0.0;
@@ -80,15 +93,18 @@ impl Samples<'_> {
                         d2.sqrt() - o_r
                     }
                 } + APPROX_MARGIN_M;
+                if upper < 0.0 {
+                    return Bound::Collides(k);
+                }
                 let term = if upper > 0.0 { 1.0 / upper } else { 0.0 };
                 out.push(term);
                 sum += term;
                 if exceeds(sum) {
-                    return true;
+                    return Bound::Exceeds;
                 }
             }
         }
-        false
+        Bound::Below
     }
 
     /// Tighter lower bounds than [`Samples::obstacle_cost_lower_bounds`] (run it first: this

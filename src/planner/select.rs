@@ -5,7 +5,7 @@
 //! its exact obstacle cost summed until it provably cannot beat the best. The search stops once
 //! the next cheap cost exceeds the best full cost.
 
-use super::bounds::Ends;
+use super::bounds::{Bound, Ends};
 use super::candidates::{
     cheap_cost, exceeds, from_total_order_key, total_order_key, Builder, Candidate, Profile1d, Profiles, TimeSamples,
 };
@@ -254,7 +254,7 @@ fn trace(
             // follow exceeds the bound. The margin keeps the test conservative against
             // rounding in the sums.
             if !bound.is_finite() {
-                return false;
+                return Bound::Below;
             }
             // Two tiers: inscribed circles (cheap), then rectangles (tight); each stops as soon
             // as the terms so far exceed the bound.
@@ -266,11 +266,17 @@ fn trace(
                 }
                 exceeds(rest[0])
             };
-            if samples.obstacle_cost_lower_bounds(obstacle_ends, ego.circles, rest, exceeds) || exceeds_bound(rest) {
-                return true;
+            match samples.obstacle_cost_lower_bounds(obstacle_ends, ego.circles, rest, exceeds) {
+                Bound::Below if !exceeds_bound(rest) => {}
+                Bound::Below => return Bound::Exceeds,
+                stop => return stop,
             }
             rest.clear();
-            samples.obstacle_cost_tight_bounds(obstacle_rects, &ego.shape, rest, exceeds) || exceeds_bound(rest)
+            if samples.obstacle_cost_tight_bounds(obstacle_rects, &ego.shape, rest, exceeds) || exceeds_bound(rest) {
+                Bound::Exceeds
+            } else {
+                Bound::Below
+            }
         },
     )
 }

@@ -2,7 +2,7 @@
 //! demand (lane reference points shared between candidates), headings, ego boxes, the collision
 //! test and the candidate's geometry (step lengths, curvature).
 
-use super::bounds::{ApproxRows, APPROX_MARGIN_M};
+use super::bounds::{ApproxRows, Bound, APPROX_MARGIN_M};
 use super::candidates::Profile1d;
 use super::STATIONARY_STEP_M;
 use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Pose2, Rect, EGO_SIZE};
@@ -298,7 +298,7 @@ pub(super) fn trace_candidate(
     scratch: &mut TraceScratch,
     obstacle_rects: &[Vec<Option<Rect>>],
     mut collides: impl FnMut(usize, &OrientedBox) -> bool,
-    mut bounded: impl FnMut(&mut Samples<'_>) -> bool,
+    mut bounded: impl FnMut(&mut Samples<'_>) -> Bound,
 ) -> Result<Geometry, TraceStop> {
     let slot = refs.slot(lon_index, lon.value, spline);
     let m = refs.len[slot];
@@ -388,8 +388,15 @@ pub(super) fn trace_candidate(
         }
         boxes[k] = e;
         // After the likeliest collision sample: can the obstacle cost alone rule it out?
-        if visited == 0 && bounded(&mut samples) {
-            return Err(TraceStop::Bounded);
+        if visited == 0 {
+            match bounded(&mut samples) {
+                Bound::Below => {}
+                Bound::Exceeds => return Err(TraceStop::Bounded),
+                Bound::Collides(k) => {
+                    *hint = Some(k);
+                    return Err(TraceStop::Collision);
+                }
+            }
         }
     }
     ego_boxes.clear();
