@@ -311,20 +311,37 @@ impl Spline2d {
         let mut hi = self.s_end();
         let mut step = 10.0;
         let mut best_s = lo;
-        // Both coordinates have the same knots, so one segment look-up serves both.
+        // Both coordinates have the same knots, so one segment look-up serves both; the
+        // segment's coefficients are kept while the grid stays inside it (the look-up would
+        // find the same segment: inside [x_i, x_{i+1}) and not within 1e-6 of the last knot).
         let mut hint = 0;
+        let last = self.s_end();
+        let mut seg = GridSegment::default();
         while step > 1e-3 {
-            let mut best_dist = f64::INFINITY;
+            // sqrt is monotone: a squared distance no smaller than the best one's cannot give a
+            // smaller distance, so only the others are rooted and compared as published.
+            let (mut best_dist, mut best_d2) = (f64::INFINITY, f64::INFINITY);
             let mut s = lo;
             while s <= hi {
-                let (px, py) = match self.sx.segment_near(s, &mut hint) {
-                    Some((i, u)) => (self.sx.value_at(i, u), self.sy.value_at(i, u)),
-                    None => (f64::NAN, f64::NAN),
+                let (px, py) = if s >= seg.lo && s < seg.hi && (s - last).abs() >= 1e-6 {
+                    seg.position(s)
+                } else {
+                    match self.sx.segment_near(s, &mut hint) {
+                        Some((i, u)) => {
+                            seg = GridSegment::of(self, i);
+                            (self.sx.value_at(i, u), self.sy.value_at(i, u))
+                        }
+                        None => (f64::NAN, f64::NAN),
+                    }
                 };
-                let dist = ((px - x) * (px - x) + (py - y) * (py - y)).sqrt();
-                if dist < best_dist {
-                    best_dist = dist;
-                    best_s = s;
+                let d2 = (px - x) * (px - x) + (py - y) * (py - y);
+                if d2 < best_d2 {
+                    let dist = d2.sqrt();
+                    if dist < best_dist {
+                        best_dist = dist;
+                        best_d2 = d2;
+                        best_s = s;
+                    }
                 }
                 s += step;
             }
@@ -365,6 +382,50 @@ impl Spline2d {
             Projection::Grid => self.find_s_grid(x, y),
             Projection::Exact => self.find_s_exact(x, y),
         }
+    }
+}
+
+/// One segment of a [`Spline2d`] for the grid search: its knot interval [lo, hi) and the
+/// coefficients of both coordinates (an empty interval until set).
+#[derive(Debug, Clone, Copy)]
+struct GridSegment {
+    lo: f64,
+    hi: f64,
+    x: [f64; 4],
+    y: [f64; 4],
+}
+
+impl Default for GridSegment {
+    fn default() -> Self {
+        GridSegment {
+            lo: f64::INFINITY,
+            hi: f64::NEG_INFINITY,
+            x: [0.0; 4],
+            y: [0.0; 4],
+        }
+    }
+}
+
+impl GridSegment {
+    fn of(spline: &Spline2d, i: usize) -> Self {
+        let (sx, sy) = (&spline.sx, &spline.sy);
+        GridSegment {
+            lo: sx.x[i],
+            hi: sx.x.get(i + 1).copied().unwrap_or(f64::NEG_INFINITY),
+            x: [sx.a[i], sx.b[i], sx.c[i], sx.d[i]],
+            y: [sy.a[i], sy.b[i], sy.c[i], sy.d[i]],
+        }
+    }
+
+    /// Both coordinates at `s` inside the segment, as [`Spline1d::value_at`] computes them.
+    #[inline(always)]
+    fn position(&self, s: f64) -> (f64, f64) {
+        let u = s - self.lo;
+        let ([a, b, c, d], [e, f, g, h]) = (self.x, self.y);
+        (
+            a + b * u + c * u * u + d * u * u * u,
+            e + f * u + g * u * u + h * u * u * u,
+        )
     }
 }
 
