@@ -144,7 +144,7 @@ impl Spline1d {
     }
 
     /// Value and slope on segment `i` at offset `u` (the same arithmetic as `eval3`).
-    #[inline]
+    #[inline(always)]
     fn value_slope(&self, i: usize, u: f64) -> (f64, f64) {
         let (a, b, c, d) = (self.a[i], self.b[i], self.c[i], self.d[i]);
         (a + b * u + c * u * u + d * u * u * u, b + 2.0 * c * u + 3.0 * d * u * u)
