@@ -172,15 +172,15 @@ impl Samples<'_> {
         x.clear();
         y.clear();
         axis.clear();
-        let mut hint = 0;
         let mut tangent0 = (f64::NAN, f64::NAN);
-        for k in 0..m {
-            let [rx, ry, nx, ny] = self.refs.approx(self.slot, k, self.s, self.spline, &mut hint);
+        let refs = self.refs.approx_all(self.slot, self.s, self.spline);
+        for (k, (r, d)) in refs.iter().zip(self.d).enumerate() {
+            let [rx, ry, nx, ny] = r.unwrap_or([f64::NAN; 4]);
             if k == 0 {
                 tangent0 = (ny, -nx);
             }
-            x.push(rx + self.d[k] * nx);
-            y.push(ry + self.d[k] * ny);
+            x.push(rx + d * nx);
+            y.push(ry + d * ny);
         }
         let hold_previous = self.stationary == StationaryHeading::HoldPrevious;
         for k in 0..m {

@@ -7,7 +7,7 @@ use super::candidates::Profile1d;
 use super::STATIONARY_STEP_M;
 use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Pose2, Rect, EGO_SIZE};
 use crate::profile::{CurvatureAngle, StationaryHeading, Switches};
-use crate::road::Spline2d;
+use crate::road::{SegmentCache, Spline2d};
 use std::f64::consts::{FRAC_PI_2, PI};
 
 /// Cartesian geometry of one candidate (planner-spec 4.6–4.7).
@@ -128,6 +128,24 @@ impl RefCache {
         };
         self.approx[at] = Some(a);
         a
+    }
+
+    /// [`RefCache::approx`] at every sample inside the spline of the profile in `slot`, in one
+    /// pass along the spline.
+    pub(super) fn approx_all(&mut self, slot: usize, s: &[f64], spline: &Spline2d) -> &[Option<[f64; 4]>] {
+        let (base, m) = (slot * self.n, self.len[slot]);
+        let row = &mut self.approx[base..base + m];
+        let mut seg = SegmentCache::default();
+        for (a, &sk) in row.iter_mut().zip(s).filter(|(a, _)| a.is_none()) {
+            *a = Some(match spline.position_tangent_cached(sk, &mut seg) {
+                Some((x, y, dx, dy)) => {
+                    let norm = (dx * dx + dy * dy).sqrt();
+                    [x, y, -dy / norm, dx / norm]
+                }
+                None => [f64::NAN; 4],
+            });
+        }
+        row
     }
 
     /// The reference point at sample `k` (< the slot's length) of the profile in `slot`.

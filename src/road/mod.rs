@@ -295,6 +295,20 @@ impl Spline2d {
         Some((x, y, dx, dy))
     }
 
+    /// [`Spline2d::position_tangent_near`] through a [`SegmentCache`] (updated): the same
+    /// values, bit for bit, without a look-up while `s` stays in the cached segment.
+    #[inline]
+    pub fn position_tangent_cached(&self, s: f64, seg: &mut SegmentCache) -> Option<(f64, f64, f64, f64)> {
+        if seg.holds(s, self.s_end()) {
+            return Some(seg.position_tangent(s));
+        }
+        let (i, u) = self.sx.segment(s)?;
+        *seg = SegmentCache::of(self, i);
+        let (x, dx) = self.sx.value_slope(i, u);
+        let (y, dy) = self.sy.value_slope(i, u);
+        Some((x, y, dx, dy))
+    }
+
     /// Position, heading and curvature at `s`; NaN outside the range.
     #[inline]
     pub fn ref_point(&self, s: f64) -> RefPoint {
@@ -316,19 +330,19 @@ impl Spline2d {
         // find the same segment: inside [x_i, x_{i+1}) and not within 1e-6 of the last knot).
         let mut hint = 0;
         let last = self.s_end();
-        let mut seg = GridSegment::default();
+        let mut seg = SegmentCache::default();
         while step > 1e-3 {
             // sqrt is monotone: a squared distance no smaller than the best one's cannot give a
             // smaller distance, so only the others are rooted and compared as published.
             let (mut best_dist, mut best_d2) = (f64::INFINITY, f64::INFINITY);
             let mut s = lo;
             while s <= hi {
-                let (px, py) = if s >= seg.lo && s < seg.hi && (s - last).abs() >= 1e-6 {
+                let (px, py) = if seg.holds(s, last) {
                     seg.position(s)
                 } else {
                     match self.sx.segment_near(s, &mut hint) {
                         Some((i, u)) => {
-                            seg = GridSegment::of(self, i);
+                            seg = SegmentCache::of(self, i);
                             (self.sx.value_at(i, u), self.sy.value_at(i, u))
                         }
                         None => (f64::NAN, f64::NAN),
@@ -385,19 +399,20 @@ impl Spline2d {
     }
 }
 
-/// One segment of a [`Spline2d`] for the grid search: its knot interval [lo, hi) and the
-/// coefficients of both coordinates (an empty interval until set).
+/// One segment of a [`Spline2d`] for runs of nearby look-ups (the grid search, the tracer's
+/// approximate reference points): its knot interval [lo, hi) and the coefficients of both
+/// coordinates (an empty interval until set).
 #[derive(Debug, Clone, Copy)]
-struct GridSegment {
+pub struct SegmentCache {
     lo: f64,
     hi: f64,
     x: [f64; 4],
     y: [f64; 4],
 }
 
-impl Default for GridSegment {
+impl Default for SegmentCache {
     fn default() -> Self {
-        GridSegment {
+        SegmentCache {
             lo: f64::INFINITY,
             hi: f64::NEG_INFINITY,
             x: [0.0; 4],
@@ -406,15 +421,36 @@ impl Default for GridSegment {
     }
 }
 
-impl GridSegment {
+impl SegmentCache {
     fn of(spline: &Spline2d, i: usize) -> Self {
         let (sx, sy) = (&spline.sx, &spline.sy);
-        GridSegment {
+        SegmentCache {
             lo: sx.x[i],
             hi: sx.x.get(i + 1).copied().unwrap_or(f64::NEG_INFINITY),
             x: [sx.a[i], sx.b[i], sx.c[i], sx.d[i]],
             y: [sy.a[i], sy.b[i], sy.c[i], sy.d[i]],
         }
+    }
+
+    /// Whether the segment look-up of `s` finds this segment: inside [lo, hi) and not within
+    /// 1e-6 of the last knot `last` (the end rule of [`Spline1d::segment`]).
+    #[inline(always)]
+    fn holds(&self, s: f64, last: f64) -> bool {
+        s >= self.lo && s < self.hi && (s - last).abs() >= 1e-6
+    }
+
+    /// Position and tangent (X, Y, X′, Y′) at `s` inside the segment, as
+    /// [`Spline1d::value_slope`] computes them.
+    #[inline(always)]
+    fn position_tangent(&self, s: f64) -> (f64, f64, f64, f64) {
+        let u = s - self.lo;
+        let ([a, b, c, d], [e, f, g, h]) = (self.x, self.y);
+        (
+            a + b * u + c * u * u + d * u * u * u,
+            e + f * u + g * u * u + h * u * u * u,
+            b + 2.0 * c * u + 3.0 * d * u * u,
+            f + 2.0 * g * u + 3.0 * h * u * u,
+        )
     }
 
     /// Both coordinates at `s` inside the segment, as [`Spline1d::value_at`] computes them.
