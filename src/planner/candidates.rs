@@ -661,6 +661,10 @@ pub(super) fn following(
     }
 }
 
+/// An entry of the search queue: (cheap cost or its lower bound as a [`total_order_key`],
+/// candidate index), reversed so that a max-heap yields the cheapest first.
+pub(super) type QueueEntry = Reverse<(i64, u32)>;
+
 /// The inverse of [`total_order_key`].
 #[inline]
 pub(super) fn from_total_order_key(key: i64) -> f64 {
@@ -677,7 +681,7 @@ pub(super) fn queue_by_cheap_cost(
     lats: &Profiles,
     lons: &Profiles,
     h: &Hyper,
-    queue: &mut Vec<Reverse<(i64, u32)>>,
+    queue: &mut Vec<QueueEntry>,
     exact: &mut Vec<bool>,
 ) -> CandidateCounts {
     let mut counts = CandidateCounts {
@@ -711,6 +715,49 @@ pub(super) fn cheap_cost(h: &Hyper, lats: &Profiles, lons: &Profiles, c: &Candid
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pending_longitudinal_profiles_bound_their_cost_and_sample_as_eager_ones_issue15() {
+        for profile in [Profile::reference(), Profile::clean()] {
+            let times = TimeSamples::new(profile.switches.time_grid, profile.hyper.dt);
+            let b = Builder::new(&profile, &times);
+            let (mut lazy, mut eager) = (Profiles::default(), Profiles::default());
+            lazy.reset(times.t.len());
+            eager.reset(times.t.len());
+            for (s0, v0, a0) in [(0.0, 5.0, 0.0), (12.5, 14.0, -1.5), (3.0, 0.5, 2.0)] {
+                for horizon in [0.3, 1.05, 2.0, 3.7, 4.5, 5.0, 6.2] {
+                    for (hold, end_speed) in [
+                        (None, 18.0),
+                        (None, 0.0),
+                        (Some(s0 + 30.0), 0.0),
+                        (Some(s0 + 1e-6), 0.0),
+                    ] {
+                        let poly = match hold {
+                            None => Poly5::quartic(s0, v0, a0, end_speed, 0.0, horizon),
+                            Some(s_f) => Poly5::quintic(s0, v0, a0, s_f, 0.0, 0.0, horizon),
+                        };
+                        let i = b.longitudinal(&poly, horizon, hold, end_speed, 20.0, &mut lazy, true);
+                        b.longitudinal(&poly, horizon, hold, end_speed, 20.0, &mut eager, false);
+                        let bound = lazy.get(i).cost;
+                        assert!(lazy.is_pending(i) && !eager.is_pending(i));
+                        b.complete(&mut lazy, i);
+                        let (l, e) = (lazy.get(i), eager.get(i));
+                        assert!(bound <= e.cost, "bound {bound} > cost {}", e.cost);
+                        assert_eq!(l.cost.to_bits(), e.cost.to_bits());
+                        assert_eq!((l.raw, l.ok_speed, l.ok_accel), (e.raw, e.ok_speed, e.ok_accel));
+                        for (a, b) in [
+                            (l.value, e.value),
+                            (l.first, e.first),
+                            (l.second, e.second),
+                            (l.third, e.third),
+                        ] {
+                            assert!(a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()));
+                        }
+                    }
+                }
+            }
+        }
+    }
 
     #[test]
     fn sort_keys_invert() {

@@ -33,7 +33,6 @@ use crate::road::{to_frenet, CartesianState, Spline2d, StopTarget};
 use bounds::Ends;
 use candidates::{Builder, Candidate, Profiles};
 use select::{Lane, SearchScratch};
-use std::cmp::Reverse;
 use trace::{RefCache, TraceScratch};
 
 /// Steps shorter than this count as "no motion" for [`crate::profile::StationaryHeading::HoldPrevious`] [m].
@@ -198,7 +197,7 @@ pub struct PlanScratch {
     cands: Vec<Candidate>,
     /// (cheap cost or its lower bound as a total-order key, candidate index) of the candidates
     /// not known to be infeasible, and per candidate whether its key is exact.
-    order: Vec<Reverse<(i64, u32)>>,
+    order: Vec<candidates::QueueEntry>,
     exact: Vec<bool>,
     refs: RefCache,
     trace: TraceScratch,
@@ -269,7 +268,7 @@ pub fn plan_lane_with(
             obstacle_rects,
             rest: lower_rest,
         };
-        match select::search(&lane, &b, lons, order, exact, &mut work, &mut counts, lazy) {
+        match select::search(&lane, &b, lons, (order, exact), &mut work, &mut counts, lazy) {
             Some((best, feasible)) => break (best, feasible, counts),
             None => {
                 // A NaN cost: search again in the sorted order, every profile sampled.

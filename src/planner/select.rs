@@ -7,7 +7,8 @@
 
 use super::bounds::{Bound, Ends};
 use super::candidates::{
-    cheap_cost, exceeds, from_total_order_key, total_order_key, Builder, Candidate, Profile1d, Profiles, TimeSamples,
+    cheap_cost, exceeds, from_total_order_key, total_order_key, Builder, Candidate, Profile1d, Profiles, QueueEntry,
+    TimeSamples,
 };
 use super::trace::{trace_candidate, Geometry, HeadingFix, RefCache, TraceScratch, TraceStop};
 use super::{CandidateCounts, Costs, LanePlan, Mode, Path, PlanRequest, SHORT_PATH_M};
@@ -67,7 +68,8 @@ pub(super) struct Evaluated {
     pub(super) c_o: f64,
 }
 
-/// Branch-and-bound over the candidates in `queue` (see [`super::candidates::queue_by_cheap_cost`]),
+/// Branch-and-bound over the candidates in `queue`, whose keys are exact where `exact` says so
+/// (see [`super::candidates::queue_by_cheap_cost`]),
 /// visited in ascending cheap cost: the best candidate (lowest total; ties to the later index)
 /// and, with `collect_all`, every feasible one.
 ///
@@ -82,8 +84,7 @@ pub(super) fn search(
     lane: &Lane<'_>,
     b: &Builder<'_>,
     lons: &mut Profiles,
-    queue: &mut Vec<Reverse<(i64, u32)>>,
-    exact: &mut [bool],
+    (queue, exact): (&mut Vec<QueueEntry>, &mut [bool]),
     work: &mut SearchScratch<'_>,
     counts: &mut CandidateCounts,
     lazy: bool,

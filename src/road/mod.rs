@@ -631,6 +631,55 @@ mod tests {
         assert!(sp.position(-1e-9).0.is_nan());
     }
 
+    /// A reference grid search: every point through the generic segment look-up, every
+    /// distance rooted (the published loop).
+    fn find_s_grid_published(sp: &Spline2d, x: f64, y: f64) -> f64 {
+        let (mut lo, mut hi, mut step, mut best_s) = (sp.s_start(), sp.s_end(), 10.0, sp.s_start());
+        while step > 1e-3 {
+            let mut best_dist = f64::INFINITY;
+            let mut s = lo;
+            while s <= hi {
+                let (px, py) = sp.position(s);
+                let dist = ((px - x) * (px - x) + (py - y) * (py - y)).sqrt();
+                if dist < best_dist {
+                    best_dist = dist;
+                    best_s = s;
+                }
+                s += step;
+            }
+            lo = lo.max(best_s - 2.0 * step);
+            hi = hi.min(best_s + 2.0 * step);
+            step /= 10.0;
+        }
+        best_s
+    }
+
+    proptest! {
+        #[test]
+        fn grid_search_with_a_kept_segment_is_the_published_one_issue15(
+            x in -20.0..170.0f64, y in -20.0..40.0f64,
+        ) {
+            let sp = Spline2d::new(&TWO_LANES, WaypointFilter::CollinearReference).expect("valid");
+            prop_assert_eq!(sp.find_s_grid(x, y).to_bits(), find_s_grid_published(&sp, x, y).to_bits());
+        }
+
+        #[test]
+        fn cached_segment_tangents_are_the_look_up_ones_issue15(
+            mut s in proptest::collection::vec(-1.0..153.0f64, 1..60),
+        ) {
+            let sp = Spline2d::new(&TWO_LANES, WaypointFilter::CollinearReference).expect("valid");
+            s.sort_by(f64::total_cmp);
+            s.push(sp.s_end());
+            let mut seg = SegmentCache::default();
+            for &si in &s {
+                let mut hint = 0;
+                let cached = sp.position_tangent_cached(si, &mut seg).map(|t| [t.0, t.1, t.2, t.3].map(f64::to_bits));
+                let looked_up = sp.position_tangent_near(si, &mut hint).map(|t| [t.0, t.1, t.2, t.3].map(f64::to_bits));
+                prop_assert_eq!(cached, looked_up, "s = {}", si);
+            }
+        }
+    }
+
     #[test]
     fn spline_passes_through_its_knots() {
         let sp = Spline2d::new(&TWO_LANES, WaypointFilter::DedupeOnly).expect("valid");
