@@ -2,12 +2,12 @@
 //! demand (lane reference points shared between candidates), headings, ego boxes, the collision
 //! test and the candidate's geometry (step lengths, curvature).
 
-use super::bounds::{ApproxRows, APPROX_MARGIN_M};
+use super::bounds::{ApproxRows, Bound, APPROX_MARGIN_M};
 use super::candidates::Profile1d;
 use super::STATIONARY_STEP_M;
 use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Pose2, Rect, EGO_SIZE};
 use crate::profile::{CurvatureAngle, StationaryHeading, Switches};
-use crate::road::Spline2d;
+use crate::road::{SegmentCache, Spline2d};
 use std::f64::consts::{FRAC_PI_2, PI};
 
 /// Cartesian geometry of one candidate (planner-spec 4.6–4.7).
@@ -130,6 +130,24 @@ impl RefCache {
         a
     }
 
+    /// [`RefCache::approx`] at every sample inside the spline of the profile in `slot`, in one
+    /// pass along the spline.
+    pub(super) fn approx_all(&mut self, slot: usize, s: &[f64], spline: &Spline2d) -> &[Option<[f64; 4]>] {
+        let (base, m) = (slot * self.n, self.len[slot]);
+        let row = &mut self.approx[base..base + m];
+        let mut seg = SegmentCache::default();
+        for (a, &sk) in row.iter_mut().zip(s).filter(|(a, _)| a.is_none()) {
+            *a = Some(match spline.position_tangent_cached(sk, &mut seg) {
+                Some((x, y, dx, dy)) => {
+                    let norm = (dx * dx + dy * dy).sqrt();
+                    [x, y, -dy / norm, dx / norm]
+                }
+                None => [f64::NAN; 4],
+            });
+        }
+        row
+    }
+
     /// The reference point at sample `k` (< the slot's length) of the profile in `slot`.
     pub(super) fn get(&mut self, slot: usize, k: usize, s: &[f64], spline: &Spline2d) -> RefSample {
         let at = slot * self.n + k;
@@ -156,9 +174,13 @@ impl RefCache {
 pub(super) struct TraceScratch {
     pub(super) x: Vec<f64>,
     pub(super) y: Vec<f64>,
-    pub(super) pos_known: Vec<bool>,
+    /// Per sample: the number of the candidate whose position (heading) it holds, so that a
+    /// new candidate forgets every sample by taking the next number, without clearing.
+    pub(super) pos_known: Vec<u32>,
     pub(super) yaw: Vec<f64>,
-    pub(super) yaw_known: Vec<bool>,
+    pub(super) yaw_known: Vec<u32>,
+    /// The number of the candidate in hand (never 0: a fresh row holds 0).
+    pub(super) current: u32,
     pub(super) boxes: Vec<OrientedBox>,
     /// The ego boxes of the last collision-free candidate, one per sample.
     pub(super) ego_boxes: Vec<OrientedBox>,
@@ -181,20 +203,22 @@ pub(super) struct Samples<'a> {
     pub(super) fix: Option<FixLine<'a>>,
     pub(super) x: &'a mut [f64],
     pub(super) y: &'a mut [f64],
-    pub(super) pos_known: &'a mut [bool],
+    pub(super) pos_known: &'a mut [u32],
     pub(super) yaw: &'a mut [f64],
-    pub(super) yaw_known: &'a mut [bool],
+    pub(super) yaw_known: &'a mut [u32],
+    /// The candidate's number in `pos_known` and `yaw_known`.
+    pub(super) current: u32,
     pub(super) approx: &'a mut ApproxRows,
 }
 
 impl Samples<'_> {
     #[inline]
     pub(super) fn position(&mut self, k: usize) -> (f64, f64) {
-        if !self.pos_known[k] {
+        if self.pos_known[k] != self.current {
             let r = self.refs.get(self.slot, k, self.s, self.spline);
             self.x[k] = r.x + self.d[k] * r.nx;
             self.y[k] = r.y + self.d[k] * r.ny;
-            self.pos_known[k] = true;
+            self.pos_known[k] = self.current;
         }
         (self.x[k], self.y[k])
     }
@@ -225,19 +249,19 @@ impl Samples<'_> {
     /// sample that does not move keeps the previous heading (the lane heading at sample 0);
     /// short following paths use the heading fix.
     pub(super) fn heading(&mut self, k: usize) -> f64 {
-        if self.yaw_known[k] {
+        if self.yaw_known[k] == self.current {
             return self.yaw[k];
         }
         if let Some(line) = &self.fix {
             let value = line.heading(k);
             self.yaw[k] = value;
-            self.yaw_known[k] = true;
+            self.yaw_known[k] = self.current;
             return value;
         }
         // Walk back over the samples that copy their predecessor's heading.
         let mut j = k;
         let value = loop {
-            if self.yaw_known[j] {
+            if self.yaw_known[j] == self.current {
                 break self.yaw[j];
             }
             if j + 1 >= self.m {
@@ -254,7 +278,7 @@ impl Samples<'_> {
         // Every sample from the one that fixed the value up to k copies it.
         for i in j..=k {
             self.yaw[i] = value;
-            self.yaw_known[i] = true;
+            self.yaw_known[i] = self.current;
         }
         value
     }
@@ -292,7 +316,7 @@ pub(super) fn trace_candidate(
     scratch: &mut TraceScratch,
     obstacle_rects: &[Vec<Option<Rect>>],
     mut collides: impl FnMut(usize, &OrientedBox) -> bool,
-    mut bounded: impl FnMut(&mut Samples<'_>) -> bool,
+    mut bounded: impl FnMut(&mut Samples<'_>) -> Bound,
 ) -> Result<Geometry, TraceStop> {
     let slot = refs.slot(lon_index, lon.value, spline);
     let m = refs.len[slot];
@@ -310,15 +334,23 @@ pub(super) fn trace_candidate(
         ego_boxes,
         hint,
         approx,
+        current,
     } = scratch;
-    // Values are read only where their flag is set (boxes: once every sample was visited), so
+    // Values are read only where their number is the candidate's (boxes: once every sample was visited), so
     // the rows keep their memory and contents between candidates.
     for v in [&mut *x, &mut *y, &mut *yaw] {
         v.resize(n.max(v.len()), 0.0);
     }
+    // A new candidate number forgets every sample (after 2^32 − 1 candidates the rows are
+    // cleared and numbering restarts at 1).
+    *current = current.wrapping_add(1);
+    if *current == 0 {
+        *current = 1;
+        pos_known.fill(0);
+        yaw_known.fill(0);
+    }
     for v in [&mut *pos_known, &mut *yaw_known] {
-        v.clear();
-        v.resize(n, false);
+        v.resize(n.max(v.len()), 0);
     }
     let ego_shape = BoxShape::new(EGO_SIZE, 0.0);
     if boxes.len() < n {
@@ -338,6 +370,7 @@ pub(super) fn trace_candidate(
         pos_known,
         yaw,
         yaw_known,
+        current: *current,
         approx,
     };
     if let Some(f) = fix {
@@ -373,8 +406,15 @@ pub(super) fn trace_candidate(
         }
         boxes[k] = e;
         // After the likeliest collision sample: can the obstacle cost alone rule it out?
-        if visited == 0 && bounded(&mut samples) {
-            return Err(TraceStop::Bounded);
+        if visited == 0 {
+            match bounded(&mut samples) {
+                Bound::Below => {}
+                Bound::Exceeds => return Err(TraceStop::Bounded),
+                Bound::Collides(k) => {
+                    *hint = Some(k);
+                    return Err(TraceStop::Collision);
+                }
+            }
         }
     }
     ego_boxes.clear();

@@ -144,7 +144,7 @@ impl Spline1d {
     }
 
     /// Value and slope on segment `i` at offset `u` (the same arithmetic as `eval3`).
-    #[inline]
+    #[inline(always)]
     fn value_slope(&self, i: usize, u: f64) -> (f64, f64) {
         let (a, b, c, d) = (self.a[i], self.b[i], self.c[i], self.d[i]);
         (a + b * u + c * u * u + d * u * u * u, b + 2.0 * c * u + 3.0 * d * u * u)
@@ -304,6 +304,20 @@ impl Spline2d {
         Some((x, y, dx, dy))
     }
 
+    /// [`Spline2d::position_tangent_near`] through a [`SegmentCache`] (updated): the same
+    /// values, bit for bit, without a look-up while `s` stays in the cached segment.
+    #[inline]
+    pub fn position_tangent_cached(&self, s: f64, seg: &mut SegmentCache) -> Option<(f64, f64, f64, f64)> {
+        if seg.holds(s, self.s_end()) {
+            return Some(seg.position_tangent(s));
+        }
+        let (i, u) = self.sx.segment(s)?;
+        *seg = SegmentCache::of(self, i);
+        let (x, dx) = self.sx.value_slope(i, u);
+        let (y, dy) = self.sy.value_slope(i, u);
+        Some((x, y, dx, dy))
+    }
+
     /// Position, heading and curvature at `s`; NaN outside the range.
     #[inline]
     pub fn ref_point(&self, s: f64) -> RefPoint {
@@ -320,20 +334,37 @@ impl Spline2d {
         let mut hi = self.s_end();
         let mut step = 10.0;
         let mut best_s = lo;
-        // Both coordinates have the same knots, so one segment look-up serves both.
+        // Both coordinates have the same knots, so one segment look-up serves both; the
+        // segment's coefficients are kept while the grid stays inside it (the look-up would
+        // find the same segment: inside [x_i, x_{i+1}) and not within 1e-6 of the last knot).
         let mut hint = 0;
+        let last = self.s_end();
+        let mut seg = SegmentCache::default();
         while step > 1e-3 {
-            let mut best_dist = f64::INFINITY;
+            // sqrt is monotone: a squared distance no smaller than the best one's cannot give a
+            // smaller distance, so only the others are rooted and compared as published.
+            let (mut best_dist, mut best_d2) = (f64::INFINITY, f64::INFINITY);
             let mut s = lo;
             while s <= hi {
-                let (px, py) = match self.sx.segment_near(s, &mut hint) {
-                    Some((i, u)) => (self.sx.value_at(i, u), self.sy.value_at(i, u)),
-                    None => (f64::NAN, f64::NAN),
+                let (px, py) = if seg.holds(s, last) {
+                    seg.position(s)
+                } else {
+                    match self.sx.segment_near(s, &mut hint) {
+                        Some((i, u)) => {
+                            seg = SegmentCache::of(self, i);
+                            (self.sx.value_at(i, u), self.sy.value_at(i, u))
+                        }
+                        None => (f64::NAN, f64::NAN),
+                    }
                 };
-                let dist = ((px - x) * (px - x) + (py - y) * (py - y)).sqrt();
-                if dist < best_dist {
-                    best_dist = dist;
-                    best_s = s;
+                let d2 = (px - x) * (px - x) + (py - y) * (py - y);
+                if d2 < best_d2 {
+                    let dist = d2.sqrt();
+                    if dist < best_dist {
+                        best_dist = dist;
+                        best_d2 = d2;
+                        best_s = s;
+                    }
                 }
                 s += step;
             }
@@ -374,6 +405,72 @@ impl Spline2d {
             Projection::Grid => self.find_s_grid(x, y),
             Projection::Exact => self.find_s_exact(x, y),
         }
+    }
+}
+
+/// One segment of a [`Spline2d`] for runs of nearby look-ups (the grid search, the tracer's
+/// approximate reference points): its knot interval [lo, hi) and the coefficients of both
+/// coordinates (an empty interval until set).
+#[derive(Debug, Clone, Copy)]
+pub struct SegmentCache {
+    lo: f64,
+    hi: f64,
+    x: [f64; 4],
+    y: [f64; 4],
+}
+
+impl Default for SegmentCache {
+    fn default() -> Self {
+        SegmentCache {
+            lo: f64::INFINITY,
+            hi: f64::NEG_INFINITY,
+            x: [0.0; 4],
+            y: [0.0; 4],
+        }
+    }
+}
+
+impl SegmentCache {
+    fn of(spline: &Spline2d, i: usize) -> Self {
+        let (sx, sy) = (&spline.sx, &spline.sy);
+        SegmentCache {
+            lo: sx.x[i],
+            hi: sx.x.get(i + 1).copied().unwrap_or(f64::NEG_INFINITY),
+            x: [sx.a[i], sx.b[i], sx.c[i], sx.d[i]],
+            y: [sy.a[i], sy.b[i], sy.c[i], sy.d[i]],
+        }
+    }
+
+    /// Whether the segment look-up of `s` finds this segment: inside [lo, hi) and not within
+    /// 1e-6 of the last knot `last` (the end rule of [`Spline1d::segment`]).
+    #[inline(always)]
+    fn holds(&self, s: f64, last: f64) -> bool {
+        s >= self.lo && s < self.hi && (s - last).abs() >= 1e-6
+    }
+
+    /// Position and tangent (X, Y, X′, Y′) at `s` inside the segment, as
+    /// [`Spline1d::value_slope`] computes them.
+    #[inline(always)]
+    fn position_tangent(&self, s: f64) -> (f64, f64, f64, f64) {
+        let u = s - self.lo;
+        let ([a, b, c, d], [e, f, g, h]) = (self.x, self.y);
+        (
+            a + b * u + c * u * u + d * u * u * u,
+            e + f * u + g * u * u + h * u * u * u,
+            b + 2.0 * c * u + 3.0 * d * u * u,
+            f + 2.0 * g * u + 3.0 * h * u * u,
+        )
+    }
+
+    /// Both coordinates at `s` inside the segment, as [`Spline1d::value_at`] computes them.
+    #[inline(always)]
+    fn position(&self, s: f64) -> (f64, f64) {
+        let u = s - self.lo;
+        let ([a, b, c, d], [e, f, g, h]) = (self.x, self.y);
+        (
+            a + b * u + c * u * u + d * u * u * u,
+            e + f * u + g * u * u + h * u * u * u,
+        )
     }
 }
 
@@ -541,6 +638,55 @@ mod tests {
         assert!((sp.ref_point(0.0).yaw.to_degrees() - 15.050).abs() < 1e-3);
         assert!(sp.position(sp.s_end() + 1e-7).0.is_nan(), "range test comes first");
         assert!(sp.position(-1e-9).0.is_nan());
+    }
+
+    /// A reference grid search: every point through the generic segment look-up, every
+    /// distance rooted (the published loop).
+    fn find_s_grid_published(sp: &Spline2d, x: f64, y: f64) -> f64 {
+        let (mut lo, mut hi, mut step, mut best_s) = (sp.s_start(), sp.s_end(), 10.0, sp.s_start());
+        while step > 1e-3 {
+            let mut best_dist = f64::INFINITY;
+            let mut s = lo;
+            while s <= hi {
+                let (px, py) = sp.position(s);
+                let dist = ((px - x) * (px - x) + (py - y) * (py - y)).sqrt();
+                if dist < best_dist {
+                    best_dist = dist;
+                    best_s = s;
+                }
+                s += step;
+            }
+            lo = lo.max(best_s - 2.0 * step);
+            hi = hi.min(best_s + 2.0 * step);
+            step /= 10.0;
+        }
+        best_s
+    }
+
+    proptest! {
+        #[test]
+        fn grid_search_with_a_kept_segment_is_the_published_one_issue15(
+            x in -20.0..170.0f64, y in -20.0..40.0f64,
+        ) {
+            let sp = Spline2d::new(&TWO_LANES, WaypointFilter::CollinearReference).expect("valid");
+            prop_assert_eq!(sp.find_s_grid(x, y).to_bits(), find_s_grid_published(&sp, x, y).to_bits());
+        }
+
+        #[test]
+        fn cached_segment_tangents_are_the_look_up_ones_issue15(
+            mut s in proptest::collection::vec(-1.0..153.0f64, 1..60),
+        ) {
+            let sp = Spline2d::new(&TWO_LANES, WaypointFilter::CollinearReference).expect("valid");
+            s.sort_by(f64::total_cmp);
+            s.push(sp.s_end());
+            let mut seg = SegmentCache::default();
+            for &si in &s {
+                let mut hint = 0;
+                let cached = sp.position_tangent_cached(si, &mut seg).map(|t| [t.0, t.1, t.2, t.3].map(f64::to_bits));
+                let looked_up = sp.position_tangent_near(si, &mut hint).map(|t| [t.0, t.1, t.2, t.3].map(f64::to_bits));
+                prop_assert_eq!(cached, looked_up, "s = {}", si);
+            }
+        }
     }
 
     #[test]
