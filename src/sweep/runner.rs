@@ -157,6 +157,17 @@ pub fn run_jobs(jobs: &[(&Sweep, u64)], pool: &rayon::ThreadPool) -> Vec<UnitRes
     pool.install(|| jobs.par_iter().map(|&(s, u)| run_unit(s, u)).collect())
 }
 
+/// Applies `f` to every item in parallel on `pool` (tasks that themselves run episodes with
+/// [`run_jobs`] on the same pool, such as the worst-point searches of a validation's scenes,
+/// so that one task's end of a batch leaves no core idle); results come back in item order.
+pub fn map_concurrently<I: Sync, T: Send>(
+    items: &[I],
+    pool: &rayon::ThreadPool,
+    f: impl Fn(&I) -> T + Sync + Send,
+) -> Vec<T> {
+    pool.install(|| items.par_iter().map(f).collect())
+}
+
 /// Most worker threads a run may ask for (issue 10: `--threads 100000` sat for a minute
 /// starting threads).
 pub const MAX_THREADS: usize = 256;

@@ -6,7 +6,7 @@
 //! thread count.
 
 use super::spec::{axis_range, is_signed, FleetDistribution, Spec};
-use super::verdict::{self, BatchRequest, ConfirmSettings};
+use super::verdict::{self, BatchRequest, ConfirmSettings, ConfirmStart};
 use super::{counts_as_failure, point_sweep, PointOutcome, Validation};
 use crate::sweep::{run_jobs, Sweep};
 use rand::{Rng, SeedableRng};
@@ -62,6 +62,7 @@ pub fn validate_fleet(
     let c = verdict::confirm(
         points,
         &settings,
+        &ConfirmStart::default(),
         |reqs: &[BatchRequest]| {
             let cars: Vec<(usize, u64, Vec<f64>)> = reqs
                 .iter()

@@ -1,8 +1,9 @@
 //! Sensor-spec validation (statistics.md): a spec file ([`spec`]) names a box of sensor errors
-//! and a requirement "failure rate ≤ p_max at confidence 1 − α". Worst case: a worst-point
-//! search ([`search`]) on common random numbers, then anytime-valid tests ([`sequential`]) at
-//! the corners, the centre, quasi-random interior points and the worst point found, decided by
-//! the intersection–union / Holm rule ([`verdict`]). Fleet: one pooled test per scene, each
+//! and a requirement "failure rate ≤ p_max at confidence 1 − α". Worst case
+//! (`worst_case.rs`): a worst-point search ([`search`]) on common random numbers, then
+//! anytime-valid tests ([`sequential`]) at the corners, the centre, quasi-random interior
+//! points (whose search episodes are their tests' first episodes) and the worst point found,
+//! decided by the intersection–union / Holm rule ([`verdict`]). Fleet: one pooled test per scene, each
 //! episode drawing its car's errors from the spec's distribution ([`fleet`]). Episodes run
 //! through the sweep runner with its seeding, so every result is byte-identical for any
 //! thread count. Reads no files and no clock: the caller builds the scene sweeps and decides,
@@ -13,19 +14,17 @@ pub mod search;
 pub mod sequential;
 pub mod spec;
 pub mod verdict;
+mod worst_case;
 
 pub use spec::{parse, Overrides, Spec, SpecError, SpecMode};
 pub use verdict::{PointStatus, Verdict};
+pub use worst_case::planned_search_episodes;
 
-use crate::sweep::{run_jobs, Axis, Sweep, UnitResult};
+use crate::sweep::{Axis, Sweep, UnitResult};
 use sequential::PointTest;
-use verdict::{BatchRequest, ConfirmSettings};
 
 /// Replicates of a point sweep: large enough never to wrap (unit u = replicate u).
 const POINT_REPLICATES: u64 = 1 << 40;
-/// Offset of the search's master seed from the spec's: the search's replicates are never the
-/// confirmation's, so choosing the worst point does not bias its test.
-const SEARCH_SEED_OFFSET: u64 = 0x5ea6_c4b1;
 
 /// A sweep of one point of the box in one scene: the scene's sweep with one value per axis.
 pub fn point_sweep(scene_sweep: &Sweep, spec: &Spec, values: &[f64], master_seed: u64) -> Sweep {
@@ -117,80 +116,11 @@ pub fn validate(
     spec: &Spec,
     scene_sweeps: &[Sweep],
     pool: &rayon::ThreadPool,
-    mut keep_going: impl FnMut(u64) -> bool,
+    keep_going: impl FnMut(u64) -> bool,
 ) -> Validation {
     match &spec.mode {
         SpecMode::Fleet(dist) => fleet::validate_fleet(spec, dist, scene_sweeps, pool, keep_going),
-        SpecMode::WorstCase => {
-            let mut searches = Vec::new();
-            let mut points: Vec<(usize, String, Vec<f64>)> = Vec::new();
-            let mut search_episodes = 0;
-            // The search may take at most half of an explicit episode budget.
-            let planned = planned_search_episodes(spec) * scene_sweeps.len() as u64;
-            let search_skipped = match spec.budget.max_episodes {
-                Some(m) if planned > 0 && 2 * planned > m => Some(format!(
-                    "the search would take {planned} episodes, more than half the budget of {m}"
-                )),
-                _ if planned == 0 => Some("search.generations = 0".to_string()),
-                _ => None,
-            };
-            for (i, s) in scene_sweeps.iter().enumerate() {
-                let mut scene_points: Vec<(usize, String, Vec<f64>)> =
-                    spec.box_points().into_iter().map(|p| (i, p.kind, p.values)).collect();
-                if search_skipped.is_none() && keep_going(search_episodes) {
-                    let found = search_scene(spec, s, i, pool);
-                    search_episodes += found.episodes;
-                    if !scene_points.iter().any(|p| p.2 == found.worst) {
-                        scene_points.push((i, "worst found".into(), found.worst.clone()));
-                    }
-                    searches.push(found);
-                }
-                points.extend(scene_points);
-            }
-            let max_episodes = spec
-                .budget
-                .max_episodes
-                .unwrap_or_else(|| default_max_episodes(spec, points.len(), search_episodes));
-            let sweeps: Vec<Sweep> = points
-                .iter()
-                .map(|(i, _, v)| point_sweep(&scene_sweeps[*i], spec, v, spec.master_seed))
-                .collect();
-            let settings = ConfirmSettings {
-                p_max: spec.p_max,
-                p_indifferent: spec.p_indifferent,
-                alpha: spec.alpha,
-                batch: spec.budget.batch,
-                max_episodes: max_episodes.saturating_sub(search_episodes),
-            };
-            let c = verdict::confirm(
-                points.len(),
-                &settings,
-                |reqs: &[BatchRequest]| {
-                    let sweeps = &sweeps;
-                    let jobs: Vec<(&Sweep, u64)> = reqs
-                        .iter()
-                        .flat_map(|r| (r.first..r.first + r.count).map(move |u| (&sweeps[r.point], u)))
-                        .collect();
-                    let results = run_jobs(&jobs, pool);
-                    let mut it = results.iter();
-                    reqs.iter()
-                        .map(|r| it.by_ref().take(r.count as usize).map(counts_as_failure).collect())
-                        .collect()
-                },
-                |spent| keep_going(search_episodes + spent),
-            );
-            let outcomes = points
-                .into_iter()
-                .enumerate()
-                .map(|(j, (scene, kind, values))| {
-                    let first = c.tests[j].first_failure.map(|u| (u, values.clone()));
-                    outcome(spec, scene, kind, values, &c, j, first)
-                })
-                .collect();
-            let mut v = finish(outcomes, searches, search_episodes, max_episodes, c);
-            v.search_skipped = search_skipped;
-            v
-        }
+        SpecMode::WorstCase => worst_case::validate_worst_case(spec, scene_sweeps, pool, keep_going),
     }
 }
 
@@ -246,43 +176,5 @@ fn finish(
         stopped_by_caller: c.stopped_by_caller,
         worst,
         search_skipped: None,
-    }
-}
-
-/// Episodes of one scene's search: the corners and the centre, then every generation, each
-/// point on `search.replicates` replicates.
-pub fn planned_search_episodes(spec: &Spec) -> u64 {
-    let s = &spec.search;
-    if s.generations == 0 {
-        return 0;
-    }
-    ((1u64 << spec.bounds.len()) + 1 + s.generations * s.population) * s.replicates
-}
-
-/// The worst-point search of one scene on `spec.search.replicates` common replicates.
-fn search_scene(spec: &Spec, scene_sweep: &Sweep, scene: usize, pool: &rayon::ThreadPool) -> SceneSearch {
-    let seed = spec.master_seed.wrapping_add(SEARCH_SEED_OFFSET);
-    let reps = spec.search.replicates;
-    let mut episodes = 0;
-    let generations = spec.search.generations;
-    let r = search::worst_point_search(spec.bounds.len(), generations, spec.search.population, seed, |units| {
-        let sweeps: Vec<Sweep> = units
-            .iter()
-            .map(|u| point_sweep(scene_sweep, spec, &spec.from_unit(u), seed))
-            .collect();
-        let jobs: Vec<(&Sweep, u64)> = sweeps.iter().flat_map(|s| (0..reps).map(move |u| (s, u))).collect();
-        let results = run_jobs(&jobs, pool);
-        episodes += results.len() as u64;
-        results
-            .chunks(reps as usize)
-            .map(|c| c.iter().map(severity).sum::<f64>() / reps as f64)
-            .collect()
-    });
-    SceneSearch {
-        scene,
-        worst: spec.from_unit(&r.worst.unit),
-        score: r.worst.score,
-        points_scored: r.scored.len(),
-        episodes,
     }
 }

@@ -2,7 +2,7 @@
 //! method (Rubinstein 1999) in unit-cube coordinates. Every searched point is scored on the
 //! same replicates (common random numbers), so the comparison of two points is a paired one:
 //! their noise streams are identical and only the sensor errors differ. The corners and the
-//! centre are scored first; each generation then samples from a normal fitted to the best
+//! centre (and the box's other pre-specified points) are scored first; each generation then samples from a normal fitted to the best
 //! points so far (the elite), clipped to the cube. The search only steers; the confirmation
 //! tests that decide run on fresh replicates.
 
@@ -28,19 +28,18 @@ pub struct SearchResult {
     pub scored: Vec<Scored>,
 }
 
-/// Searches the unit cube of `dims` dimensions for the highest score. `score(points)` returns
-/// each point's mean severity on the common replicates (called once per generation).
+/// Searches the unit cube of `dims` dimensions for the highest score, starting from the
+/// points `first` (the box's pre-specified test points: its corners, centre and interior
+/// points). `score(points)` returns each point's mean severity on the common replicates
+/// (called once for `first`, then once per generation).
 pub fn worst_point_search(
     dims: usize,
+    first: Vec<Vec<f64>>,
     generations: u64,
     population: u64,
     seed: u64,
     mut score: impl FnMut(&[Vec<f64>]) -> Vec<f64>,
 ) -> SearchResult {
-    let mut first: Vec<Vec<f64>> = (0..(1u64 << dims))
-        .map(|mask| (0..dims).map(|i| (mask >> i & 1) as f64).collect())
-        .collect();
-    first.push(vec![0.5; dims]);
     let mut scored: Vec<Scored> = Vec::new();
     let mut add = |points: Vec<Vec<f64>>, scored: &mut Vec<Scored>| {
         let s = score(&points);
@@ -114,7 +113,11 @@ mod tests {
         // a continuous severity (how close the draw came) steers where no replicate fails yet.
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let draws: Vec<f64> = (0..32).map(|_| rng.random::<f64>()).collect();
-        let r = worst_point_search(3, 8, 12, 7, |points| {
+        let mut first: Vec<Vec<f64>> = (0..8u64)
+            .map(|mask| (0..3).map(|i| (mask >> i & 1) as f64).collect())
+            .collect();
+        first.push(vec![0.5; 3]);
+        let r = worst_point_search(3, first, 8, 12, 7, |points| {
             points
                 .iter()
                 .map(|u| {

@@ -124,6 +124,42 @@ impl PointTest {
         self.ln_pass_evidence >= (1.0 / alpha).ln()
     }
 
+    /// The fewest further episodes after which this point's PASS test would pass at level
+    /// `alpha` if none of them failed (1 when it passes already); None beyond 10⁹. The
+    /// confirmation loop times its looks with it, so that a failure-free point is looked at
+    /// exactly when it can first pass: the looks of an anytime-valid test may be placed
+    /// anywhere, data-dependent or not, without changing its level.
+    pub fn clean_episodes_to_pass(&self, alpha: f64) -> Option<u64> {
+        let threshold = (1.0 / alpha).ln();
+        let passes_after = |c: u64| {
+            let n = self.n + c;
+            let rate = self.failures as f64 / n as f64;
+            self.ln_pass_evidence >= threshold
+                || (rate < self.p_max
+                    && ln_mixture_ratio(self.prior, self.failures, n, self.p_max, Side::Below) >= threshold)
+        };
+        // Doubling to a clean count that passes, then bisection for the smallest (the
+        // evidence of a clean run grows with its length; were it not monotone somewhere, the
+        // look found would still be a valid look, only not the earliest).
+        let mut hi = 1u64;
+        while !passes_after(hi) {
+            if hi > 1_000_000_000 {
+                return None;
+            }
+            hi *= 2;
+        }
+        let mut lo = hi / 2;
+        while hi - lo > 1 {
+            let mid = lo + (hi - lo) / 2;
+            if passes_after(mid) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        Some(hi.max(1))
+    }
+
     /// Anytime-valid p-value of H0: p ≤ p_max (small = evidence of a FAIL), for Holm.
     pub fn fail_p_value(&self) -> f64 {
         (-self.ln_fail_evidence).exp().min(1.0)
@@ -209,6 +245,21 @@ mod tests {
         let (lo, hi) = t.interval(0.05);
         assert_eq!(lo, 0.0);
         assert!(hi <= 0.05 && hi > 0.03, "{hi}");
+    }
+
+    #[test]
+    fn the_clean_episodes_to_pass_land_exactly_on_the_first_passing_look() {
+        for (failures, n) in [(0u64, 0u64), (0, 8), (1, 30), (2, 60)] {
+            let mut t = PointTest::new(0.05, 0.025);
+            let outcomes: Vec<bool> = (0..n).map(|i| i < failures).collect();
+            t.observe(&outcomes);
+            let c = t.clean_episodes_to_pass(0.05).expect("finite");
+            let mut before = t.clone();
+            before.observe(&vec![false; c as usize - 1]);
+            assert!(c == 1 || !before.passes(0.05), "{failures}/{n}: passes before {c}");
+            t.observe(&vec![false; c as usize]);
+            assert!(t.passes(0.05), "{failures}/{n}: {c} clean episodes do not pass");
+        }
     }
 
     #[test]

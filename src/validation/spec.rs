@@ -553,6 +553,8 @@ pub struct BoxPoint {
     /// "corner", "centre", "interior" or "worst found".
     pub kind: String,
     pub values: Vec<f64>,
+    /// The point in unit-cube coordinates (`values` is `Spec::from_unit` of it).
+    pub unit: Vec<f64>,
 }
 
 impl Spec {
@@ -567,11 +569,13 @@ impl Spec {
             points.push(BoxPoint {
                 kind: "corner".into(),
                 values: to_box(&u),
+                unit: u,
             });
         }
         points.push(BoxPoint {
             kind: "centre".into(),
             values: to_box(&vec![0.5; d]),
+            unit: vec![0.5; d],
         });
         const PRIMES: [u64; 8] = [2, 3, 5, 7, 11, 13, 17, 19];
         for i in 1..=self.budget.interior_points {
@@ -579,6 +583,7 @@ impl Spec {
             points.push(BoxPoint {
                 kind: "interior".into(),
                 values: to_box(&u),
+                unit: u,
             });
         }
         let mut unique: Vec<BoxPoint> = Vec::new();

@@ -79,7 +79,8 @@ pub struct Confirmation {
 }
 
 /// One request of the loop: `count` more episodes of point `point`, starting at its episode
-/// index `first` (episode indices of a point are 0, 1, 2, … in sampling order).
+/// index `first` (episode indices of a point are 0, 1, 2, … in sampling order, the prior
+/// outcomes of [`ConfirmStart`] first).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct BatchRequest {
     pub point: usize,
@@ -87,48 +88,119 @@ pub struct BatchRequest {
     pub count: u64,
 }
 
-/// Runs rounds of one batch per undecided point (all requests of a round go to `sample` at
+/// What the confirmation starts from, besides fresh episodes.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ConfirmStart {
+    /// Per point (or empty for none): outcomes already observed, as the point's first
+    /// episodes (indices 0, 1, …): the search's episodes at a pre-specified point, which are
+    /// the first replicates of that point's own sequence.
+    pub prior: Vec<Vec<bool>>,
+    /// Per point (or empty for none): true for a point chosen from the search's episodes (the
+    /// worst point found). Holm holds it at α/m and always counts it among the hypotheses
+    /// still open, see [`holm_holding`].
+    pub held: Vec<bool>,
+    /// Hypotheses counted in Holm's m that are never rejected: the worst point's place when
+    /// the point found coincides with a pre-specified one.
+    pub reserved: usize,
+}
+
+/// Holm's step-down at family-wise level `alpha` over `p_values`, except that the points
+/// marked `held` (and `reserved` further, never rejected hypotheses) are rejected only at
+/// α/m and stay counted among the open hypotheses at every step, m being all of them. With
+/// nothing held or reserved this is Holm's procedure ([`crate::stats::holm`]). Why: the
+/// search's episodes at the pre-specified points are part of their tests, and the worst point
+/// is chosen from them, so whether that point is a true null is not independent of the other
+/// p-values. At the first true null rejected among the others, at most their false nulls were
+/// rejected before, so its threshold is at most α/(t + h) (t their true nulls, h the held
+/// places); the held ones are at most α/m ≤ α/(t + h) each, their own p-values being valid
+/// given the search (fresh replicates): in all at most (t + h)·α/(t + h) = α.
+pub fn holm_holding(p_values: &[f64], held: &[bool], reserved: usize, alpha: f64) -> Vec<bool> {
+    let is_held = |i: usize| held.get(i).copied().unwrap_or(false);
+    let m = p_values.len() + reserved;
+    let mut order: Vec<usize> = (0..p_values.len()).filter(|&i| !is_held(i)).collect();
+    order.sort_by(|&i, &j| p_values[i].total_cmp(&p_values[j]));
+    let mut significant: Vec<bool> = (0..p_values.len())
+        .map(|i| is_held(i) && p_values[i] <= alpha / m as f64)
+        .collect();
+    for (rank, &i) in order.iter().enumerate() {
+        if p_values[i] <= alpha / (m - rank) as f64 {
+            significant[i] = true;
+        } else {
+            break;
+        }
+    }
+    significant
+}
+
+/// The size of a point's next look: `batch`, except that while the point has no failure the
+/// looks land exactly on its earliest possible PASS, still at most `batch` apart (a
+/// failure-free point needing 77 episodes is looked at after 17, 37, 57 and 77, not 20, 40,
+/// 60 and 80). Any look schedule keeps the level (the test is anytime-valid); this one only
+/// moves the looks of failure-free points, so the empirical error rates stay where the
+/// regular looks had them.
+fn look_size(test: &PointTest, alpha: f64, batch: u64) -> u64 {
+    match test.clean_episodes_to_pass(alpha) {
+        Some(c) if test.failures == 0 => (c - 1) % batch + 1,
+        _ => batch,
+    }
+}
+
+/// Runs rounds of one look per undecided point (all requests of a round go to `sample` at
 /// once, which returns the failure indicators of each request in order) until a verdict or
-/// the budget: `settings.max_episodes`, or `keep_going(episodes so far)` returning false.
+/// the budget: `settings.max_episodes` fresh episodes, or `keep_going(episodes so far)`
+/// returning false. The points' `start.prior` outcomes are observed first, as one look.
 pub fn confirm(
     points: usize,
     settings: &ConfirmSettings,
+    start: &ConfirmStart,
     mut sample: impl FnMut(&[BatchRequest]) -> Vec<Vec<bool>>,
     mut keep_going: impl FnMut(u64) -> bool,
 ) -> Confirmation {
     let mut tests = vec![PointTest::new(settings.p_max, settings.p_indifferent); points];
+    for (t, prior) in tests.iter_mut().zip(&start.prior) {
+        if !prior.is_empty() {
+            t.observe(prior);
+        }
+    }
     let mut status = vec![PointStatus::Undecided; points];
     let mut episodes = 0u64;
-    let mut stopped_by_caller = false;
+    let end = |verdict, tests, status, episodes, stopped_by_caller| Confirmation {
+        verdict,
+        tests,
+        status,
+        episodes,
+        stopped_by_caller,
+    };
     loop {
+        let p_values: Vec<f64> = tests.iter().map(PointTest::fail_p_value).collect();
+        let rejected = holm_holding(&p_values, &start.held, start.reserved, settings.alpha);
+        if rejected.iter().any(|r| *r) {
+            for (s, r) in status.iter_mut().zip(&rejected) {
+                if *r {
+                    *s = PointStatus::Fail;
+                }
+            }
+            return end(Verdict::Fail, tests, status, episodes, false);
+        }
+        for (s, t) in status.iter_mut().zip(&tests) {
+            if *s == PointStatus::Undecided && t.passes(settings.alpha) {
+                *s = PointStatus::Pass;
+            }
+        }
         let open: Vec<usize> = (0..points).filter(|&i| status[i] == PointStatus::Undecided).collect();
         if open.is_empty() {
-            return Confirmation {
-                verdict: Verdict::Pass,
-                tests,
-                status,
-                episodes,
-                stopped_by_caller,
-            };
+            return end(Verdict::Pass, tests, status, episodes, false);
         }
-        let left = settings.max_episodes.saturating_sub(episodes);
-        let count = settings.batch.min(left / open.len() as u64);
-        if count == 0 || !keep_going(episodes) {
-            stopped_by_caller = count > 0;
-            return Confirmation {
-                verdict: Verdict::Inconclusive,
-                tests,
-                status,
-                episodes,
-                stopped_by_caller,
-            };
+        let share = settings.max_episodes.saturating_sub(episodes) / open.len() as u64;
+        if share == 0 || !keep_going(episodes) {
+            return end(Verdict::Inconclusive, tests, status, episodes, share > 0);
         }
         let requests: Vec<BatchRequest> = open
             .iter()
             .map(|&point| BatchRequest {
                 point,
                 first: tests[point].n,
-                count,
+                count: look_size(&tests[point], settings.alpha, settings.batch).min(share),
             })
             .collect();
         let results = sample(&requests);
@@ -136,36 +208,9 @@ pub fn confirm(
             episodes += outcomes.len() as u64;
             tests[r.point].observe(outcomes);
         }
-        let p_values: Vec<f64> = tests.iter().map(PointTest::fail_p_value).collect();
-        let rejected = crate::stats::holm(&p_values, settings.alpha);
-        if rejected.iter().any(|r| *r) {
-            for (s, r) in status.iter_mut().zip(&rejected) {
-                if *r {
-                    *s = PointStatus::Fail;
-                }
-            }
-            return Confirmation {
-                verdict: Verdict::Fail,
-                tests,
-                status,
-                episodes,
-                stopped_by_caller,
-            };
-        }
-        for &i in &open {
-            if tests[i].passes(settings.alpha) {
-                status[i] = PointStatus::Pass;
-            }
-        }
         if results.iter().all(Vec::is_empty) {
             // The sampler has nothing more to give: the budget of the caller is spent.
-            return Confirmation {
-                verdict: Verdict::Inconclusive,
-                tests,
-                status,
-                episodes,
-                stopped_by_caller: true,
-            };
+            return end(Verdict::Inconclusive, tests, status, episodes, true);
         }
     }
 }
@@ -201,6 +246,7 @@ mod tests {
             let c = confirm(
                 rates.len(),
                 &s,
+                &ConfirmStart::default(),
                 |reqs| {
                     reqs.iter()
                         .map(|r| {
@@ -257,6 +303,7 @@ mod tests {
         let c = confirm(
             20,
             &s,
+            &ConfirmStart::default(),
             |reqs| {
                 reqs.iter()
                     .map(|r| (0..r.count).map(|_| rng.random::<f64>() < rates[r.point]).collect())
@@ -276,6 +323,7 @@ mod tests {
             let c = confirm(
                 20,
                 &s,
+                &ConfirmStart::default(),
                 |reqs| {
                     reqs.iter()
                         .map(|r| (0..r.count).map(|_| rng.random::<f64>() < P_MAX).collect())
@@ -290,12 +338,114 @@ mod tests {
     }
 
     #[test]
+    fn holm_holding_nothing_is_holm() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for _ in 0..200 {
+            let p: Vec<f64> = (0..12).map(|_| rng.random::<f64>().powi(6)).collect();
+            assert_eq!(holm_holding(&p, &[], 0, ALPHA), crate::stats::holm(&p, ALPHA));
+        }
+        // A held point is rejected at α/m only and never relaxes the others' thresholds.
+        let p = [0.001, 0.03, 0.02];
+        assert_eq!(holm_holding(&p, &[false, false, true], 0, ALPHA), [true, false, false]);
+        assert_eq!(crate::stats::holm(&p, ALPHA), [true, true, true]);
+        assert_eq!(holm_holding(&[0.03, 0.001], &[], 1, ALPHA), [false, true]);
+        assert_eq!(crate::stats::holm(&[0.03, 0.001], ALPHA), [true, true]);
+    }
+
+    /// The verdicts over `STREAMS` boxes as the paper_baseline design runs them: the search's
+    /// `prior` episodes at every pre-specified point are that point's first episodes (the same
+    /// stream), and one further point, held, copies the rate of the pre-specified point with
+    /// the most failures among those episodes (chosen from the data) and runs on its own stream.
+    fn verdicts_with_search(rates: &[f64], prior: usize, streams: u64, seed: u64) -> (u64, u64) {
+        let m = rates.len() + 1;
+        let s = settings(m);
+        let held: Vec<bool> = (0..m).map(|i| i + 1 == m).collect();
+        let (mut pass, mut fail) = (0, 0);
+        for stream in 0..streams {
+            let mut rngs: Vec<ChaCha8Rng> = (0..m)
+                .map(|i| ChaCha8Rng::seed_from_u64(seed ^ (stream << 20) ^ i as u64))
+                .collect();
+            let mut point_rates = rates.to_vec();
+            let mut start = ConfirmStart {
+                held: held.clone(),
+                ..ConfirmStart::default()
+            };
+            for (i, &p) in rates.iter().enumerate() {
+                start
+                    .prior
+                    .push((0..prior).map(|_| rngs[i].random::<f64>() < p).collect());
+            }
+            let worst = (0..rates.len())
+                .max_by_key(|&i| start.prior[i].iter().filter(|f| **f).count())
+                .unwrap_or(0);
+            point_rates.push(rates[worst]);
+            start.prior.push(Vec::new());
+            let c = confirm(
+                m,
+                &s,
+                &start,
+                |reqs| {
+                    reqs.iter()
+                        .map(|r| {
+                            (0..r.count)
+                                .map(|_| rngs[r.point].random::<f64>() < point_rates[r.point])
+                                .collect()
+                        })
+                        .collect()
+                },
+                |_| true,
+            );
+            pass += u64::from(c.verdict == Verdict::Pass);
+            fail += u64::from(c.verdict == Verdict::Fail);
+        }
+        (pass, fail)
+    }
+
+    #[test]
+    fn reusing_the_search_episodes_keeps_the_wrong_pass_and_fail_rates_and_the_power_issue15() {
+        // One point at p_max, the others perfect: a PASS is wrong.
+        let mut rates = vec![0.0; 19];
+        rates[5] = P_MAX;
+        let (pass, _) = verdicts_with_search(&rates, 8, STREAMS, 21);
+        let wrong_pass = pass as f64 / STREAMS as f64;
+        // Every point at p_max: a FAIL is wrong.
+        let (_, fail) = verdicts_with_search(&[P_MAX; 19], 8, 200, 22);
+        let wrong_fail = fail as f64 / 200.0;
+        let (pass, _) = verdicts_with_search(&[P_MAX / 2.0; 19], 8, 200, 23);
+        let power = pass as f64 / 200.0;
+        eprintln!("search reused: wrong PASS {wrong_pass:.4}, wrong FAIL {wrong_fail:.4}, power {power:.3}");
+        assert!(wrong_pass <= ALPHA, "wrong PASS rate {wrong_pass}");
+        assert!(wrong_fail <= ALPHA, "wrong FAIL rate {wrong_fail}");
+        assert!(power >= 0.9, "power {power}");
+    }
+
+    #[test]
+    fn a_failure_free_point_passes_at_the_first_look_it_can_issue15() {
+        let s = settings(2);
+        let start = ConfirmStart {
+            prior: vec![vec![false; 8], Vec::new()],
+            ..ConfirmStart::default()
+        };
+        let c = confirm(
+            2,
+            &s,
+            &start,
+            |reqs| reqs.iter().map(|r| vec![false; r.count as usize]).collect(),
+            |_| true,
+        );
+        assert_eq!(c.verdict, Verdict::Pass);
+        // 77 failure-free episodes are the first that pass (sequential.rs); 8 were given.
+        assert_eq!((c.tests[0].n, c.tests[1].n, c.episodes), (77, 77, 69 + 77));
+    }
+
+    #[test]
     fn a_spent_budget_is_inconclusive_and_names_the_open_points() {
         let mut s = settings(2);
         s.max_episodes = 40;
         let c = confirm(
             2,
             &s,
+            &ConfirmStart::default(),
             |reqs| reqs.iter().map(|r| vec![false; r.count as usize]).collect(),
             |_| true,
         );
