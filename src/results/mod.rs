@@ -60,14 +60,6 @@ pub const TRACE_COLUMNS: &[&str] = &[
 pub const TRACKING_COLUMNS: &[&str] = &["track_lon_m", "track_lat_m", "track_yaw_rad", "steer_rad", "accel_m_s2"];
 
 /// A float as the shortest text that reads back to the same bits; empty for ±∞ and NaN.
-fn num(v: f64) -> String {
-    if v.is_finite() {
-        format!("{v}")
-    } else {
-        String::new()
-    }
-}
-
 /// The per-frame trace: one row per planning frame (the goal frame is not a row).
 pub fn trace_csv(ep: &Episode) -> String {
     let tracked = ep.records.iter().any(|r| r.tracking.is_some());
@@ -77,54 +69,67 @@ pub fn trace_csv(ep: &Episode) -> String {
         out.push_str(&TRACKING_COLUMNS.join(","));
     }
     out.push('\n');
-    for r in &ep.records {
-        let nearest = if r.nearest_obstacle == usize::MAX {
-            String::new()
+    out.reserve(ep.records.len() * 640);
+    // Every field is written straight into `out` (a finite number as `{v}`, any other as nothing),
+    // without a String per field and a join per row: issue 15, a third of the run's output instructions).
+    let put = |out: &mut String, v: f64| {
+        if v.is_finite() {
+            let _ = write!(out, ",{v}");
         } else {
-            r.nearest_obstacle.to_string()
-        };
-        let fields = [
-            r.frame.to_string(),
-            num(r.t),
-            num(r.truth.pose.x),
-            num(r.truth.pose.y),
-            num(r.truth.pose.yaw),
-            num(r.truth.twist.vx),
-            num(r.truth.twist.vy),
-            num(r.truth.twist.yaw_rate),
-            num(r.truth.accel.ax),
-            r.lane_id.to_string(),
-            r.mode.label().to_string(),
-            num(r.cost),
-            num(r.init.pose.x),
-            num(r.init.pose.y),
-            num(r.init.pose.yaw),
-            num(r.init.twist.vx),
-            num(r.eps.x),
-            num(r.eps.y),
-            num(r.eps.yaw),
-            num(r.step.reading.speed_meas),
-            num(r.step.reading.yaw_rate_meas),
-            num(r.step.true_speed),
-            num(r.step.true_yaw_rate),
-            num(r.step.estimate.x),
-            num(r.step.estimate.y),
-            num(r.step.estimate.yaw),
-            num(r.true_change.x),
-            num(r.true_change.y),
-            num(r.true_change.yaw),
-            num(r.min_gap),
-            nearest,
-            num(r.off_road_m),
-            num(r.s_ref),
-            num(r.d_ref),
-            r.obstacles_nan.to_string(),
-        ];
-        let _ = write!(out, "{}", fields.join(","));
+            out.push(',');
+        }
+    };
+    for r in &ep.records {
+        let _ = write!(out, "{}", r.frame);
+        let truth = &r.truth;
+        for v in [
+            r.t,
+            truth.pose.x,
+            truth.pose.y,
+            truth.pose.yaw,
+            truth.twist.vx,
+            truth.twist.vy,
+            truth.twist.yaw_rate,
+            truth.accel.ax,
+        ] {
+            put(&mut out, v);
+        }
+        let _ = write!(out, ",{},{}", r.lane_id, r.mode.label());
+        for v in [
+            r.cost,
+            r.init.pose.x,
+            r.init.pose.y,
+            r.init.pose.yaw,
+            r.init.twist.vx,
+            r.eps.x,
+            r.eps.y,
+            r.eps.yaw,
+            r.step.reading.speed_meas,
+            r.step.reading.yaw_rate_meas,
+            r.step.true_speed,
+            r.step.true_yaw_rate,
+            r.step.estimate.x,
+            r.step.estimate.y,
+            r.step.estimate.yaw,
+            r.true_change.x,
+            r.true_change.y,
+            r.true_change.yaw,
+            r.min_gap,
+        ] {
+            put(&mut out, v);
+        }
+        out.push(',');
+        if r.nearest_obstacle != usize::MAX {
+            let _ = write!(out, "{}", r.nearest_obstacle);
+        }
+        for v in [r.off_road_m, r.s_ref, r.d_ref] {
+            put(&mut out, v);
+        }
+        let _ = write!(out, ",{}", r.obstacles_nan);
         if tracked {
             let t = r.tracking.unwrap_or_default();
             for v in [t.lon_m, t.lat_m, t.yaw_rad, t.steer_rad, t.accel_m_s2] {
-                let _ = write!(out, ",{}", num(v));
+                put(&mut out, v);
             }
         }
         out.push('\n');

@@ -4,7 +4,8 @@
 //! their noise streams are identical and only the sensor errors differ. The corners and the
 //! centre (and the box's other pre-specified points) are scored first; each generation then samples from a normal fitted to the best
 //! points so far (the elite), clipped to the cube. The search only steers; the confirmation
-//! tests that decide run on fresh replicates.
+//! tests that decide reuse the search's replicates only at the pre-specified points, which
+//! are tested whatever it finds; the worst point found is confirmed on fresh replicates.
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
