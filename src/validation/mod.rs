@@ -5,10 +5,9 @@
 //! points (whose search episodes are their tests' first episodes) and the worst point found,
 //! decided by the intersection–union / Holm rule ([`verdict`]). Fleet: one pooled test per
 //! scene, each episode drawing its car's errors from the spec's distribution ([`fleet`]).
-//! Episodes run
-//! through the sweep runner with its seeding, so every result is byte-identical for any
-//! thread count. Reads no files and no clock: the caller builds the scene sweeps and decides,
-//! through `keep_going`, when a time budget is spent.
+//! Episodes run through the sweep runner with its seeding, so every result is byte-identical
+//! for any thread count. Reads no files and no clock: the caller builds the scene sweeps and
+//! decides, through `keep_going`, when a time budget is spent.
 
 pub mod fleet;
 pub mod search;
