@@ -5,6 +5,7 @@
 //! `sensors` → `profile`, `planner` → `episode` → `metrics`. See ARCHITECTURE.md.
 
 pub mod bench;
+pub mod calendar;
 pub mod comparison;
 pub mod drawing;
 pub mod episode;

@@ -56,6 +56,61 @@ impl crate::error::Classify for BenchError {
     }
 }
 
+/// A flag of `driftsweep bench` outside its range (bad input): the flag, the range, the value.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct BenchFlagError(String);
+
+impl crate::error::Classify for BenchFlagError {
+    fn class(&self) -> crate::error::ErrorClass {
+        crate::error::ErrorClass::BadInput
+    }
+}
+
+/// The settings of `driftsweep bench` that have ranges, checked before any work.
+pub struct BenchSettings<'a> {
+    pub runs: usize,
+    pub memory_episodes: u64,
+    pub memory_frames: u64,
+    pub process_rounds: usize,
+    pub process_runs: usize,
+    pub published_cmd: Option<&'a str>,
+}
+
+impl BenchSettings<'_> {
+    /// Every range checked, named by its flag.
+    pub fn check(&self) -> Result<(), BenchFlagError> {
+        let bad = |m: String| Err(BenchFlagError(m));
+        if self.runs == 0 || self.runs > 10_000 {
+            return bad(format!("--runs: must be in [1, 10000], got {}", self.runs));
+        }
+        if !(1_000..=10_000_000).contains(&self.memory_episodes) || !self.memory_episodes.is_multiple_of(200) {
+            return bad(format!(
+                "--memory-episodes: must be a multiple of 200 in [1000, 10000000], got {}",
+                self.memory_episodes
+            ));
+        }
+        if !(1..=200).contains(&self.memory_frames) {
+            return bad(format!(
+                "--memory-frames: must be in [1, 200], got {}",
+                self.memory_frames
+            ));
+        }
+        for (flag, v) in [
+            ("--process-rounds", self.process_rounds),
+            ("--process-runs", self.process_runs),
+        ] {
+            if !(1..=1000).contains(&v) {
+                return bad(format!("{flag}: must be in [1, 1000], got {v}"));
+            }
+        }
+        if self.published_cmd.is_some_and(|c| c.trim().is_empty()) {
+            return bad("--published-cmd: must be a non-empty command line".to_string());
+        }
+        Ok(())
+    }
+}
+
 /// `what` for an I/O error.
 pub(crate) fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> BenchError {
     let what = what.into();
@@ -108,16 +163,7 @@ pub fn utc_date() -> String {
     let secs = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());
-    let z = (secs / 86_400) as i64 + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = yoe + era * 400 + i64::from(month <= 2);
-    format!("{year:04}-{month:02}-{day:02}")
+    crate::calendar::date_utc(secs as i64)
 }
 
 /// The published figure as a range [ms]: the median measured in this run, or the constant.
