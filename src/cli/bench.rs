@@ -2,9 +2,8 @@
 //! the library's IO module `driftsweep::bench`; this file checks the flags, prints and writes
 //! the JSON.
 
-use super::sweep::load_sweep_text;
 use super::{bad, classified, runtime, Failure};
-use anyhow::{anyhow, Context};
+use anyhow::Context;
 use driftsweep::bench;
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -55,7 +54,15 @@ pub struct BenchArgs {
 }
 
 pub fn bench(args: BenchArgs) -> Result<(), Failure> {
-    check(&args)?;
+    let settings = bench::BenchSettings {
+        runs: args.runs,
+        memory_episodes: args.memory_episodes,
+        memory_frames: args.memory_frames,
+        process_rounds: args.process_rounds,
+        process_runs: args.process_runs,
+        published_cmd: args.published_cmd.as_deref(),
+    };
+    settings.check().map_err(classified)?;
     let machine = bench::machine();
     let date = bench::utc_date();
     crate::outln!(
@@ -97,7 +104,8 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
             })
             .map_err(bad)?;
         let base = file.parent().map(Path::to_path_buf).unwrap_or_default();
-        let loaded = load_sweep_text(&text, &file.display().to_string(), &base)?;
+        let loaded = driftsweep::results::run_dir::LoadedSweep::from_text_in(&text, &file.display().to_string(), &base)
+            .map_err(classified)?;
         report["throughput"] =
             bench::throughput(&loaded.sweep, &file.display().to_string(), args.sweep_units, &mut sink)
                 .map_err(classified)?;
@@ -119,37 +127,6 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
             .with_context(|| format!("writing {}", path.display()))
             .map_err(runtime)?;
         crate::outln!("wrote {}", path.display());
-    }
-    Ok(())
-}
-
-/// Every flag range-checked before any work.
-fn check(args: &BenchArgs) -> Result<(), Failure> {
-    if args.runs == 0 || args.runs > 10_000 {
-        return Err(bad(anyhow!("--runs: must be in [1, 10000], got {}", args.runs)));
-    }
-    if !(1_000..=10_000_000).contains(&args.memory_episodes) || !args.memory_episodes.is_multiple_of(200) {
-        return Err(bad(anyhow!(
-            "--memory-episodes: must be a multiple of 200 in [1000, 10000000], got {}",
-            args.memory_episodes
-        )));
-    }
-    if !(1..=200).contains(&args.memory_frames) {
-        return Err(bad(anyhow!(
-            "--memory-frames: must be in [1, 200], got {}",
-            args.memory_frames
-        )));
-    }
-    for (flag, v) in [
-        ("--process-rounds", args.process_rounds),
-        ("--process-runs", args.process_runs),
-    ] {
-        if !(1..=1000).contains(&v) {
-            return Err(bad(anyhow!("{flag}: must be in [1, 1000], got {v}")));
-        }
-    }
-    if args.published_cmd.as_deref().is_some_and(|c| c.trim().is_empty()) {
-        return Err(bad(anyhow!("--published-cmd: must be a non-empty command line")));
     }
     Ok(())
 }
