@@ -2,14 +2,11 @@
 //! progress, resume, shards and bit-exact replays.
 
 use super::status::{CliEnv, Progress};
-use super::{bad, classified, runtime, Failure};
-use anyhow::{anyhow, Context};
-pub use driftsweep::results::run_dir::LoadedSweep;
-use driftsweep::results::run_dir::{
-    replay_unit, Manifest, MergePlan, Notice, RunContext, RunState, Shard, StoredRow, SweepRun,
-};
-use driftsweep::sweep::{ResolveError, SweepSpec, MAX_UNITS_WITHOUT_FORCE};
-use std::path::{Path, PathBuf};
+use super::{bad, classified, Failure};
+use anyhow::anyhow;
+use driftsweep::results::run_dir::{replay_unit, LoadedSweep, MergePlan, Notice, Shard, StoredRow, SweepRun};
+use driftsweep::sweep::MAX_UNITS_WITHOUT_FORCE;
+use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
 pub struct SweepArgs {
@@ -85,40 +82,6 @@ fn parse_shard(args: &SweepArgs) -> Result<Shard, Failure> {
     }
 }
 
-/// Loads a sweep file, reading referenced files relative to it and recording their texts.
-fn load_sweep(file: &Path) -> Result<LoadedSweep, Failure> {
-    let text = std::fs::read_to_string(file)
-        .with_context(|| format!("reading sweep file {}", file.display()))
-        .map_err(bad)?;
-    let base = file.parent().map(Path::to_path_buf).unwrap_or_default();
-    load_sweep_text(&text, &file.display().to_string(), &base)
-}
-
-/// Parses sweep text whose referenced files are relative to `base`, recording their texts.
-pub fn load_sweep_text(text: &str, file_name: &str, base: &Path) -> Result<LoadedSweep, Failure> {
-    let read = |p: &str| {
-        let path = base.join(p);
-        std::fs::read_to_string(&path).map_err(|e| ResolveError::new(format!("reading {}: {e}", path.display())))
-    };
-    LoadedSweep::from_text(text, file_name, &read).map_err(classified)
-}
-
-/// Loads a sweep built in code (its TOML text is what the manifest records), referenced files
-/// relative to `base`.
-pub fn load_sweep_spec(spec: &SweepSpec, file_name: &str, base: &Path) -> Result<LoadedSweep, Failure> {
-    let text = spec.to_toml().map_err(runtime)?;
-    load_sweep_text(&text, file_name, base)
-}
-
-/// The manifest of a loaded sweep in `run` at `status`.
-pub fn manifest(loaded: &LoadedSweep, run: &RunContext<'_>, status: RunState, units_done: u64) -> Manifest {
-    loaded.manifest(run, status, units_done)
-}
-
-pub fn write_json(path: &Path, v: &serde_json::Value) -> Result<(), Failure> {
-    driftsweep::results::run_dir::write_json(path, v).map_err(classified)
-}
-
 /// Says what opening a results folder found.
 fn print_notice(n: Notice) {
     match n {
@@ -136,7 +99,7 @@ fn print_notice(n: Notice) {
 }
 
 pub fn sweep(args: SweepArgs) -> Result<(), Failure> {
-    let loaded = load_sweep(&args.file)?;
+    let loaded = LoadedSweep::read(&args.file).map_err(classified)?;
     let sweep = &loaded.sweep;
     let shard = parse_shard(&args)?;
     if sweep.units() > MAX_UNITS_WITHOUT_FORCE && !args.force {
@@ -186,40 +149,14 @@ pub fn sweep(args: SweepArgs) -> Result<(), Failure> {
     let elapsed = run.elapsed_s();
     if shard.count > 1 {
         run.complete_shard().map_err(classified)?;
-        crate::outln!(
-            "{}: shard {}/{} done ({} units in {:.1} s). Merge all shards with: driftsweep merge <shard folders> --out results/{}",
-            sweep.name, shard.index, shard.count, units_in_shard, elapsed, sweep.name
-        );
+        crate::outln!("{}", run.shard_done_line(elapsed));
         return Ok(());
     }
     let summary = run.finalize_tables().map_err(classified)?;
     let images = driftsweep::report::write_report(&out).map_err(|e| run.fail(e).map_or_else(classified, classified))?;
     let peak = super::peak_rss_mib();
     run.complete(peak).map_err(classified)?;
-    let ran = run.units_done() - run.units_at_start();
-    let timing = if ran == 0 {
-        "no episode needed running".to_string()
-    } else {
-        format!(
-            "{ran} episodes in {elapsed:.1} s on {threads} threads ({:.1} episodes/s)",
-            ran as f64 / elapsed.max(1e-9)
-        )
-    };
-    let timing = match peak {
-        Some(mib) => format!("{timing}, peak memory {mib:.1} MiB"),
-        None => timing,
-    };
-    crate::outln!(
-        "{}: {} units in {} cells, {} failures ({:.1}%), {} errors; {timing}. Wrote {}/episodes.{{csv,parquet}}, cells.{{csv,parquet}}, manifest.json, report.md, report.html, limits.json and {} heatmaps.",
-        sweep.name,
-        summary.units,
-        summary.cells,
-        summary.failures,
-        100.0 * summary.failures as f64 / summary.units.max(1) as f64,
-        summary.errors,
-        out.display(),
-        images.len()
-    );
+    crate::outln!("{}", run.done_line(&summary, elapsed, images.len(), peak));
     Ok(())
 }
 

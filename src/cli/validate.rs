@@ -2,10 +2,9 @@
 //! search): flags, files, progress and exit codes. The statistics and the verdict live in the
 //! library (`driftsweep::validation`, `driftsweep::stats`).
 
-use super::sweep::write_json;
 use super::{bad, classified, runtime, Failure};
 use anyhow::{anyhow, Context};
-use driftsweep::results::run_dir::{create_run_dir_guard, RunContext, RunState, Shard};
+use driftsweep::results::run_dir::{create_run_dir_guard, write_json, LoadedSweep, RunContext, RunState, Shard};
 use driftsweep::validation::limit::{self, LimitSettings};
 use driftsweep::validation::{self, report, run, Overrides, Verdict};
 use std::path::{Path, PathBuf};
@@ -115,11 +114,12 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
     );
     let scene = &spec.scenes[v.points[v.worst].scene];
     let point = spec.point_sweep(scene, &worst.values, worst.unit + 1, spec.master_seed);
-    let loaded =
-        super::sweep::load_sweep_spec(&point, &run::point_file_name(&spec), Path::new("")).map_err(|e| match e {
+    let loaded = LoadedSweep::from_spec(&point, &run::point_file_name(&spec), Path::new("")).map_err(|e| {
+        match classified(e) {
             Failure::BadInput(e) => bad(anyhow!("spec file {}: {e:#}", spec.file)),
             other => other,
-        })?;
+        }
+    })?;
     create_run_dir_guard(&dir).map_err(|e| runtime(anyhow!(e)))?;
     let (host, now) = (super::host_name(), super::now_rfc3339());
     let run = RunContext {
@@ -129,7 +129,7 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
         started: &now,
         updated: &now,
     };
-    let m = super::sweep::manifest(&loaded, &run, RunState::Validate, 0);
+    let m = loaded.manifest(&run, RunState::Validate, 0);
     m.write(&dir).map_err(|e| runtime(anyhow!(e)))?;
     if args.render_worst {
         render_worst(&loaded.sweep, worst.unit, &out.join("worst-episode"))?;
@@ -137,7 +137,8 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
     write_json(
         &out.join("validate.json"),
         &report::report_json(&spec, &v, &worst, wall_s),
-    )?;
+    )
+    .map_err(classified)?;
     let md = report::report_md(&spec, &v, &worst.command, wall_s, args.render_worst);
     super::write_atomic(&out.join("validate.md"), md.as_bytes()).map_err(Failure::Runtime)?;
     let json_path = out.join("validate.json").display().to_string();
@@ -255,7 +256,8 @@ pub fn limit(args: LimitArgs) -> Result<(), Failure> {
     write_json(
         &out.join("limit.json"),
         &limit::limit_report(&settings, &scene_name, &search),
-    )?;
+    )
+    .map_err(classified)?;
     let json_path = out.join("limit.json").display().to_string();
     crate::outln!("{}", limit::limit_summary(&settings, &scene_name, &search, &json_path));
     Ok(())

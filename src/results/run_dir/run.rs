@@ -20,7 +20,7 @@ use super::readers::sweep_from_manifest;
 use crate::error::Classify;
 use crate::results::integrity::{check_output_paths, ChunkProblem, RunLock};
 use crate::results::ResultsError;
-use crate::sweep::{run_units, ResolveError, Sweep, SweepError, UnitResult};
+use crate::sweep::{run_units, ResolveError, Sweep, SweepError, SweepSpec, UnitResult};
 use std::cell::RefCell;
 use std::collections::BTreeSet;
 use std::ops::ControlFlow;
@@ -72,6 +72,33 @@ impl LoadedSweep {
             text: text.to_string(),
             files: files.into_inner(),
         })
+    }
+
+    /// Parses sweep `text` (named `file`) whose referenced files are read from disk relative to
+    /// `base`.
+    pub fn from_text_in(text: &str, file: &str, base: &Path) -> Result<LoadedSweep, SweepError> {
+        let read = |p: &str| {
+            let path = base.join(p);
+            std::fs::read_to_string(&path).map_err(|e| ResolveError::new(format!("reading {}: {e}", path.display())))
+        };
+        LoadedSweep::from_text(text, file, &read)
+    }
+
+    /// Reads the sweep file `path`, its referenced files relative to it.
+    pub fn read(path: &Path) -> Result<LoadedSweep, ResultsError> {
+        let text = std::fs::read_to_string(path).map_err(|error| ResultsError::Read {
+            what: format!("reading sweep file {}", path.display()),
+            error,
+        })?;
+        let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        Ok(LoadedSweep::from_text_in(&text, &path.display().to_string(), &base)?)
+    }
+
+    /// A sweep built in code (its TOML text is what the manifest records), referenced files
+    /// relative to `base`.
+    pub fn from_spec(spec: &SweepSpec, file: &str, base: &Path) -> Result<LoadedSweep, ResultsError> {
+        let text = spec.to_toml().map_err(|e| ResultsError::Encode(e.to_string()))?;
+        Ok(LoadedSweep::from_text_in(&text, file, base)?)
     }
 
     /// The manifest of this sweep in `run` at `status`.
@@ -284,6 +311,52 @@ impl<'a> SweepRun<'a> {
     /// Seconds since this run segment started.
     pub fn elapsed_s(&self) -> f64 {
         self.env.monotonic_s() - self.segment_clock_s
+    }
+
+    /// The line a finished shard ends with (`elapsed_s`: the seconds its episodes took).
+    pub fn shard_done_line(&self, elapsed_s: f64) -> String {
+        let name = &self.loaded.sweep.name;
+        format!(
+            "{name}: shard {}/{} done ({} units in {elapsed_s:.1} s). Merge all shards with: driftsweep merge <shard folders> --out results/{name}",
+            self.shard.index,
+            self.shard.count,
+            self.units_in_shard()
+        )
+    }
+
+    /// The line a finished run ends with: its counts, the speed of the episodes it ran
+    /// (`elapsed_s`), its peak memory and the files written.
+    pub fn done_line(
+        &self,
+        summary: &FinalSummary,
+        elapsed_s: f64,
+        heatmaps: usize,
+        peak_rss_mib: Option<f64>,
+    ) -> String {
+        let ran = self.units_done - self.units_at_start;
+        let timing = if ran == 0 {
+            "no episode needed running".to_string()
+        } else {
+            format!(
+                "{ran} episodes in {elapsed_s:.1} s on {} threads ({:.1} episodes/s)",
+                self.threads,
+                ran as f64 / elapsed_s.max(1e-9)
+            )
+        };
+        let timing = match peak_rss_mib {
+            Some(mib) => format!("{timing}, peak memory {mib:.1} MiB"),
+            None => timing,
+        };
+        format!(
+            "{}: {} units in {} cells, {} failures ({:.1}%), {} errors; {timing}. Wrote {}/episodes.{{csv,parquet}}, cells.{{csv,parquet}}, manifest.json, report.md, report.html, limits.json and {heatmaps} heatmaps.",
+            self.loaded.sweep.name,
+            summary.units,
+            summary.cells,
+            summary.failures,
+            100.0 * summary.failures as f64 / summary.units.max(1) as f64,
+            summary.errors,
+            self.out.display(),
+        )
     }
 
     /// Runs every chunk not yet done on `pool`, in chunk order, writing each as it finishes and
