@@ -12,5 +12,5 @@ pub use intervals::{
     zero_failure_sample_size, Interval, QuantileEstimate,
 };
 pub use tests_and_searches::{
-    bisect_limit, fisher_exact, halton, holm, BisectionStep, LimitSearch, Sprt, SprtDecision,
+    bisect_limit, fisher_exact, halton, holm, holm_holding, BisectionStep, LimitSearch, Sprt, SprtDecision,
 };

@@ -104,33 +104,7 @@ pub struct ConfirmStart {
     pub reserved: usize,
 }
 
-/// Holm's step-down at family-wise level `alpha` over `p_values`, except that the points
-/// marked `held` (and `reserved` further, never rejected hypotheses) are rejected only at
-/// α/m and stay counted among the open hypotheses at every step, m being all of them. With
-/// nothing held or reserved this is Holm's procedure ([`crate::stats::holm`]). Why: the
-/// search's episodes at the pre-specified points are part of their tests, and the worst point
-/// is chosen from them, so whether that point is a true null is not independent of the other
-/// p-values. At the first true null rejected among the others, at most their false nulls were
-/// rejected before, so its threshold is at most α/(t + h) (t their true nulls, h the held
-/// places); the held ones are at most α/m ≤ α/(t + h) each, their own p-values being valid
-/// given the search (fresh replicates): in all at most (t + h)·α/(t + h) = α.
-pub fn holm_holding(p_values: &[f64], held: &[bool], reserved: usize, alpha: f64) -> Vec<bool> {
-    let is_held = |i: usize| held.get(i).copied().unwrap_or(false);
-    let m = p_values.len() + reserved;
-    let mut order: Vec<usize> = (0..p_values.len()).filter(|&i| !is_held(i)).collect();
-    order.sort_by(|&i, &j| p_values[i].total_cmp(&p_values[j]));
-    let mut significant: Vec<bool> = (0..p_values.len())
-        .map(|i| is_held(i) && p_values[i] <= alpha / m as f64)
-        .collect();
-    for (rank, &i) in order.iter().enumerate() {
-        if p_values[i] <= alpha / (m - rank) as f64 {
-            significant[i] = true;
-        } else {
-            break;
-        }
-    }
-    significant
-}
+pub use crate::stats::holm_holding;
 
 /// The size of a point's next look: `batch`, except that while the point has no failure the
 /// looks land exactly on its earliest possible PASS, still at most `batch` apart (a
