@@ -98,7 +98,7 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("results").join(format!("validate-{}", spec.name)));
-    create_run_dir_guard(&out).map_err(|e| bad(anyhow!(e)))?;
+    create_run_dir_guard(&out).map_err(classified)?;
     crate::errln!("{}", report::header_line(&spec));
     let started = Instant::now();
     let clock = || started.elapsed().as_secs_f64();
@@ -120,6 +120,7 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
             other => other,
         }
     })?;
+    // A folder inside the checked output folder: failing here is a runtime failure, not bad input.
     create_run_dir_guard(&dir).map_err(|e| runtime(anyhow!(e)))?;
     let (host, now) = (super::host_name(), super::now_rfc3339());
     let run = RunContext {
@@ -130,7 +131,7 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
         updated: &now,
     };
     let m = loaded.manifest(&run, RunState::Validate, 0);
-    m.write(&dir).map_err(|e| runtime(anyhow!(e)))?;
+    m.write(&dir).map_err(classified)?;
     if args.render_worst {
         render_worst(&loaded.sweep, worst.unit, &out.join("worst-episode"))?;
     }
@@ -252,7 +253,7 @@ pub fn limit(args: LimitArgs) -> Result<(), Failure> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("results").join(format!("limit-{scene_name}-{}", args.axis)));
-    create_run_dir_guard(&out).map_err(|e| bad(anyhow!(e)))?;
+    create_run_dir_guard(&out).map_err(classified)?;
     write_json(
         &out.join("limit.json"),
         &limit::limit_report(&settings, &scene_name, &search),
