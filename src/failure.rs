@@ -14,9 +14,6 @@
 //! The defaults are the rule before the table existed: collision, road departure of any box
 //! corner, no feasible path and a degenerate plan fail; nothing else does.
 
-use crate::episode::FrameRecord;
-use crate::road::Road;
-
 /// How an episode ended (engine.md §3), in priority order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Outcome {
@@ -33,7 +30,7 @@ pub enum Outcome {
     /// Non-finite state or a panic: recorded, never lost.
     Error,
     /// Ran out of feasible paths (or into a degenerate plan) because of the end of the road:
-    /// see [`ran_out_at_road_end`]. Not a failure unless `[failure] road_end = true` (issue 12).
+    /// see `episode::ran_out_at_road_end`. Not a failure unless `[failure] road_end = true` (issue 12).
     RoadEnd,
 }
 
@@ -74,22 +71,6 @@ impl Outcome {
             Outcome::Goal | Outcome::Completed | Outcome::Error => false,
         }
     }
-}
-
-/// The rule that turns running out of feasible paths (or into a degenerate plan) into
-/// [`Outcome::RoadEnd`] (issue 12 item 6), judged at the last planned frame `last`: the end of
-/// the selected lane lies within the planner's reach, `maxt_s` × the ego's true speed, of the
-/// ego's rear centre (along that lane), and the prediction of the nearest obstacle was cut
-/// short by the end of its lane (planner-spec 5.7), so the planner could not see where that
-/// obstacle would be. Mechanism in unit 96 of the smoke sweep: `docs/road-end.md`.
-pub fn ran_out_at_road_end(road: &Road, maxt_s: f64, last: &FrameRecord) -> bool {
-    let Some(lane) = road.lanes.get(last.lane_id) else {
-        return false;
-    };
-    let spline = &lane.spline_world;
-    let s = spline.find_s_exact(last.truth.pose.x, last.truth.pose.y);
-    let to_end_m = spline.s_end() - s;
-    last.nearest_prediction_cut && to_end_m <= maxt_s * last.truth.twist.vx.abs()
 }
 
 /// Which point of the ego is tested against the outermost road edge.

@@ -309,7 +309,7 @@ impl Profile {
 
     /// Parses and validates a profile file. `file` names the source in messages.
     pub fn from_toml(text: &str, file: &str) -> Result<Profile, ProfileError> {
-        let table: toml::Table = crate::scene::parse_toml(text).map_err(|message| ProfileError::Parse {
+        let table: toml::Table = crate::input_text::parse_toml(text).map_err(|message| ProfileError::Parse {
             file: file.to_string(),
             message,
         })?;

@@ -228,27 +228,10 @@ pub const MAX_ANGLE_RAD: f64 = 2.0 * std::f64::consts::PI;
 /// Largest turn between consecutive waypoint segments [deg]; a sharper one folds the road.
 pub const MAX_WAYPOINT_TURN_DEG: f64 = 90.0;
 
-/// The message for a text that starts with a UTF-8 byte-order mark (rejected in every file
-/// format the tool reads, so that JSON and TOML behave alike).
-pub fn byte_order_mark_problem(text: &str) -> Option<&'static str> {
-    text.starts_with('\u{feff}')
-        .then_some("starts with a UTF-8 byte-order mark (BOM); save it as UTF-8 without a BOM")
-}
-
-/// Parses a TOML file's text into `T`, refusing a byte-order mark first: the opening every TOML
-/// reader shares (sweep, profile, spec, scenario family, sensor and vehicle files). The error is
-/// the message to report against the file as a whole.
-pub fn parse_toml<T: serde::de::DeserializeOwned>(text: &str) -> Result<T, String> {
-    if let Some(problem) = byte_order_mark_problem(text) {
-        return Err(problem.to_string());
-    }
-    toml::from_str(text).map_err(|e| e.to_string())
-}
-
 impl Scene {
     /// Parses and validates a scene from JSON text. `file` names the source in messages.
     pub fn from_json(text: &str, file: &str) -> Result<Scene, SceneError> {
-        if let Some(problem) = byte_order_mark_problem(text) {
+        if let Some(problem) = crate::input_text::byte_order_mark_problem(text) {
             return Err(SceneError::Parse {
                 file: file.to_string(),
                 message: problem.to_string(),

@@ -160,7 +160,7 @@ fn render_worst(sweep: &driftsweep::sweep::Sweep, unit: u64, pictures: &Path) ->
         .map_err(|e| runtime(anyhow!("worst point, unit {unit}: {e}")))?;
     super::prepare_out_dir(pictures)?;
     let (cell, replicate) = sweep.unit(unit);
-    let unit_scene = driftsweep::scenario_runs::unit_scene(sweep, &sweep.cell(cell), replicate)
+    let unit_scene = driftsweep::sweep::scenario_runs::unit_scene(sweep, &sweep.cell(cell), replicate)
         .map_err(|e| runtime(anyhow!("worst point, unit {unit}: {e}")))?;
     super::render(pictures, &ep, &unit_scene.road, sweep.mode, &sweep.scenes[0].scene.name)
 }

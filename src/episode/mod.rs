@@ -6,7 +6,7 @@
 //! obstacles (exact relative to the truth) and the *estimated* start state.
 
 use crate::failure::OffRoadRule;
-pub use crate::failure::{ran_out_at_road_end, Outcome};
+pub use crate::failure::Outcome;
 use crate::geometry::{wrap_angle, BoxShape, Pose2};
 use crate::planner::{
     next_planned_state, plan_lane_with, select_across_lanes, LanePlan, LaneView, Path, PerceivedObstacle, PlanRequest,
@@ -19,6 +19,7 @@ use crate::sensors::datasheet::DatasheetError;
 use crate::sensors::{estimate_pose_change, Estimator, Reading, SensorModel, SensorParamError, Sensors, StepEstimate};
 use crate::vehicle::tracked::{Tracked, TrackingError};
 use crate::vehicle::Truth;
+pub use records::ran_out_at_road_end;
 
 mod monitor;
 mod records;

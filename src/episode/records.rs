@@ -4,7 +4,7 @@
 use super::Outcome;
 use crate::geometry::Pose2;
 use crate::planner::{CandidateCounts, Costs, Mode, Path};
-use crate::road::CartesianState;
+use crate::road::{CartesianState, Road};
 use crate::sensors::StepEstimate;
 use crate::vehicle::tracked::TrackingError;
 
@@ -114,4 +114,20 @@ pub struct Episode {
     pub records: Vec<FrameRecord>,
     /// Set for `Outcome::Error`.
     pub error: Option<String>,
+}
+
+/// The rule that turns running out of feasible paths (or into a degenerate plan) into
+/// [`Outcome::RoadEnd`] (issue 12 item 6), judged at the last planned frame `last`: the end of
+/// the selected lane lies within the planner's reach, `maxt_s` × the ego's true speed, of the
+/// ego's rear centre (along that lane), and the prediction of the nearest obstacle was cut
+/// short by the end of its lane (planner-spec 5.7), so the planner could not see where that
+/// obstacle would be. Mechanism in unit 96 of the smoke sweep: `docs/road-end.md`.
+pub fn ran_out_at_road_end(road: &Road, maxt_s: f64, last: &FrameRecord) -> bool {
+    let Some(lane) = road.lanes.get(last.lane_id) else {
+        return false;
+    };
+    let spline = &lane.spline_world;
+    let s = spline.find_s_exact(last.truth.pose.x, last.truth.pose.y);
+    let to_end_m = spline.s_end() - s;
+    last.nearest_prediction_cut && to_end_m <= maxt_s * last.truth.twist.vx.abs()
 }

@@ -14,7 +14,7 @@ use crate::results::run_dir::{
     create_writable_dir, read_cells, read_manifest, write_atomic, write_json, TableData, MANIFEST,
 };
 use crate::results::ResultsError;
-use crate::scenario_runs::ScenarioRunError;
+use crate::sweep::scenario_runs::ScenarioRunError;
 use crate::sweep::{measure_unit, Sweep};
 use crate::trend::{date_order, trend, Trend, TrendError, TrendRun};
 use serde_json::json;
@@ -94,7 +94,7 @@ fn worst(dir: &Path, sweep: &Sweep, cells: &TableData) -> Result<Vec<WorstCell>,
                     ep.outcome.name(),
                     ep.end_time
                 );
-                let unit_scene = crate::scenario_runs::unit_scene(sweep, &params, unit % sweep.replicates)
+                let unit_scene = crate::sweep::scenario_runs::unit_scene(sweep, &params, unit % sweep.replicates)
                     .map_err(ReportError::WorstScene)?;
                 crate::render::episode_overview(&png, &ep, &unit_scene.road, sweep.mode, &title)?;
                 chosen = (unit, Some(read_back(&png)?));

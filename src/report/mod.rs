@@ -195,7 +195,7 @@ pub fn report_markdown(
             }
         ));
     }
-    if crate::scenario_runs::has_families(sweep) {
+    if crate::sweep::scenario_runs::has_families(sweep) {
         s.push_str(&scenario_controls_markdown(sweep, cells));
     }
     s.push_str("\n## Stability limits (grid interpolation)\n\n");

@@ -225,7 +225,7 @@ impl Builder<'_> {
 impl Family {
     /// Parses and validates a family file. `file` names it in messages.
     pub fn from_toml(text: &str, file: &str) -> Result<Family, ScenarioError> {
-        let raw: FamilyFile = crate::scene::parse_toml(text).map_err(|message| ScenarioError::Parse {
+        let raw: FamilyFile = crate::input_text::parse_toml(text).map_err(|message| ScenarioError::Parse {
             file: file.to_string(),
             message,
         })?;

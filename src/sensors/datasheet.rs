@@ -507,7 +507,7 @@ pub fn parse_sensor_file(text: &str, file: &str, frame_s: f64) -> Result<SensorS
         key: key.to_string(),
         problem,
     };
-    let table: toml::Table = crate::scene::parse_toml(text).map_err(|message| err("(file)", message))?;
+    let table: toml::Table = crate::input_text::parse_toml(text).map_err(|message| err("(file)", message))?;
     let mut suite = SensorSuite::ideal();
     for (section, value) in &table {
         let Some(channel) = Channel::ALL.into_iter().find(|c| c.name() == section) else {

@@ -14,6 +14,7 @@
 
 mod axis;
 mod runner;
+pub mod scenario_runs;
 pub mod spec;
 
 pub use axis::{Axis, AxisKind};
@@ -27,9 +28,9 @@ use crate::metrics::LyapunovSettings;
 use crate::profile::Profile;
 use crate::road::Road;
 use crate::scenario::Family;
-use crate::scenario_runs::{self, ControlCache, SceneEntry};
 use crate::scene::Scene;
 use crate::sensors::{Estimator, SensorModel};
+use scenario_runs::{ControlCache, SceneEntry};
 use spec::{ranges, Ctx};
 
 /// Largest number of units a sweep may have without `--force`.

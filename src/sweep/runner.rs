@@ -2,12 +2,11 @@
 //! pool. This is the only user of rayon. Results come back in unit order whatever the thread
 //! count.
 
+use super::scenario_runs::{self, ScenarioRunError};
 use super::{CellParams, Sweep};
 use crate::episode::{self, Episode, EpisodeError, EpisodeSeed, Outcome, PlanningMode};
 use crate::error::{Classify, ErrorClass};
 use crate::metrics::{episode_metrics, lyapunov, EpisodeMetrics, Lyapunov};
-use crate::scenario_runs;
-use crate::scenario_runs::ScenarioRunError;
 use crate::scene::Scene;
 use rayon::prelude::*;
 use std::panic::{catch_unwind, AssertUnwindSafe};

@@ -255,7 +255,7 @@ impl SweepSpec {
     /// Reads a sweep file's text: TOML syntax and the shape of every key, with messages naming
     /// the file and the key. Values are checked by `Sweep::from_spec`.
     pub fn from_toml(text: &str, file: &str) -> Result<SweepSpec, SweepError> {
-        let table: toml::Table = crate::scene::parse_toml(text).map_err(|message| SweepError::Parse {
+        let table: toml::Table = crate::input_text::parse_toml(text).map_err(|message| SweepError::Parse {
             file: file.to_string(),
             message,
         })?;

@@ -245,7 +245,7 @@ impl Ctx<'_> {
 /// (the spec's folder). `overrides` replace keys and are checked against the same ranges.
 pub fn parse(text: &str, file: &str, base: &Path, overrides: &Overrides) -> Result<Spec, SpecError> {
     let ctx = Ctx { file, overrides };
-    let top: toml::Table = crate::scene::parse_toml(text).map_err(|message| SpecError::Parse {
+    let top: toml::Table = crate::input_text::parse_toml(text).map_err(|message| SpecError::Parse {
         file: file.to_string(),
         message,
     })?;

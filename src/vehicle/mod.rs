@@ -138,7 +138,7 @@ pub fn parse_vehicle_file(text: &str, file: &str, frame_s: f64) -> Result<Vehicl
         key: key.to_string(),
         problem,
     };
-    let table: toml::Table = crate::scene::parse_toml(text).map_err(|message| err("(file)", message))?;
+    let table: toml::Table = crate::input_text::parse_toml(text).map_err(|message| err("(file)", message))?;
     let mut flat: Vec<(String, &toml::Value)> = Vec::new();
     for (k, v) in &table {
         match (k.as_str(), v.as_table()) {

@@ -219,7 +219,7 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
     let mut current_cell: Vec<EpisodeSummary> = Vec::new();
     // Scenario families: the control columns of each row, tallied per cell.
     let control_cols = (schema.index("failure"), schema.index("infeasible_scenario"));
-    let new_tally = || crate::scenario_runs::ControlTally {
+    let new_tally = || crate::sweep::scenario_runs::ControlTally {
         infeasible_counts: sweep.failure.infeasible_scenario,
         ..Default::default()
     };
@@ -261,7 +261,7 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
             let params = sweep.cell(unit / sweep.replicates);
             let mut cell_row = cells_row(sweep, &params, &cell_stats(&current_cell, sweep.stats.alpha));
             if control_cols.1.is_some() {
-                cell_row.extend(tally.values(sweep.stats.alpha));
+                cell_row.extend(super::scenario_columns::control_tally_values(&tally, sweep.stats.alpha));
             }
             cell_rows.push(cell_row);
             current_cell.clear();

@@ -20,6 +20,7 @@ mod manifest;
 mod readers;
 mod replay;
 mod run;
+mod scenario_columns;
 mod schema;
 
 pub use chunks::{

@@ -11,7 +11,7 @@ use crate::metrics::EpisodeMetrics;
 use crate::results::table::row_csv;
 use crate::results::{summary_json, trace_csv, ResultsError};
 use crate::road::Road;
-use crate::scenario_runs::unit_scene;
+use crate::sweep::scenario_runs::unit_scene;
 use crate::sweep::{measure_unit, Sweep};
 use serde_json::json;
 use std::path::Path;

@@ -65,7 +65,7 @@ pub fn episode_schema(sweep: &Sweep) -> Schema {
     ] {
         s.push(name, Kind::F64);
     }
-    crate::scenario_runs::push_episode_columns(sweep, &mut s);
+    super::scenario_columns::push_episode_columns(sweep, &mut s);
     s
 }
 
@@ -117,7 +117,7 @@ pub fn episode_row(sweep: &Sweep, r: &UnitResult) -> Vec<Value> {
         Value::opt(m.first_lane_departure_time),
         Value::f(m.lane_departure_time_s),
     ]);
-    crate::scenario_runs::push_episode_values(sweep, r, &mut row);
+    super::scenario_columns::push_episode_values(sweep, r, &mut row);
     row
 }
 
@@ -181,7 +181,7 @@ pub fn cells_schema(sweep: &Sweep) -> Schema {
         s.push(format!("lane_departure_{col}"), Kind::F64);
     }
     s.push("lane_departure_max_m", Kind::F64);
-    crate::scenario_runs::push_cell_columns(sweep, &mut s);
+    super::scenario_columns::push_cell_columns(sweep, &mut s);
     s
 }
 

@@ -16,11 +16,9 @@
 use crate::episode::{self, EpisodeConfig, EpisodeSeed, Outcome};
 use crate::error::{Classify, ErrorClass};
 use crate::failure::FailureRule;
-use crate::results::table::{Kind, Schema, Value};
 use crate::road::Road;
 use crate::scenario::{column_name, scenario_rng, Family, Generated, ScenarioAxis, ScenarioError};
 use crate::scene::{Scene, SceneError};
-use crate::stats::Rate;
 use crate::sweep::{AxisKind, CellParams, Sweep};
 use std::borrow::Cow;
 use std::collections::HashMap;
@@ -172,29 +170,6 @@ pub fn scenario_values(columns: &[String], family: Option<&Family>, generated: O
     out
 }
 
-/// Appends the episode columns of a sweep with families.
-pub fn push_episode_columns(sweep: &Sweep, s: &mut Schema) {
-    if !has_families(sweep) {
-        return;
-    }
-    for c in scenario_columns(sweep) {
-        s.push(c, Kind::F64);
-    }
-    s.push("control_outcome", Kind::Str);
-    s.push("infeasible_scenario", Kind::Bool);
-}
-
-/// Appends the cell columns of a sweep with families.
-pub fn push_cell_columns(sweep: &Sweep, s: &mut Schema) {
-    if !has_families(sweep) {
-        return;
-    }
-    s.push("n_infeasible_scenario", Kind::U64);
-    for col in ["rate", "wilson_lo", "wilson_hi", "cp_lo", "cp_hi"] {
-        s.push(format!("sensor_failure_{col}"), Kind::F64);
-    }
-}
-
 /// The control counts of one cell.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ControlTally {
@@ -217,28 +192,6 @@ impl ControlTally {
             self.feasible += 1;
             self.sensor_failures += failure as u64;
         }
-    }
-
-    /// The cell columns: infeasible count and the sensor-attributable failure rate (failures
-    /// with a successful control over the replicates with a successful control).
-    pub fn values(&self, alpha: f64) -> Vec<Value> {
-        let r = if self.infeasible_counts {
-            Rate::new(
-                self.sensor_failures + self.infeasible,
-                self.feasible + self.infeasible,
-                alpha,
-            )
-        } else {
-            Rate::new(self.sensor_failures, self.feasible, alpha)
-        };
-        vec![
-            Value::U64(self.infeasible),
-            Value::f(r.rate),
-            Value::f(r.wilson.lo),
-            Value::f(r.wilson.hi),
-            Value::f(r.clopper_pearson.lo),
-            Value::f(r.clopper_pearson.hi),
-        ]
     }
 }
 
@@ -347,16 +300,4 @@ pub fn check_axes(families: &[&Family], axes: &[crate::sweep::Axis]) -> Result<(
         }
     }
     Ok(())
-}
-
-/// Appends the episode values of a sweep with families (see [`push_episode_columns`]).
-pub fn push_episode_values(sweep: &Sweep, r: &crate::sweep::UnitResult, row: &mut Vec<Value>) {
-    if !has_families(sweep) {
-        return;
-    }
-    let n = scenario_columns(sweep).len();
-    row.extend((0..n).map(|i| Value::f(r.scenario.get(i).copied().unwrap_or(f64::NAN))));
-    let control = r.control.unwrap_or(Outcome::Error);
-    row.push(Value::Str(control.name().to_string()));
-    row.push(Value::Bool(is_infeasible(&sweep.failure, control)));
 }
