@@ -7,6 +7,7 @@ mod cluster;
 mod default_profile;
 mod fuzz;
 mod golden;
+mod layers;
 mod paper;
 mod reliability;
 mod report;
