@@ -112,15 +112,18 @@ struct View<'a> {
 /// the plotting area to its border, which would draw spurious strokes along the edges).
 fn clip(points: Vec<(f64, f64)>, x: (f64, f64), y: (f64, f64)) -> Vec<Vec<(f64, f64)>> {
     let inside = |p: &(f64, f64)| p.0 >= x.0 && p.0 <= x.1 && p.1 >= y.0 && p.1 <= y.1;
-    let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+    let mut runs: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut run: Vec<(f64, f64)> = Vec::new();
     for p in points {
         if inside(&p) {
-            runs.last_mut().expect("never empty").push(p);
-        } else if !runs.last().expect("never empty").is_empty() {
-            runs.push(Vec::new());
+            run.push(p);
+        } else if !run.is_empty() {
+            runs.push(std::mem::take(&mut run));
         }
     }
-    runs.retain(|r| !r.is_empty());
+    if !run.is_empty() {
+        runs.push(run);
+    }
     runs
 }
 
@@ -629,6 +632,17 @@ fn error_boxes(dir: &Path, ep: &Episode, name: &str) -> Result<PathBuf, DrawErro
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn clip_splits_a_polyline_into_the_runs_inside_the_window() {
+        let inside = [(0.5, 0.5), (0.6, 0.5)];
+        let pts = vec![(2.0, 0.0), inside[0], inside[1], (5.0, 5.0), (6.0, 6.0), (0.1, 0.1)];
+        assert_eq!(
+            clip(pts, (0.0, 1.0), (0.0, 1.0)),
+            vec![inside.to_vec(), vec![(0.1, 0.1)]]
+        );
+        assert!(clip(vec![(3.0, 3.0)], (0.0, 1.0), (0.0, 1.0)).is_empty());
+    }
 
     #[test]
     fn tick_labels_never_repeat() {
