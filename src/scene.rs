@@ -355,9 +355,9 @@ pub struct Obstacle {
     pub lane_ids: Vec<usize>,
     pub speed: SpeedTable,
     /// Predicted rear-centre poses in G at t_now + i·dt, i = 0..=50 (fewer under `Drop`).
+    /// Their inflated boxes are placed by whoever needs them, in the frame it needs
+    /// ([`Obstacle::predicted_boxes_into`] in G).
     pub predicted: Vec<Pose2>,
-    /// Inflated boxes of the predicted poses.
-    pub predicted_boxes: Vec<OrientedBox>,
     /// False once removed past the road end.
     pub active: bool,
     /// A lateral move (cut-in) along its lane; None for every published scene.
@@ -388,7 +388,6 @@ impl Obstacle {
             lane_ids,
             speed: spec.speed.clone(),
             predicted: vec![c.pose],
-            predicted_boxes: vec![OrientedBox::from_rear_pose(&c.pose, spec.size, clearance)],
             active: true,
             lateral: spec.lateral,
             predicted_from: None,
@@ -416,13 +415,8 @@ impl Obstacle {
         if !self.pose.is_finite() {
             self.predicted_from = None;
             self.predicted.clear();
-            self.predicted_boxes.clear();
             let nan = Pose2::new(f64::NAN, f64::NAN, f64::NAN);
-            for _ in 0..=steps {
-                self.predicted.push(nan);
-                self.predicted_boxes
-                    .push(OrientedBox::from_rear_pose(&nan, self.size, self.clearance));
-            }
+            self.predicted.resize(steps + 1, nan);
             return;
         }
         let start = CartesianState {
@@ -438,7 +432,6 @@ impl Obstacle {
         if self.lateral.is_some() || self.predicted_from != Some(key) {
             self.predicted_from = self.lateral.is_none().then_some(key);
             self.predicted.clear();
-            self.predicted_boxes.clear();
             if let Some(lateral) = self.lateral {
                 self.predict_lateral(spline, &f, lateral, t_now_s, settings);
             } else {
@@ -459,7 +452,6 @@ impl Obstacle {
         } = *settings;
         let (s_end, yaw_f) = (spline.s_end(), f.yaw_f);
         let (sin_f, cos_f) = yaw_f.sin_cos();
-        let shape = BoxShape::new(self.size, self.clearance);
         for i in 0..=steps {
             if i > 0 {
                 let v = self.speed.speed_at(t_now_s + i as f64 * dt_s);
@@ -469,9 +461,7 @@ impl Obstacle {
             if road_end != RoadEnd::NanIgnored && f.s > s_end {
                 break;
             }
-            let p = pose_at(spline, f.s, f.d, yaw_f);
-            self.predicted.push(p);
-            self.predicted_boxes.push(shape.place(&p));
+            self.predicted.push(pose_at(spline, f.s, f.d, yaw_f));
         }
     }
 
@@ -490,7 +480,6 @@ impl Obstacle {
             dt_s, steps, road_end, ..
         } = *settings;
         let s_end = spline.s_end();
-        let shape = BoxShape::new(self.size, self.clearance);
         let (mut s, mut d) = (f.s, f.d);
         for i in 0..=steps {
             let t = t_now_s + i as f64 * dt_s;
@@ -503,9 +492,7 @@ impl Obstacle {
                 break;
             }
             let yaw_f = lateral.rate_at(t).atan2(v.max(0.1));
-            let p = pose_at(spline, s, d, yaw_f);
-            self.predicted.push(p);
-            self.predicted_boxes.push(shape.place(&p));
+            self.predicted.push(pose_at(spline, s, d, yaw_f));
         }
     }
 
@@ -518,6 +505,13 @@ impl Obstacle {
             Some(p) => self.pose = *p,
             None => self.active = false,
         }
+    }
+
+    /// The inflated boxes of the predicted poses in G, into `out` (cleared first).
+    pub fn predicted_boxes_into(&self, out: &mut Vec<OrientedBox>) {
+        let shape = BoxShape::new(self.size, self.clearance);
+        out.clear();
+        out.extend(self.predicted.iter().map(|p| shape.place(p)));
     }
 
     /// The obstacle's true box (no clearance) at its current pose.

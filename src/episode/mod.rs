@@ -452,7 +452,11 @@ impl<'a> Context<'a> {
                         lane_ids: ob.lane_ids.clone(),
                         pose: ob.pose,
                         following_speed,
-                        boxes: ob.predicted_boxes.clone(),
+                        boxes: {
+                            let mut boxes = Vec::with_capacity(ob.predicted.len());
+                            ob.predicted_boxes_into(&mut boxes);
+                            boxes
+                        },
                     },
                 }
             })
