@@ -395,8 +395,9 @@ impl Obstacle {
     }
 
     /// Predicts `settings.steps` steps ahead from absolute time `t_now_s` along the obstacle's
-    /// own lane (planner-spec 5.4).
-    pub fn predict(&mut self, road: &Road, t_now_s: f64, settings: &PredictionSettings) {
+    /// own lane (planner-spec 5.4). True when the obstacle changed (its pose, prediction or
+    /// activity): false only when everything a perception of it reads is as before the call.
+    pub fn predict(&mut self, road: &Road, t_now_s: f64, settings: &PredictionSettings) -> bool {
         let PredictionSettings {
             steps,
             projection,
@@ -404,12 +405,12 @@ impl Obstacle {
             ..
         } = *settings;
         if !self.active {
-            return;
+            return false;
         }
         let lane_id = self.lane_ids.first().copied().unwrap_or(0);
         let Some(lane) = road.lanes.get(lane_id) else {
             self.active = false;
-            return;
+            return true;
         };
         let spline = &lane.spline_world;
         if !self.pose.is_finite() {
@@ -417,7 +418,7 @@ impl Obstacle {
             self.predicted.clear();
             let nan = Pose2::new(f64::NAN, f64::NAN, f64::NAN);
             self.predicted.resize(steps + 1, nan);
-            return;
+            return true;
         }
         let start = CartesianState {
             pose: self.pose,
@@ -429,7 +430,8 @@ impl Obstacle {
         // previous lane's prediction snapped it to; where that round trip reproduces the Frenet
         // start bit for bit (a standing obstacle), the prediction is the same: keep it.
         let key = [f.s.to_bits(), f.d.to_bits(), f.yaw_f.to_bits(), t_now_s.to_bits()];
-        if self.lateral.is_some() || self.predicted_from != Some(key) {
+        let recomputed = self.lateral.is_some() || self.predicted_from != Some(key);
+        if recomputed {
             self.predicted_from = self.lateral.is_none().then_some(key);
             self.predicted.clear();
             if let Some(lateral) = self.lateral {
@@ -438,11 +440,14 @@ impl Obstacle {
                 self.predict_along(spline, &mut f, t_now_s, settings);
             }
         }
+        let before = self.pose;
         match self.predicted.first() {
             None => self.active = false,
             Some(p0) if snap_pose => self.pose = *p0,
             Some(_) => {}
         }
+        let bits = |p: &Pose2| [p.x, p.y, p.yaw].map(f64::to_bits);
+        recomputed || !self.active || bits(&before) != bits(&self.pose)
     }
 
     /// The published prediction: constant Frenet heading, the speed table along it.

@@ -7,12 +7,12 @@
 
 use crate::failure::OffRoadRule;
 pub use crate::failure::{ran_out_at_road_end, Outcome};
-use crate::geometry::{wrap_angle, BoxShape, Pose2};
+use crate::geometry::{wrap_angle, Pose2};
 use crate::planner::{
-    next_planned_state, plan_lane_with, select_across_lanes, LanePlan, LaneView, Path, PerceivedObstacle, PlanRequest,
-    PlanScratch, TimeSamples,
+    next_planned_state, plan_lane_with, select_across_lanes, LanePlan, LaneView, Path, PlanRequest, PlanScratch,
+    TimeSamples,
 };
-use crate::profile::{InitialHeading, LeaderSpeed, ObstaclePrediction, PoseUpdate, Profile};
+use crate::profile::{InitialHeading, ObstaclePrediction, PoseUpdate, Profile};
 use crate::road::{first_chord_heading, points_to_local, CartesianState, Road, RoadEnd, RoadError, Spline2d};
 use crate::scene::{Obstacle, PredictionSettings, Scene};
 use crate::sensors::datasheet::DatasheetError;
@@ -21,8 +21,10 @@ use crate::vehicle::tracked::{Tracked, TrackingError};
 use crate::vehicle::Truth;
 
 mod monitor;
+mod perception;
 mod records;
 use monitor::{monitor, Monitor};
+use perception::Perception;
 pub use records::{Episode, FrameRecord, LaneBest, ObstacleSnapshot};
 
 /// Goal radius around a lane's last waypoint [m] (planner-spec 1.4).
@@ -157,6 +159,8 @@ struct LoopState {
     lane_change_since: Option<f64>,
     /// Simulation time [s].
     t: f64,
+    /// The obstacles as last perceived by the planner.
+    perception: Perception,
 }
 
 /// How the frame loop ended, and when the truth monitors first fired.
@@ -365,6 +369,7 @@ impl<'a> Context<'a> {
             carried: CarriedStep::default(),
             lane_change_since: None,
             t: 0.0,
+            perception: Perception::default(),
         }
     }
 
@@ -392,12 +397,19 @@ impl<'a> Context<'a> {
                     return Ok(None);
                 }
             }
+            if li == 0 {
+                state.perception.new_frame(state.obstacles.len());
+            }
             if li == 0 || sw.obstacle_prediction == ObstaclePrediction::PerLane {
-                for ob in state.obstacles.iter_mut() {
-                    ob.predict(road, state.t, &self.prediction);
+                for (i, ob) in state.obstacles.iter_mut().enumerate() {
+                    if ob.predict(road, state.t, &self.prediction) {
+                        state.perception.mark(i);
+                    }
                 }
             }
-            let perceived = self.perceive(&state.obstacles, &truth.pose, state.t);
+            let perceived = state
+                .perception
+                .update(&state.obstacles, &truth.pose, state.t, mode, sw.leader_speed);
             let spline = match mode {
                 PlanningMode::Local => {
                     Spline2d::new(&points_to_local(&lane.waypoints_world, &truth.pose), sw.waypoint_filter)?
@@ -410,7 +422,7 @@ impl<'a> Context<'a> {
                     width: lane.width,
                     spline: &spline,
                 },
-                obstacles: &perceived,
+                obstacles: perceived,
                 start: &state.start,
                 previous_lane: state.previous_lane,
                 target_speed: self.scene.target_speed,
@@ -426,41 +438,6 @@ impl<'a> Context<'a> {
             local_splines.push(spline);
         }
         Ok(Some(plans))
-    }
-
-    /// The active obstacles as perceived in the planning frame of an ego at `ego` (G) at time `t`.
-    fn perceive(&self, obstacles: &[Obstacle], ego: &Pose2, t: f64) -> Vec<PerceivedObstacle> {
-        obstacles
-            .iter()
-            .filter(|ob| ob.active)
-            .map(|ob| {
-                let following_speed = match self.profile.switches.leader_speed {
-                    LeaderSpeed::InitialTwist => ob.initial_twist.vx,
-                    LeaderSpeed::TableAtTime => ob.speed.speed_at(t),
-                };
-                match self.config.mode {
-                    PlanningMode::Local => PerceivedObstacle {
-                        lane_ids: ob.lane_ids.clone(),
-                        pose: ob.pose.to_local(ego),
-                        following_speed,
-                        boxes: {
-                            let shape = BoxShape::new(ob.size, ob.clearance);
-                            ob.predicted.iter().map(|p| shape.place(&p.to_local(ego))).collect()
-                        },
-                    },
-                    PlanningMode::Global => PerceivedObstacle {
-                        lane_ids: ob.lane_ids.clone(),
-                        pose: ob.pose,
-                        following_speed,
-                        boxes: {
-                            let mut boxes = Vec::with_capacity(ob.predicted.len());
-                            ob.predicted_boxes_into(&mut boxes);
-                            boxes
-                        },
-                    },
-                }
-            })
-            .collect()
     }
 
     /// The row of one frame: the selected path `best`, every lane's summary and the truth.
