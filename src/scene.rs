@@ -136,6 +136,19 @@ impl SpeedTable {
         v0 + (v1 - v0) * (t_s - t0) / (t1 - t0)
     }
 
+    /// The speed [m/s] that [`SpeedTable::speed_at`] returns, bit for bit, at every time from
+    /// `t_s` on, when it is one value: past the last entry, or a table of one finite speed
+    /// (not -0, which the interpolation would turn into +0).
+    pub fn constant_from(&self, t_s: f64) -> Option<f64> {
+        let (first, last) = (self.points.first()?, self.points.last()?);
+        if t_s >= last.0 {
+            return Some(last.1);
+        }
+        let v = first.1;
+        let one_speed = self.points.iter().all(|p| p.1.to_bits() == v.to_bits());
+        (one_speed && v.is_finite() && v.to_bits() != (-0.0f64).to_bits()).then_some(v)
+    }
+
     /// The speed of the earliest entry [m/s]: the obstacle's initial twist.
     pub fn first_speed(&self) -> f64 {
         self.points[0].1
@@ -341,6 +354,30 @@ pub struct PredictionSettings {
     pub snap_pose: bool,
 }
 
+/// What a prediction along the lane ([`Obstacle::predict`] without a lateral move) is a
+/// function of, besides the episode's fixed lane spline and [`PredictionSettings`].
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PredictionInputs {
+    /// Bits of the pose the Frenet start was last projected from.
+    pose_bits: [u64; 3],
+    /// Bits of the Frenet start: s, d, heading.
+    start_bits: [u64; 3],
+    /// The speeds ahead: the time of the prediction, or the one speed of the whole window.
+    speeds: SpeedKey,
+}
+
+/// The speeds a prediction read from the table.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+enum SpeedKey {
+    /// None yet.
+    #[default]
+    Unset,
+    /// Bits of t_now [s]: the speeds at t_now + i·dt.
+    Time(u64),
+    /// Bits of the one speed [m/s] the table gives at every time of the window.
+    Constant(u64),
+}
+
 /// The runtime state of one obstacle, in the scene frame G.
 #[derive(Debug, Clone)]
 pub struct Obstacle {
@@ -362,10 +399,9 @@ pub struct Obstacle {
     pub active: bool,
     /// A lateral move (cut-in) along its lane; None for every published scene.
     pub lateral: Option<LateralMove>,
-    /// The inputs of the last prediction along the lane (bits of the start's Frenet s, d,
-    /// heading and of the time): that prediction is a function of them alone, so equal inputs
-    /// skip the work.
-    pub predicted_from: Option<[u64; 4]>,
+    /// The inputs of the last prediction along the lane: that prediction is a function of
+    /// them alone, so equal inputs skip the work.
+    pub predicted_from: Option<PredictionInputs>,
 }
 
 impl Obstacle {
@@ -420,26 +456,15 @@ impl Obstacle {
             self.predicted.resize(steps + 1, nan);
             return true;
         }
-        let start = CartesianState {
-            pose: self.pose,
-            twist: self.initial_twist,
-            ..Default::default()
-        };
-        let mut f = to_frenet(spline, &start, projection);
-        // The published per-lane loop predicts every obstacle once per lane, from the pose the
-        // previous lane's prediction snapped it to; where that round trip reproduces the Frenet
-        // start bit for bit (a standing obstacle), the prediction is the same: keep it.
-        let key = [f.s.to_bits(), f.d.to_bits(), f.yaw_f.to_bits(), t_now_s.to_bits()];
-        let recomputed = self.lateral.is_some() || self.predicted_from != Some(key);
-        if recomputed {
-            self.predicted_from = self.lateral.is_none().then_some(key);
-            self.predicted.clear();
-            if let Some(lateral) = self.lateral {
+        let recomputed = match self.lateral {
+            Some(lateral) => {
+                self.predicted.clear();
+                let f = to_frenet(spline, &self.start_state(), projection);
                 self.predict_lateral(spline, &f, lateral, t_now_s, settings);
-            } else {
-                self.predict_along(spline, &mut f, t_now_s, settings);
+                true
             }
-        }
+            None => self.predict_along_if_changed(spline, t_now_s, settings),
+        };
         let before = self.pose;
         match self.predicted.first() {
             None => self.active = false,
@@ -448,6 +473,55 @@ impl Obstacle {
         }
         let bits = |p: &Pose2| [p.x, p.y, p.yaw].map(f64::to_bits);
         recomputed || !self.active || bits(&before) != bits(&self.pose)
+    }
+
+    /// The obstacle's state at its current pose, as the Frenet projection takes it.
+    fn start_state(&self) -> CartesianState {
+        CartesianState {
+            pose: self.pose,
+            twist: self.initial_twist,
+            ..Default::default()
+        }
+    }
+
+    /// [`Obstacle::predict_along`] unless its inputs are those of the kept prediction. The
+    /// published per-lane loop predicts every obstacle once per lane, from the pose the previous
+    /// lane's prediction snapped it to, and every frame from the pose it advanced to: where that
+    /// pose is the one last projected, or projects to the same Frenet start bit for bit, and the
+    /// speeds ahead are the same (a standing obstacle), the prediction is the same: keep it.
+    /// True when it was computed again.
+    fn predict_along_if_changed(&mut self, spline: &Spline2d, t_now_s: f64, settings: &PredictionSettings) -> bool {
+        let PredictionSettings { dt_s, projection, .. } = *settings;
+        let bits = |v: [f64; 3]| v.map(f64::to_bits);
+        let pose_bits = bits([self.pose.x, self.pose.y, self.pose.yaw]);
+        let mut inputs = self.predicted_from.take().unwrap_or_default();
+        let mut f = if inputs.pose_bits == pose_bits {
+            let [s, d, yaw_f] = inputs.start_bits.map(f64::from_bits);
+            FrenetState {
+                s,
+                d,
+                yaw_f,
+                ..Default::default()
+            }
+        } else {
+            to_frenet(spline, &self.start_state(), projection)
+        };
+        let start_bits = bits([f.s, f.d, f.yaw_f]);
+        // The speeds are read at t_now + i·dt, i >= 1, never earlier than t_now + dt.
+        let speeds = match self.speed.constant_from(t_now_s + dt_s) {
+            Some(v) => SpeedKey::Constant(v.to_bits()),
+            None => SpeedKey::Time(t_now_s.to_bits()),
+        };
+        let same = !self.predicted.is_empty() && inputs.speeds == speeds && inputs.start_bits == start_bits;
+        inputs.pose_bits = pose_bits;
+        if !same {
+            inputs.start_bits = start_bits;
+            inputs.speeds = speeds;
+            self.predicted.clear();
+            self.predict_along(spline, &mut f, t_now_s, settings);
+        }
+        self.predicted_from = Some(inputs);
+        !same
     }
 
     /// The published prediction: constant Frenet heading, the speed table along it.
@@ -539,6 +613,37 @@ mod tests {
         assert_eq!(t.speed_at(12.0), 3.0);
         let dup = SpeedTable::new(&[[0.0, 0.0], [0.0, 2.0]]);
         assert_eq!(dup.speed_at(4.0), 2.0, "duplicate keys collapse, last one wins");
+    }
+
+    #[test]
+    fn a_constant_speed_is_what_speed_at_returns_bit_for_bit_issue15() {
+        let tables = [
+            vec![[0.0, 0.0], [10.0, 0.0]],
+            vec![[0.0, 0.0], [0.0, 0.0]],
+            vec![[0.0, 2.5], [3.0, 2.5], [7.0, 2.5]],
+            vec![[0.0, 1.0], [10.0, 3.0]],
+            vec![[0.0, -0.0], [10.0, -0.0]],
+        ];
+        for raw in &tables {
+            let table = SpeedTable::new(raw);
+            for k in 0..200 {
+                let t0 = -2.0 + 0.1 * k as f64;
+                if let Some(v) = table.constant_from(t0) {
+                    for i in 0..100 {
+                        let t = t0 + i as f64 * 0.1;
+                        assert_eq!(table.speed_at(t).to_bits(), v.to_bits(), "{raw:?} at {t}");
+                    }
+                }
+            }
+        }
+        assert_eq!(SpeedTable::new(&tables[3]).constant_from(5.0), None);
+        assert_eq!(SpeedTable::new(&tables[3]).constant_from(10.0), Some(3.0));
+        assert_eq!(
+            SpeedTable::new(&tables[4]).constant_from(5.0),
+            None,
+            "-0 interpolates to +0"
+        );
+        assert_eq!(SpeedTable::new(&tables[0]).constant_from(5.0), Some(0.0));
     }
 
     #[test]
