@@ -136,6 +136,19 @@ impl SpeedTable {
         v0 + (v1 - v0) * (t_s - t0) / (t1 - t0)
     }
 
+    /// The speed [m/s] that [`SpeedTable::speed_at`] returns, bit for bit, at every time from
+    /// `t_s` on, when it is one value: past the last entry, or a table of one finite speed
+    /// (not -0, which the interpolation would turn into +0).
+    pub fn constant_from(&self, t_s: f64) -> Option<f64> {
+        let (first, last) = (self.points.first()?, self.points.last()?);
+        if t_s >= last.0 {
+            return Some(last.1);
+        }
+        let v = first.1;
+        let one_speed = self.points.iter().all(|p| p.1.to_bits() == v.to_bits());
+        (one_speed && v.is_finite() && v.to_bits() != (-0.0f64).to_bits()).then_some(v)
+    }
+
     /// The speed of the earliest entry [m/s]: the obstacle's initial twist.
     pub fn first_speed(&self) -> f64 {
         self.points[0].1
@@ -324,6 +337,30 @@ pub struct PredictionSettings {
     pub snap_pose: bool,
 }
 
+/// What a prediction along the lane ([`Obstacle::predict`] without a lateral move) is a
+/// function of, besides the episode's fixed lane spline and [`PredictionSettings`].
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PredictionInputs {
+    /// Bits of the pose the Frenet start was last projected from.
+    pose_bits: [u64; 3],
+    /// Bits of the Frenet start: s, d, heading.
+    start_bits: [u64; 3],
+    /// The speeds ahead: the time of the prediction, or the one speed of the whole window.
+    speeds: SpeedKey,
+}
+
+/// The speeds a prediction read from the table.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+enum SpeedKey {
+    /// None yet.
+    #[default]
+    Unset,
+    /// Bits of t_now [s]: the speeds at t_now + i·dt.
+    Time(u64),
+    /// Bits of the one speed [m/s] the table gives at every time of the window.
+    Constant(u64),
+}
+
 /// The runtime state of one obstacle, in the scene frame G.
 #[derive(Debug, Clone)]
 pub struct Obstacle {
@@ -338,17 +375,16 @@ pub struct Obstacle {
     pub lane_ids: Vec<usize>,
     pub speed: SpeedTable,
     /// Predicted rear-centre poses in G at t_now + i·dt, i = 0..=50 (fewer under `Drop`).
+    /// Their inflated boxes are placed by whoever needs them, in the frame it needs
+    /// ([`Obstacle::predicted_boxes_into`] in G).
     pub predicted: Vec<Pose2>,
-    /// Inflated boxes of the predicted poses.
-    pub predicted_boxes: Vec<OrientedBox>,
     /// False once removed past the road end.
     pub active: bool,
     /// A lateral move (cut-in) along its lane; None for every published scene.
     pub lateral: Option<LateralMove>,
-    /// The inputs of the last prediction along the lane (bits of the start's Frenet s, d,
-    /// heading and of the time): that prediction is a function of them alone, so equal inputs
-    /// skip the work.
-    pub predicted_from: Option<[u64; 4]>,
+    /// The inputs of the last prediction along the lane: that prediction is a function of
+    /// them alone, so equal inputs skip the work.
+    pub predicted_from: Option<PredictionInputs>,
 }
 
 impl Obstacle {
@@ -371,7 +407,6 @@ impl Obstacle {
             lane_ids,
             speed: spec.speed.clone(),
             predicted: vec![c.pose],
-            predicted_boxes: vec![OrientedBox::from_rear_pose(&c.pose, spec.size, clearance)],
             active: true,
             lateral: spec.lateral,
             predicted_from: None,
@@ -379,8 +414,9 @@ impl Obstacle {
     }
 
     /// Predicts `settings.steps` steps ahead from absolute time `t_now_s` along the obstacle's
-    /// own lane (planner-spec 5.4).
-    pub fn predict(&mut self, road: &Road, t_now_s: f64, settings: &PredictionSettings) {
+    /// own lane (planner-spec 5.4). True when the obstacle changed (its pose, prediction or
+    /// activity): false only when everything a perception of it reads is as before the call.
+    pub fn predict(&mut self, road: &Road, t_now_s: f64, settings: &PredictionSettings) -> bool {
         let PredictionSettings {
             steps,
             projection,
@@ -388,51 +424,87 @@ impl Obstacle {
             ..
         } = *settings;
         if !self.active {
-            return;
+            return false;
         }
         let lane_id = self.lane_ids.first().copied().unwrap_or(0);
         let Some(lane) = road.lanes.get(lane_id) else {
             self.active = false;
-            return;
+            return true;
         };
         let spline = &lane.spline_world;
         if !self.pose.is_finite() {
             self.predicted_from = None;
             self.predicted.clear();
-            self.predicted_boxes.clear();
             let nan = Pose2::new(f64::NAN, f64::NAN, f64::NAN);
-            for _ in 0..=steps {
-                self.predicted.push(nan);
-                self.predicted_boxes
-                    .push(OrientedBox::from_rear_pose(&nan, self.size, self.clearance));
-            }
-            return;
+            self.predicted.resize(steps + 1, nan);
+            return true;
         }
-        let start = CartesianState {
-            pose: self.pose,
-            twist: self.initial_twist,
-            ..Default::default()
-        };
-        let mut f = to_frenet(spline, &start, projection);
-        // The published per-lane loop predicts every obstacle once per lane, from the pose the
-        // previous lane's prediction snapped it to; where that round trip reproduces the Frenet
-        // start bit for bit (a standing obstacle), the prediction is the same: keep it.
-        let key = [f.s.to_bits(), f.d.to_bits(), f.yaw_f.to_bits(), t_now_s.to_bits()];
-        if self.lateral.is_some() || self.predicted_from != Some(key) {
-            self.predicted_from = self.lateral.is_none().then_some(key);
-            self.predicted.clear();
-            self.predicted_boxes.clear();
-            if let Some(lateral) = self.lateral {
+        let recomputed = match self.lateral {
+            Some(lateral) => {
+                self.predicted.clear();
+                let f = to_frenet(spline, &self.start_state(), projection);
                 self.predict_lateral(spline, &f, lateral, t_now_s, settings);
-            } else {
-                self.predict_along(spline, &mut f, t_now_s, settings);
+                true
             }
-        }
+            None => self.predict_along_if_changed(spline, t_now_s, settings),
+        };
+        let before = self.pose;
         match self.predicted.first() {
             None => self.active = false,
             Some(p0) if snap_pose => self.pose = *p0,
             Some(_) => {}
         }
+        let bits = |p: &Pose2| [p.x, p.y, p.yaw].map(f64::to_bits);
+        recomputed || !self.active || bits(&before) != bits(&self.pose)
+    }
+
+    /// The obstacle's state at its current pose, as the Frenet projection takes it.
+    fn start_state(&self) -> CartesianState {
+        CartesianState {
+            pose: self.pose,
+            twist: self.initial_twist,
+            ..Default::default()
+        }
+    }
+
+    /// [`Obstacle::predict_along`] unless its inputs are those of the kept prediction. The
+    /// published per-lane loop predicts every obstacle once per lane, from the pose the previous
+    /// lane's prediction snapped it to, and every frame from the pose it advanced to: where that
+    /// pose is the one last projected, or projects to the same Frenet start bit for bit, and the
+    /// speeds ahead are the same (a standing obstacle), the prediction is the same: keep it.
+    /// True when it was computed again.
+    fn predict_along_if_changed(&mut self, spline: &Spline2d, t_now_s: f64, settings: &PredictionSettings) -> bool {
+        let PredictionSettings { dt_s, projection, .. } = *settings;
+        let bits = |v: [f64; 3]| v.map(f64::to_bits);
+        let pose_bits = bits([self.pose.x, self.pose.y, self.pose.yaw]);
+        let mut inputs = self.predicted_from.take().unwrap_or_default();
+        let mut f = if inputs.pose_bits == pose_bits {
+            let [s, d, yaw_f] = inputs.start_bits.map(f64::from_bits);
+            FrenetState {
+                s,
+                d,
+                yaw_f,
+                ..Default::default()
+            }
+        } else {
+            to_frenet(spline, &self.start_state(), projection)
+        };
+        let start_bits = bits([f.s, f.d, f.yaw_f]);
+        // The speeds are read at t_now + i·dt, i >= 1, never earlier than t_now + dt.
+        let speeds = match self.speed.constant_from(t_now_s + dt_s) {
+            Some(v) => SpeedKey::Constant(v.to_bits()),
+            None => SpeedKey::Time(t_now_s.to_bits()),
+        };
+        let same = !self.predicted.is_empty() && inputs.speeds == speeds && inputs.start_bits == start_bits;
+        inputs.pose_bits = pose_bits;
+        if !same {
+            inputs.start_bits = start_bits;
+            inputs.speeds = speeds;
+            self.predicted.clear();
+            self.predict_along(spline, &mut f, t_now_s, settings);
+        }
+        self.predicted_from = Some(inputs);
+        !same
     }
 
     /// The published prediction: constant Frenet heading, the speed table along it.
@@ -442,7 +514,6 @@ impl Obstacle {
         } = *settings;
         let (s_end, yaw_f) = (spline.s_end(), f.yaw_f);
         let (sin_f, cos_f) = yaw_f.sin_cos();
-        let shape = BoxShape::new(self.size, self.clearance);
         for i in 0..=steps {
             if i > 0 {
                 let v = self.speed.speed_at(t_now_s + i as f64 * dt_s);
@@ -452,9 +523,7 @@ impl Obstacle {
             if road_end != RoadEnd::NanIgnored && f.s > s_end {
                 break;
             }
-            let p = pose_at(spline, f.s, f.d, yaw_f);
-            self.predicted.push(p);
-            self.predicted_boxes.push(shape.place(&p));
+            self.predicted.push(pose_at(spline, f.s, f.d, yaw_f));
         }
     }
 
@@ -473,7 +542,6 @@ impl Obstacle {
             dt_s, steps, road_end, ..
         } = *settings;
         let s_end = spline.s_end();
-        let shape = BoxShape::new(self.size, self.clearance);
         let (mut s, mut d) = (f.s, f.d);
         for i in 0..=steps {
             let t = t_now_s + i as f64 * dt_s;
@@ -486,9 +554,7 @@ impl Obstacle {
                 break;
             }
             let yaw_f = lateral.rate_at(t).atan2(v.max(0.1));
-            let p = pose_at(spline, s, d, yaw_f);
-            self.predicted.push(p);
-            self.predicted_boxes.push(shape.place(&p));
+            self.predicted.push(pose_at(spline, s, d, yaw_f));
         }
     }
 
@@ -501,6 +567,13 @@ impl Obstacle {
             Some(p) => self.pose = *p,
             None => self.active = false,
         }
+    }
+
+    /// The inflated boxes of the predicted poses in G, into `out` (cleared first).
+    pub fn predicted_boxes_into(&self, out: &mut Vec<OrientedBox>) {
+        let shape = BoxShape::new(self.size, self.clearance);
+        out.clear();
+        out.extend(self.predicted.iter().map(|p| shape.place(p)));
     }
 
     /// The obstacle's true box (no clearance) at its current pose.
@@ -523,6 +596,37 @@ mod tests {
         assert_eq!(t.speed_at(12.0), 3.0);
         let dup = SpeedTable::new(&[[0.0, 0.0], [0.0, 2.0]]);
         assert_eq!(dup.speed_at(4.0), 2.0, "duplicate keys collapse, last one wins");
+    }
+
+    #[test]
+    fn a_constant_speed_is_what_speed_at_returns_bit_for_bit_issue15() {
+        let tables = [
+            vec![[0.0, 0.0], [10.0, 0.0]],
+            vec![[0.0, 0.0], [0.0, 0.0]],
+            vec![[0.0, 2.5], [3.0, 2.5], [7.0, 2.5]],
+            vec![[0.0, 1.0], [10.0, 3.0]],
+            vec![[0.0, -0.0], [10.0, -0.0]],
+        ];
+        for raw in &tables {
+            let table = SpeedTable::new(raw);
+            for k in 0..200 {
+                let t0 = -2.0 + 0.1 * k as f64;
+                if let Some(v) = table.constant_from(t0) {
+                    for i in 0..100 {
+                        let t = t0 + i as f64 * 0.1;
+                        assert_eq!(table.speed_at(t).to_bits(), v.to_bits(), "{raw:?} at {t}");
+                    }
+                }
+            }
+        }
+        assert_eq!(SpeedTable::new(&tables[3]).constant_from(5.0), None);
+        assert_eq!(SpeedTable::new(&tables[3]).constant_from(10.0), Some(3.0));
+        assert_eq!(
+            SpeedTable::new(&tables[4]).constant_from(5.0),
+            None,
+            "-0 interpolates to +0"
+        );
+        assert_eq!(SpeedTable::new(&tables[0]).constant_from(5.0), Some(0.0));
     }
 
     #[test]
