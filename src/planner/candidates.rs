@@ -1,13 +1,12 @@
 //! Candidate sampling (planner-spec 4.1–4.5, 6): the time grid, the sampled lateral and
 //! longitudinal profiles with their cheap costs and kinematic limits, the velocity-keeping and
-//! following/stopping candidates of one lane, and their order by cheap cost.
+//! following/stopping candidates of one lane (their order by cheap cost: `queue`).
 
-use super::{CandidateCounts, Mode, PlanRequest, TRAJECTORY_LENGTH_S};
+use super::{Mode, PlanRequest, TRAJECTORY_LENGTH_S};
 use crate::geometry::EGO_SIZE;
 use crate::poly::{time_powers, Poly5, Prepared, TimePowers};
-use crate::profile::{Hyper, LateralOffsets, LeaderSelection, LimitCompare, Profile, TimeGrid};
+use crate::profile::{LateralOffsets, LeaderSelection, LimitCompare, Profile, TimeGrid};
 use crate::road::{to_frenet, CartesianState, FrenetState, Projection, Twist};
-use std::cmp::Reverse;
 
 /// Following time gaps [s] and the one the end-s cost aims at (planner-spec 6.2).
 const FOLLOW_GAPS_S: [f64; 5] = [2.0, 2.5, 3.0, 3.5, 4.0];
@@ -124,13 +123,6 @@ pub(super) struct LonSpec {
     hold: Option<f64>,
     end_speed: f64,
     end_term: f64,
-}
-
-/// An integer key that orders floats as [`f64::total_cmp`] does.
-#[inline]
-pub(super) fn total_order_key(x: f64) -> i64 {
-    let bits = x.to_bits() as i64;
-    bits ^ ((((bits >> 63) as u64) >> 1) as i64)
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -661,57 +653,6 @@ pub(super) fn following(
     }
 }
 
-/// An entry of the search queue: (cheap cost or its lower bound as a [`total_order_key`],
-/// candidate index), reversed so that a max-heap yields the cheapest first.
-pub(super) type QueueEntry = Reverse<(i64, u32)>;
-
-/// The inverse of [`total_order_key`].
-#[inline]
-pub(super) fn from_total_order_key(key: i64) -> f64 {
-    f64::from_bits((key ^ ((((key >> 63) as u64) >> 1) as i64)) as u64)
-}
-
-/// Kinematic feasibility (Frenet only) and cheap costs: fills `queue` with (cheap cost as a
-/// total-order key, index) of every candidate not known to be infeasible, and `exact` (per
-/// candidate) with whether that key is its cheap cost or, while its longitudinal profile is
-/// pending, a lower bound of it. Returns the counts so far (generated, too fast, too much
-/// acceleration).
-pub(super) fn queue_by_cheap_cost(
-    cands: &[Candidate],
-    lats: &Profiles,
-    lons: &Profiles,
-    h: &Hyper,
-    queue: &mut Vec<QueueEntry>,
-    exact: &mut Vec<bool>,
-) -> CandidateCounts {
-    let mut counts = CandidateCounts {
-        generated: cands.len() as u32,
-        ..Default::default()
-    };
-    exact.clear();
-    for (i, c) in cands.iter().enumerate() {
-        let lon = lons.get(c.lon);
-        let known = !lons.is_pending(c.lon);
-        exact.push(known);
-        if known && !lon.ok_speed {
-            counts.too_fast += 1;
-            continue;
-        }
-        if known && !lon.ok_accel {
-            counts.too_much_accel += 1;
-            continue;
-        }
-        queue.push(Reverse((total_order_key(cheap_cost(h, lats, lons, c)), i as u32)));
-    }
-    counts
-}
-
-/// The cheap cost of candidate `c` (a lower bound while its longitudinal profile is pending).
-#[inline]
-pub(super) fn cheap_cost(h: &Hyper, lats: &Profiles, lons: &Profiles, c: &Candidate) -> f64 {
-    h.klat * lats.get(c.lat).cost + h.klon * lons.get(c.lon).cost
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -755,47 +696,6 @@ mod tests {
                         }
                     }
                 }
-            }
-        }
-    }
-
-    #[test]
-    fn sort_keys_invert() {
-        for x in [
-            f64::NEG_INFINITY,
-            -1.5,
-            -0.0,
-            0.0,
-            1e-300,
-            2.5,
-            f64::INFINITY,
-            f64::NAN,
-            -f64::NAN,
-        ] {
-            assert_eq!(from_total_order_key(total_order_key(x)).to_bits(), x.to_bits());
-        }
-    }
-
-    #[test]
-    fn sort_keys_order_floats_as_total_cmp() {
-        let values = [
-            f64::NEG_INFINITY,
-            -1.5,
-            -0.0,
-            0.0,
-            1e-300,
-            2.5,
-            f64::INFINITY,
-            f64::NAN,
-            -f64::NAN,
-        ];
-        for a in values {
-            for b in values {
-                assert_eq!(
-                    total_order_key(a).cmp(&total_order_key(b)),
-                    a.total_cmp(&b),
-                    "{a} vs {b}"
-                );
             }
         }
     }

@@ -21,6 +21,7 @@
 mod bounds;
 mod candidates;
 mod next_state;
+mod queue;
 mod select;
 mod trace;
 
@@ -197,7 +198,7 @@ pub struct PlanScratch {
     cands: Vec<Candidate>,
     /// (cheap cost or its lower bound as a total-order key, candidate index) of the candidates
     /// not known to be infeasible, and per candidate whether its key is exact.
-    order: Vec<candidates::QueueEntry>,
+    order: Vec<queue::QueueEntry>,
     exact: Vec<bool>,
     refs: RefCache,
     trace: TraceScratch,
@@ -258,7 +259,7 @@ pub fn plan_lane_with(
     };
     let mut lazy = true;
     let (best, feasible, counts) = loop {
-        let mut counts = candidates::queue_by_cheap_cost(cands, lats, lons, &profile.hyper, order, exact);
+        let mut counts = queue::queue_by_cheap_cost(cands, lats, lons, &profile.hyper, order, exact);
         trace.hint = None;
         refs.reset(lons.len(), times.t.len());
         let mut work = SearchScratch {

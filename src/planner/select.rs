@@ -6,10 +6,8 @@
 //! the next cheap cost exceeds the best full cost.
 
 use super::bounds::{Bound, Ends};
-use super::candidates::{
-    cheap_cost, exceeds, from_total_order_key, total_order_key, Builder, Candidate, Profile1d, Profiles, QueueEntry,
-    TimeSamples,
-};
+use super::candidates::{exceeds, Builder, Candidate, Profile1d, Profiles, TimeSamples};
+use super::queue::{cheap_cost, from_total_order_key, total_order_key, QueueEntry};
 use super::trace::{trace_candidate, Geometry, HeadingFix, RefCache, TraceScratch, TraceStop};
 use super::{CandidateCounts, Costs, LanePlan, Mode, Path, PlanRequest, SHORT_PATH_M};
 use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Rect, EGO_SIZE};
@@ -69,7 +67,7 @@ pub(super) struct Evaluated {
 }
 
 /// Branch-and-bound over the candidates in `queue`, whose keys are exact where `exact` says so
-/// (see [`super::candidates::queue_by_cheap_cost`]),
+/// (see [`super::queue::queue_by_cheap_cost`]),
 /// visited in ascending cheap cost: the best candidate (lowest total; ties to the later index)
 /// and, with `collect_all`, every feasible one.
 ///

@@ -1,0 +1,104 @@
+//! The search queue of one lane (planner-spec 6): candidates ordered by their cheap cost (or its
+//! lower bound while a longitudinal profile is pending), as integer keys that order floats as
+//! `f64::total_cmp` does.
+
+use super::candidates::{Candidate, Profiles};
+use super::CandidateCounts;
+use crate::profile::Hyper;
+use std::cmp::Reverse;
+
+/// An integer key that orders floats as [`f64::total_cmp`] does.
+#[inline]
+pub(super) fn total_order_key(x: f64) -> i64 {
+    let bits = x.to_bits() as i64;
+    bits ^ ((((bits >> 63) as u64) >> 1) as i64)
+}
+
+/// The inverse of [`total_order_key`].
+#[inline]
+pub(super) fn from_total_order_key(key: i64) -> f64 {
+    f64::from_bits((key ^ ((((key >> 63) as u64) >> 1) as i64)) as u64)
+}
+
+/// An entry of the search queue: (cheap cost or its lower bound as a [`total_order_key`],
+/// candidate index), reversed so that a max-heap yields the cheapest first.
+pub(super) type QueueEntry = Reverse<(i64, u32)>;
+
+/// Kinematic feasibility (Frenet only) and cheap costs: fills `queue` with (cheap cost as a
+/// total-order key, index) of every candidate not known to be infeasible, and `exact` (per
+/// candidate) with whether that key is its cheap cost or, while its longitudinal profile is
+/// pending, a lower bound of it. Returns the counts so far (generated, too fast, too much
+/// acceleration).
+pub(super) fn queue_by_cheap_cost(
+    cands: &[Candidate],
+    lats: &Profiles,
+    lons: &Profiles,
+    h: &Hyper,
+    queue: &mut Vec<QueueEntry>,
+    exact: &mut Vec<bool>,
+) -> CandidateCounts {
+    let mut counts = CandidateCounts {
+        generated: cands.len() as u32,
+        ..Default::default()
+    };
+    exact.clear();
+    for (i, c) in cands.iter().enumerate() {
+        let lon = lons.get(c.lon);
+        let known = !lons.is_pending(c.lon);
+        exact.push(known);
+        if known && !lon.ok_speed {
+            counts.too_fast += 1;
+            continue;
+        }
+        if known && !lon.ok_accel {
+            counts.too_much_accel += 1;
+            continue;
+        }
+        queue.push(Reverse((total_order_key(cheap_cost(h, lats, lons, c)), i as u32)));
+    }
+    counts
+}
+
+/// The cheap cost of candidate `c` (a lower bound while its longitudinal profile is pending).
+#[inline]
+pub(super) fn cheap_cost(h: &Hyper, lats: &Profiles, lons: &Profiles, c: &Candidate) -> f64 {
+    h.klat * lats.get(c.lat).cost + h.klon * lons.get(c.lon).cost
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Floats of every kind: infinities, signed zeros, a subnormal-scale value, both NaNs.
+    const VALUES: [f64; 9] = [
+        f64::NEG_INFINITY,
+        -1.5,
+        -0.0,
+        0.0,
+        1e-300,
+        2.5,
+        f64::INFINITY,
+        f64::NAN,
+        -f64::NAN,
+    ];
+
+    #[test]
+    fn sort_keys_invert() {
+        for x in VALUES {
+            assert_eq!(from_total_order_key(total_order_key(x)).to_bits(), x.to_bits());
+        }
+    }
+
+    #[test]
+    fn sort_keys_order_floats_as_total_cmp() {
+        for a in VALUES {
+            for b in VALUES {
+                assert_eq!(
+                    total_order_key(a).cmp(&total_order_key(b)),
+                    a.total_cmp(&b),
+                    "{a} vs {b}"
+                );
+            }
+        }
+    }
+}
