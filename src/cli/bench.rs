@@ -123,7 +123,7 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
     );
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&report).map_err(runtime)?;
-        super::write_atomic(path, text.as_bytes())
+        driftsweep::results::run_dir::write_atomic(path, text.as_bytes())
             .with_context(|| format!("writing {}", path.display()))
             .map_err(runtime)?;
         crate::outln!("wrote {}", path.display());

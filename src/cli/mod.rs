@@ -28,7 +28,7 @@ pub mod sweep;
 pub mod trend;
 pub mod validate;
 
-use anyhow::{anyhow, Result};
+use anyhow::Result;
 use std::path::Path;
 
 /// A failure and the exit code it maps to.
@@ -60,11 +60,6 @@ pub fn pool(threads: usize) -> Result<rayon::ThreadPool, Failure> {
 /// Creates the output folder and proves it is writable before any work is done.
 pub fn prepare_out_dir(dir: &Path) -> Result<(), Failure> {
     driftsweep::results::run_dir::create_writable_dir(dir).map_err(classified)
-}
-
-/// Writes a file atomically (temporary name, then rename).
-pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
-    driftsweep::results::run_dir::write_atomic(path, contents).map_err(|e| anyhow!(e))
 }
 
 /// Peak resident set size of this process [MiB] (VmHWM of /proc/self/status; None elsewhere).

@@ -2,12 +2,13 @@
 //! `driftsweep::run_settings` (range checks, sensor model, truth, summary line); this file reads
 //! the files, writes the outputs and maps errors to exit codes.
 
-use super::{bad, classified, prepare_out_dir, write_atomic, Failure};
+use super::{bad, classified, prepare_out_dir, Failure};
 use anyhow::{anyhow, Context};
 use clap::ValueEnum;
 use driftsweep::episode::{self, EpisodeSeed, PlanningMode};
 use driftsweep::metrics::episode_metrics;
 use driftsweep::profile::Profile;
+use driftsweep::results::run_dir::write_atomic;
 use driftsweep::results::{settings_json, summary_json, trace_csv};
 use driftsweep::run_settings::{self as settings, RunDescription, RunSettingsError, SensorFlags};
 use driftsweep::scene::Scene;
@@ -116,9 +117,9 @@ pub fn run(args: crate::RunArgs) -> Result<(), Failure> {
     );
     let trace_path = args.out.join("trace.csv");
     let summary_path = args.out.join("summary.json");
-    write_atomic(&trace_path, trace_csv(&ep).as_bytes()).map_err(Failure::Runtime)?;
+    write_atomic(&trace_path, trace_csv(&ep).as_bytes()).map_err(classified)?;
     let text = serde_json::to_string_pretty(&summary).map_err(|e| Failure::Runtime(e.into()))? + "\n";
-    write_atomic(&summary_path, text.as_bytes()).map_err(Failure::Runtime)?;
+    write_atomic(&summary_path, text.as_bytes()).map_err(classified)?;
     let d = RunDescription {
         scene: &scene.name,
         profile: &profile.name,

@@ -141,7 +141,7 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
     )
     .map_err(classified)?;
     let md = report::report_md(&spec, &v, &worst.command, wall_s, args.render_worst);
-    super::write_atomic(&out.join("validate.md"), md.as_bytes()).map_err(Failure::Runtime)?;
+    driftsweep::results::run_dir::write_atomic(&out.join("validate.md"), md.as_bytes()).map_err(classified)?;
     let json_path = out.join("validate.json").display().to_string();
     crate::outln!(
         "{}",
