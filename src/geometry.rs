@@ -377,19 +377,40 @@ impl Rect {
     /// that of [`OrientedBox::overlaps`] except within rounding of touching; NaN for NaN input.
     #[inline]
     pub fn sat_overlap(&self, other: &Rect) -> f64 {
-        let (dx, dy) = (other.cx - self.cx, other.cy - self.cy);
         let mut overlap = f64::INFINITY;
-        for (ax, ay) in [
+        for axis in self.edge_directions(other) {
+            overlap = overlap.min(self.overlap_along(other, axis));
+        }
+        overlap
+    }
+
+    /// Whether the projections overlap by more than `margin` [m] on every edge direction of
+    /// [`Rect::sat_overlap`] (the same values, tested one direction at a time, stopping at the
+    /// first that does not; false where a value is NaN).
+    #[inline]
+    pub fn sat_overlaps_by_more_than(&self, other: &Rect, margin: f64) -> bool {
+        self.edge_directions(other)
+            .into_iter()
+            .all(|axis| self.overlap_along(other, axis) > margin)
+    }
+
+    /// The four edge directions of the separating-axis test: this rectangle's, then the other's.
+    #[inline]
+    fn edge_directions(&self, other: &Rect) -> [(f64, f64); 4] {
+        [
             (self.ux, self.uy),
             (-self.uy, self.ux),
             (other.ux, other.uy),
             (-other.uy, other.ux),
-        ] {
-            let reach =
-                |r: &Rect| r.half_len * (r.ux * ax + r.uy * ay).abs() + r.half_wid * (r.ux * ay - r.uy * ax).abs();
-            overlap = overlap.min(reach(self) + reach(other) - (dx * ax + dy * ay).abs());
-        }
-        overlap
+        ]
+    }
+
+    /// The overlap of the two rectangles' projections on the unit direction (ax, ay) [m].
+    #[inline]
+    fn overlap_along(&self, other: &Rect, (ax, ay): (f64, f64)) -> f64 {
+        let (dx, dy) = (other.cx - self.cx, other.cy - self.cy);
+        let reach = |r: &Rect| r.half_len * (r.ux * ax + r.uy * ay).abs() + r.half_wid * (r.ux * ay - r.uy * ax).abs();
+        reach(self) + reach(other) - (dx * ax + dy * ay).abs()
     }
 
     /// Distance from the point (x, y) to this rectangle [m] (0 inside), up to rounding.

@@ -1,7 +1,9 @@
-//! Approximate geometry and bounds: positions from the tangent's unit normal and box axes from
-//! the unit chord (no trigonometry), within ~1e-10 m of the published boxes, giving lower bounds
-//! of the obstacle cost (inscribed circles, then rectangles) for branch-and-bound. Never a
-//! result, only a reason to stop evaluating a candidate early.
+//! Approximate geometry, collision proofs and bounds: positions from the tangent's unit normal
+//! and box axes from the unit chord (no trigonometry), within ~1e-10 m of the published boxes.
+//! An approximate box overlapping an obstacle's by more than [`APPROX_MARGIN_M`] proves that
+//! the published boxes overlap (the candidate collides); lower bounds of the obstacle cost
+//! (inscribed circles, then rectangles) serve branch-and-bound. Never a result, only a reason
+//! to stop evaluating a candidate early: nothing here proves the absence of a collision.
 
 use super::trace::Samples;
 use super::PerceivedObstacle;
@@ -29,6 +31,15 @@ pub(super) enum Bound {
     Collides(usize),
 }
 
+/// The two tiers of the obstacle-cost lower bounds, cheapest first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Tier {
+    /// Inscribed circles ([`Samples::obstacle_cost_lower_bounds`]).
+    Circles,
+    /// Rectangle distances ([`Samples::obstacle_cost_tight_bounds`]).
+    Rectangles,
+}
+
 /// End circles of an obstacle's box at one time index (see [`OrientedBox::inscribed_ends`]);
 /// None for a non-finite box.
 pub(super) type Ends = Option<([(f64, f64); 2], f64)>;
@@ -41,8 +52,8 @@ pub(super) const APPROX_CHORD_MIN_M: f64 = 1e-3;
 pub(super) const APPROX_MARGIN_M: f64 = 1e-6;
 
 impl Samples<'_> {
-    /// Lower bounds of the obstacle-cost terms 1/distance, pushed to `out` in the order the
-    /// exact sum adds them (obstacle by obstacle, sample by sample), without the trigonometry of
+    /// Lower bounds of the obstacle-cost terms 1/distance (run [`Samples::approx_rows`] first),
+    /// pushed to `out` in the order the exact sum adds them (obstacle by obstacle, sample by sample), without the trigonometry of
     /// the published conversion. Positions use the tangent's unit normal and box axes the unit
     /// chord (the published heading rules: the last sample repeats the previous one, the heading
     /// fix is evaluated as published), so each box is within ~1e-10 m of the published one; a
@@ -59,17 +70,14 @@ impl Samples<'_> {
         &mut self,
         obstacles: &[Vec<Ends>],
         (ego_ends, ego_r): ([(f64, f64); 2], f64),
-        out: &mut Vec<f64>,
         exceeds: impl Fn(f64) -> bool,
     ) -> Bound {
         let m = self.m;
-        self.approx_rows();
         let mut sum = 0.0;
         for ends in obstacles {
             for (k, o) in ends.iter().enumerate().take(m) {
                 let (x, y, axis) = (&self.approx.x, &self.approx.y, &self.approx.axis);
                 let Some((o_ends, o_r)) = o else {
-                    out.push(0.0);
                     continue;
                 };
                 let (px, py) = (x[k], y[k]);
@@ -96,9 +104,7 @@ impl Samples<'_> {
                 if upper < 0.0 {
                     return Bound::Collides(k);
                 }
-                let term = if upper > 0.0 { 1.0 / upper } else { 0.0 };
-                out.push(term);
-                sum += term;
+                sum += if upper > 0.0 { 1.0 / upper } else { 0.0 };
                 if exceeds(sum) {
                     return Bound::Exceeds;
                 }
@@ -119,7 +125,7 @@ impl Samples<'_> {
         ego: &BoxShape,
         out: &mut Vec<f64>,
         exceeds: impl Fn(f64) -> bool,
-    ) -> bool {
+    ) -> Bound {
         let ApproxRows { x, y, axis } = &*self.approx;
         let mut sum = 0.0;
         for rects in obstacles {
@@ -137,16 +143,42 @@ impl Samples<'_> {
                 out.push(term);
                 sum += term;
                 if exceeds(sum) {
-                    return true;
+                    return Bound::Exceeds;
                 }
             }
         }
-        false
+        Bound::Below
     }
 
-    /// The approximate position and box axis of sample `k` < m − 1 (see
+    /// The first sample in `order` at which the approximate ego box from the rows (run
+    /// [`Samples::approx_rows`] first) proves a collision ([`first_proven_collision`]).
+    pub(super) fn approx_collision(
+        &self,
+        obstacles: &[Vec<Option<Rect>>],
+        ego: &BoxShape,
+        order: impl Iterator<Item = usize>,
+    ) -> Option<usize> {
+        let ApproxRows { x, y, axis } = &*self.approx;
+        first_proven_collision(obstacles, ego, order, |k| axis[k].map(|(ux, uy)| (x[k], y[k], ux, uy)))
+    }
+
+    /// [`Samples::approx_collision`] from [`Samples::approx_pose`], sample by sample (no rows):
+    /// for the few samples tried first.
+    #[inline]
+    pub(super) fn approx_collision_near(
+        &mut self,
+        obstacles: &[Vec<Option<Rect>>],
+        ego: &BoxShape,
+        order: impl Iterator<Item = usize>,
+    ) -> Option<usize> {
+        first_proven_collision(obstacles, ego, order, |k| self.approx_pose(k))
+    }
+
+    /// The approximate position and box axis of sample `k` < m (see
     /// [`Samples::obstacle_cost_lower_bounds`]), when its heading is the chord to the next
-    /// sample (at least 1 mm long) or the heading fix; None otherwise.
+    /// sample (at least 1 mm long; the last sample repeats the previous one's) or the heading
+    /// fix; None otherwise.
+    #[inline(always)]
     pub(super) fn approx_pose(&mut self, k: usize) -> Option<(f64, f64, f64, f64)> {
         let mut hint = 0;
         let mut at = |j: usize| {
@@ -158,8 +190,14 @@ impl Samples<'_> {
             let (sin, cos) = line.heading(k).sin_cos();
             return Some((x0, y0, cos, sin));
         }
-        let (x1, y1) = at(k + 1);
-        let (dx, dy) = (x1 - x0, y1 - y0);
+        let (xa, ya, xb, yb) = if k + 1 < self.m {
+            let (x1, y1) = at(k + 1);
+            (x0, y0, x1, y1)
+        } else {
+            let (xp, yp) = at(k.checked_sub(1)?);
+            (xp, yp, x0, y0)
+        };
+        let (dx, dy) = (xb - xa, yb - ya);
         let len = (dx * dx + dy * dy).sqrt();
         (len >= APPROX_CHORD_MIN_M).then(|| (x0, y0, dx / len, dy / len))
     }
@@ -213,6 +251,41 @@ impl Samples<'_> {
             axis.push(a);
         }
     }
+}
+
+/// The first sample in `order` whose approximate ego pose `pose(k)` (reference point and unit
+/// axis) places a box that overlaps an obstacle's rectangle by more than [`APPROX_MARGIN_M`]
+/// ([`proves_overlap`]): the published boxes overlap there, so the candidate collides. None
+/// proves nothing: samples without an approximate pose, NaN rows and overlaps within the
+/// margin get no proof.
+#[inline(always)]
+fn first_proven_collision(
+    obstacles: &[Vec<Option<Rect>>],
+    ego: &BoxShape,
+    mut order: impl Iterator<Item = usize>,
+    mut pose: impl FnMut(usize) -> Option<(f64, f64, f64, f64)>,
+) -> Option<usize> {
+    order.find(|&k| {
+        let Some((px, py, ux, uy)) = pose(k) else {
+            return false;
+        };
+        let e = ego.rect_at(px, py, ux, uy);
+        obstacles
+            .iter()
+            .any(|rects| rects.get(k).copied().flatten().is_some_and(|o| proves_overlap(&e, &o)))
+    })
+}
+
+/// Whether the approximate ego rectangle `ego` (within ~1e-10 m of the published box) overlaps
+/// the obstacle rectangle `o` by more than [`APPROX_MARGIN_M`], which proves that the published
+/// boxes overlap (their separating-axis test finds no gap). Rectangles whose centres are farther
+/// apart than the sum of their circumradii are apart, and are not tested further.
+#[inline(always)]
+fn proves_overlap(ego: &Rect, o: &Rect) -> bool {
+    let (dx, dy) = (o.cx - ego.cx, o.cy - ego.cy);
+    let radius = |r: &Rect| (r.half_len * r.half_len + r.half_wid * r.half_wid).sqrt();
+    let reach = radius(ego) + radius(o);
+    dx * dx + dy * dy <= reach * reach && ego.sat_overlaps_by_more_than(o, APPROX_MARGIN_M)
 }
 
 /// Fills, per obstacle and time index, the end circles of its box and the box as a rectangle

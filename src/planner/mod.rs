@@ -14,7 +14,7 @@
 //!
 //! The files follow the algorithm: [`candidates`] samples the candidates and orders them by
 //! cheap cost, [`trace`] converts one candidate's samples and tests collisions, [`bounds`] gives
-//! approximate geometry and lower bounds of the obstacle cost, [`select`] runs the
+//! approximate geometry: collision proofs and lower bounds of the obstacle cost, [`select`] runs the
 //! branch-and-bound within a lane and the choice across lanes, [`next_state`] extracts the next
 //! planned state. This module holds the public types and [`plan_lane_with`], which runs the steps.
 
@@ -173,7 +173,10 @@ pub struct CandidateCounts {
     /// Never fully evaluated: their cheap cost already exceeded the best full cost.
     pub pruned: u32,
     /// Never fully evaluated: their cheap cost plus a lower bound of their obstacle cost
-    /// exceeded the best full cost (whether they collide is then never decided).
+    /// exceeded the best full cost (whether they collide is then never decided). The tracer
+    /// tries collision proofs and these bounds in the cheapest order it found (issue 15d), so
+    /// a candidate that both collides and cannot win may count as either: `collision` and
+    /// `bounded` split the rejected candidates by the order of the tests, not by a property.
     pub bounded: u32,
 }
 

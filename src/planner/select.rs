@@ -1,11 +1,12 @@
 //! Branch-and-bound selection within a lane (planner-spec 4.8–4.12) and across lanes (4.10).
 //!
-//! Candidates are visited in ascending cheap cost; each is traced (collision test first, then
-//! the obstacle-cost lower bounds of [`super::bounds`]), checked for curvature and yaw rate, and
-//! its exact obstacle cost summed until it provably cannot beat the best. The search stops once
-//! the next cheap cost exceeds the best full cost.
+//! Candidates are visited in ascending cheap cost; each is traced (approximate collision proofs
+//! and the obstacle-cost lower bounds of [`super::bounds`] first, then the published collision
+//! test), checked for curvature and yaw rate, and its exact obstacle cost summed until it
+//! provably cannot beat the best. The search stops once the next cheap cost exceeds the best
+//! full cost.
 
-use super::bounds::{Bound, Ends};
+use super::bounds::{Bound, Ends, Tier};
 use super::candidates::{exceeds, Builder, Candidate, Profile1d, Profiles, TimeSamples};
 use super::queue::{cheap_cost, from_total_order_key, total_order_key, QueueEntry};
 use super::trace::{trace_candidate, Geometry, HeadingFix, RefCache, TraceScratch, TraceStop};
@@ -247,7 +248,7 @@ fn trace(
                 .iter()
                 .any(|ob| ob.boxes.get(k).is_some_and(|o| !e.circles_apart(o) && e.overlaps(o)))
         },
-        |samples| {
+        |samples, tier| {
             // Lower bounds of the obstacle cost: `rest[j]` bounds the terms from the j-th on,
             // so the exact sum below can also stop as soon as what it has plus what must
             // follow exceeds the bound. The margin keeps the test conservative against
@@ -265,16 +266,15 @@ fn trace(
                 }
                 exceeds(rest[0])
             };
-            match samples.obstacle_cost_lower_bounds(obstacle_ends, ego.circles, rest, exceeds) {
-                Bound::Below if !exceeds_bound(rest) => {}
-                Bound::Below => return Bound::Exceeds,
-                stop => return stop,
-            }
-            rest.clear();
-            if samples.obstacle_cost_tight_bounds(obstacle_rects, &ego.shape, rest, exceeds) || exceeds_bound(rest) {
-                Bound::Exceeds
-            } else {
-                Bound::Below
+            match tier {
+                Tier::Circles => samples.obstacle_cost_lower_bounds(obstacle_ends, ego.circles, exceeds),
+                Tier::Rectangles => {
+                    rest.clear();
+                    match samples.obstacle_cost_tight_bounds(obstacle_rects, &ego.shape, rest, exceeds) {
+                        Bound::Below if exceeds_bound(rest) => Bound::Exceeds,
+                        found => found,
+                    }
+                }
             }
         },
     )

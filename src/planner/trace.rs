@@ -1,8 +1,16 @@
 //! The sample tracer (planner-spec 4.6–4.8): one candidate's Cartesian samples converted on
 //! demand (lane reference points shared between candidates), headings, ego boxes, the collision
 //! test and the candidate's geometry (step lengths, curvature).
+//!
+//! A candidate is first tested with the approximate geometry of [`super::bounds`] only:
+//! collision proofs at a few samples nearest the last collision (sample by sample), the
+//! approximate rows of the whole candidate, the first tier of the obstacle-cost lower bounds,
+//! collision proofs at every other sample, the second tier. An approximate proof can only
+//! reject; only a candidate that none rejects is converted the published way, and its exact
+//! boxes get the published collision test at every sample (and then the exact obstacle cost),
+//! so a candidate is accepted exactly when the published conversion accepts it.
 
-use super::bounds::{ApproxRows, Bound, APPROX_MARGIN_M};
+use super::bounds::{ApproxRows, Bound, Tier};
 use super::candidates::Profile1d;
 use super::STATIONARY_STEP_M;
 use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Pose2, Rect, EGO_SIZE};
@@ -181,8 +189,8 @@ pub(super) struct TraceScratch {
     pub(super) yaw_known: Vec<u32>,
     /// The number of the candidate in hand (never 0: a fresh row holds 0).
     pub(super) current: u32,
-    pub(super) boxes: Vec<OrientedBox>,
-    /// The ego boxes of the last collision-free candidate, one per sample.
+    /// The published ego boxes of the last candidate converted the published way, one per
+    /// sample (every sample once its trace succeeded).
     pub(super) ego_boxes: Vec<OrientedBox>,
     pub(super) approx: ApproxRows,
     pub(super) hint: Option<usize>,
@@ -284,25 +292,53 @@ impl Samples<'_> {
     }
 }
 
-/// Samples visited by the collision test: `start`, then outwards (start + 1, start − 1,
+/// Samples (nearest first to the last collision) tried for a collision proof sample by
+/// sample, before the approximate rows of the whole candidate are computed.
+const NEAR_HINT: usize = 3;
+
+/// Samples visited by the collision proofs: `start`, then outwards (start + 1, start − 1,
 /// start + 2, …), every one of 0..m exactly once.
-pub(super) fn visit_order(start: usize, m: usize) -> impl Iterator<Item = usize> {
-    (0..2 * m).filter_map(move |i| {
-        let offset = i.div_ceil(2);
-        if i % 2 == 1 {
-            Some(start + offset).filter(|&k| k < m)
-        } else {
-            start.checked_sub(offset)
+pub(super) fn visit_order(start: usize, m: usize) -> VisitOrder {
+    VisitOrder { start, m, i: 0 }
+}
+
+/// The iterator of [`visit_order`].
+pub(super) struct VisitOrder {
+    start: usize,
+    m: usize,
+    /// The next position in the order (0: `start`; odd: above it; even: below it).
+    i: usize,
+}
+
+impl Iterator for VisitOrder {
+    type Item = usize;
+
+    #[inline]
+    fn next(&mut self) -> Option<usize> {
+        while self.i < 2 * self.m {
+            let (i, offset) = (self.i, self.i.div_ceil(2));
+            self.i += 1;
+            let k = if i % 2 == 1 {
+                Some(self.start + offset).filter(|&k| k < self.m)
+            } else {
+                self.start.checked_sub(offset)
+            };
+            if k.is_some() {
+                return k;
+            }
         }
-    })
+        None
+    }
 }
 
 /// Traces one candidate: Cartesian conversion, headings, ego boxes and the collision test at
 /// every sample, stopping at the first collision found (planner-spec 4.6–4.8). `collides(k,
-/// box)` tests the ego box at sample k. A colliding sample rejects the candidate whichever it
-/// is, so the samples are tested nearest first to where the last rejected candidate collided
-/// (neighbouring candidates collide at about the same time); a collision-free candidate has
-/// had every sample tested. Its boxes are left in `trace_scratch.ego_boxes`, in sample order.
+/// box)` tests the published ego box at sample k; `bounded(samples, tier)` runs one tier of the
+/// obstacle-cost lower bounds. A colliding sample rejects the candidate whichever it is, so the
+/// approximate collision proofs (see the module docs) try the samples nearest first to where
+/// the last rejected candidate collided (neighbouring candidates collide at about the same
+/// time); the published conversion and test then run only for a candidate nothing rejected, at
+/// every sample. Its boxes are left in `trace_scratch.ego_boxes`, in sample order.
 // Eight distinct inputs (spline, the two profiles, their shared reference cache, the heading fix,
 // switches, scratch, the collision oracle); bundling them would only hide what the function reads.
 #[allow(clippy::too_many_arguments)]
@@ -316,7 +352,7 @@ pub(super) fn trace_candidate(
     scratch: &mut TraceScratch,
     obstacle_rects: &[Vec<Option<Rect>>],
     mut collides: impl FnMut(usize, &OrientedBox) -> bool,
-    mut bounded: impl FnMut(&mut Samples<'_>) -> Bound,
+    mut bounded: impl FnMut(&mut Samples<'_>, Tier) -> Bound,
 ) -> Result<Geometry, TraceStop> {
     let slot = refs.slot(lon_index, lon.value, spline);
     let m = refs.len[slot];
@@ -330,7 +366,6 @@ pub(super) fn trace_candidate(
         pos_known,
         yaw,
         yaw_known,
-        boxes,
         ego_boxes,
         hint,
         approx,
@@ -353,9 +388,6 @@ pub(super) fn trace_candidate(
         v.resize(n.max(v.len()), 0);
     }
     let ego_shape = BoxShape::new(EGO_SIZE, 0.0);
-    if boxes.len() < n {
-        boxes.resize(n, ego_shape.place(&Pose2::new(0.0, 0.0, 0.0)));
-    }
     let mut samples = Samples {
         spline,
         d: lat.value,
@@ -378,25 +410,37 @@ pub(super) fn trace_candidate(
         let rate = wrap_angle(yaw_end - f.yaw_start) / f.horizon_s;
         samples.fix = Some(FixLine { fix: f, yaw_end, rate });
     }
-    // Where the last rejected candidate collided, an approximate box (within ~1e-10 m of the
-    // published one) that overlaps an obstacle's by more than the margin proves a collision
-    // without the trigonometry of the published conversion.
-    if let Some(h) = hint.filter(|&h| h + 1 < m) {
-        if let Some((px, py, ux, uy)) = samples.approx_pose(h) {
-            let ego = ego_shape.rect_at(px, py, ux, uy);
-            let hit = obstacle_rects.iter().any(|rects| {
-                rects
-                    .get(h)
-                    .copied()
-                    .flatten()
-                    .is_some_and(|o| ego.sat_overlap(&o) > APPROX_MARGIN_M)
-            });
-            if hit {
-                return Err(TraceStop::Collision);
-            }
-        }
+    // Nearest first to where the last rejected candidate collided, an approximate box (within
+    // ~1e-10 m of the published one) that overlaps an obstacle's by more than the margin proves
+    // a collision without the trigonometry of the published conversion; then the same proof at
+    // every other sample, between the two tiers of the lower bounds of the obstacle cost.
+    let start = hint.map_or(m - 1, |h| h.min(m - 1));
+    if let Some(k) = samples.approx_collision_near(obstacle_rects, &ego_shape, visit_order(start, m).take(NEAR_HINT)) {
+        *hint = Some(k);
+        return Err(TraceStop::Collision);
     }
-    for (visited, k) in visit_order(hint.map_or(m - 1, |h| h.min(m - 1)), m).enumerate() {
+    samples.approx_rows();
+    let stop = |found: Bound, hint: &mut Option<usize>| match found {
+        Bound::Below => None,
+        Bound::Exceeds => Some(TraceStop::Bounded),
+        Bound::Collides(k) => {
+            *hint = Some(k);
+            Some(TraceStop::Collision)
+        }
+    };
+    if let Some(why) = stop(bounded(&mut samples, Tier::Circles), hint) {
+        return Err(why);
+    }
+    if let Some(k) = samples.approx_collision(obstacle_rects, &ego_shape, visit_order(start, m).skip(NEAR_HINT)) {
+        *hint = Some(k);
+        return Err(TraceStop::Collision);
+    }
+    if let Some(why) = stop(bounded(&mut samples, Tier::Rectangles), hint) {
+        return Err(why);
+    }
+    // No proof: the published conversion and collision test at every sample.
+    ego_boxes.clear();
+    for k in 0..m {
         let heading = samples.heading(k);
         let (px, py) = samples.position(k);
         let e = ego_shape.place(&Pose2::new(px, py, heading));
@@ -404,21 +448,8 @@ pub(super) fn trace_candidate(
             *hint = Some(k);
             return Err(TraceStop::Collision);
         }
-        boxes[k] = e;
-        // After the likeliest collision sample: can the obstacle cost alone rule it out?
-        if visited == 0 {
-            match bounded(&mut samples) {
-                Bound::Below => {}
-                Bound::Exceeds => return Err(TraceStop::Bounded),
-                Bound::Collides(k) => {
-                    *hint = Some(k);
-                    return Err(TraceStop::Collision);
-                }
-            }
-        }
+        ego_boxes.push(e);
     }
-    ego_boxes.clear();
-    ego_boxes.extend_from_slice(&boxes[..m]);
     Ok(geometry(&mut samples, m, switches.curvature_angle))
 }
 
@@ -459,5 +490,154 @@ fn geometry(samples: &mut Samples<'_>, m: usize, curvature_angle: CurvatureAngle
         yaw: samples.yaw[..m].to_vec(),
         ds,
         curvature,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::road::WaypointFilter;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The published boxes of every sample, and for each of many obstacle boxes placed around
+    /// them (random poses nearby, and boxes touching an edge within ±2 µm, many within ±1 nm):
+    /// whether each approximate proof (from the rows, and sample by sample) claims a collision.
+    /// Returns (proofs, near-touching proofs attempted).
+    fn check_proofs(rng: &mut ChaCha8Rng, stationary: StationaryHeading, with_fix: bool) -> (usize, usize) {
+        let n = 51;
+        let wiggle = rng.random_range(-15.0..15.0);
+        let points = [
+            [0.0, 0.0],
+            [40.0, wiggle],
+            [90.0, -wiggle * 0.5],
+            [150.0, wiggle],
+            [220.0, 0.0],
+        ];
+        let spline = Spline2d::new(&points, WaypointFilter::DedupeOnly).expect("valid spline");
+        let (v, stop_at) = (rng.random_range(0.0..20.0), rng.random_range(10..n + 10));
+        let (d0, d1) = (rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0));
+        let times: Vec<f64> = (0..n).map(|k| k as f64 * 0.1).collect();
+        // A profile that stops (held samples repeat bit for bit) or keeps going.
+        let s: Vec<f64> = (0..n).map(|k| 5.0 + v * times[k.min(stop_at)]).collect();
+        let d: Vec<f64> = (0..n)
+            .map(|k| {
+                let u = (k.min(stop_at) as f64 / n as f64).min(1.0);
+                d0 + (d1 - d0) * u * u * (3.0 - 2.0 * u)
+            })
+            .collect();
+        let mut refs = RefCache::default();
+        refs.reset(1, n);
+        let slot = refs.slot(0, &s, &spline);
+        let m = refs.len[slot];
+        let (mut x, mut y, mut yaw) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let (mut pos_known, mut yaw_known) = (vec![0; n], vec![0; n]);
+        let mut approx = ApproxRows::default();
+        let mut samples = Samples {
+            spline: &spline,
+            d: &d,
+            s: &s,
+            refs: &mut refs,
+            slot,
+            m,
+            stationary,
+            fix: None,
+            x: &mut x,
+            y: &mut y,
+            pos_known: &mut pos_known,
+            yaw: &mut yaw,
+            yaw_known: &mut yaw_known,
+            current: 1,
+            approx: &mut approx,
+        };
+        if with_fix {
+            let fix = HeadingFix {
+                yaw_start: rng.random_range(-0.5..0.5),
+                horizon_s: rng.random_range(0.5..5.0),
+                n_inside: rng.random_range(1..=m),
+                times: &times,
+            };
+            let yaw_end = wrap_angle(samples.ref_yaw(m - 1));
+            let rate = wrap_angle(yaw_end - fix.yaw_start) / fix.horizon_s;
+            samples.fix = Some(FixLine { fix, yaw_end, rate });
+        }
+        samples.approx_rows();
+        let ego = BoxShape::new(EGO_SIZE, 0.0);
+        let (mut proofs, mut touching) = (0, 0);
+        for k in 0..m {
+            let (px, py) = samples.position(k);
+            let pose = Pose2::new(px, py, samples.heading(k));
+            let e = ego.place(&pose);
+            for trial in 0..12 {
+                let size = crate::geometry::BoxSize {
+                    length: rng.random_range(1.0..6.0),
+                    width: rng.random_range(0.5..3.0),
+                };
+                let (c, s_) = (pose.yaw.cos(), pose.yaw.sin());
+                let obstacle = if trial < 6 {
+                    // Anywhere near the ego box, any heading.
+                    let (ox, oy) = (px + rng.random_range(-6.0..9.0), py + rng.random_range(-5.0..5.0));
+                    Pose2::new(ox, oy, rng.random_range(-PI..PI))
+                } else {
+                    // Touching an edge of the published box: behind it facing the same way, or
+                    // beside it, the gap within ±2 µm (half of them within ±1 nm).
+                    let gap = if trial % 2 == 0 { 2e-6 } else { 1e-9 } * rng.random_range(-1.0..1.0);
+                    touching += 1;
+                    if trial < 9 {
+                        let ahead = EGO_SIZE.length + gap;
+                        Pose2::new(px + c * ahead, py + s_ * ahead, pose.yaw)
+                    } else {
+                        // Rear-centre reference: a box beside the ego, facing the same way.
+                        let side = EGO_SIZE.width / 2.0 + size.width / 2.0 + gap;
+                        Pose2::new(px - s_ * side, py + c * side, pose.yaw)
+                    }
+                };
+                let o = OrientedBox::from_rear_pose(&obstacle, size, 0.0);
+                let mut row = vec![None; n];
+                row[k] = Some(o.rect());
+                let rows = [row];
+                let by_rows = samples.approx_collision(&rows, &ego, std::iter::once(k)).is_some();
+                let near = samples.approx_collision_near(&rows, &ego, std::iter::once(k)).is_some();
+                let published = !e.circles_apart(&o) && e.overlaps(&o);
+                assert!(!by_rows || published, "rows proof without a published overlap at {k}");
+                assert!(!near || published, "pose proof without a published overlap at {k}");
+                proofs += usize::from(by_rows) + usize::from(near);
+            }
+        }
+        (proofs, touching)
+    }
+
+    #[test]
+    fn approximate_collision_proofs_never_claim_what_the_published_test_rejects_issue15() {
+        let mut rng = ChaCha8Rng::seed_from_u64(15);
+        let (mut proofs, mut touching) = (0, 0);
+        for case in 0..60 {
+            let stationary = if case % 2 == 0 {
+                StationaryHeading::Chord
+            } else {
+                StationaryHeading::HoldPrevious
+            };
+            let (p, t) = check_proofs(&mut rng, stationary, case % 3 == 0);
+            proofs += p;
+            touching += t;
+        }
+        // The proofs are exercised, not vacuous.
+        assert!(proofs > 10_000, "only {proofs} proofs");
+        assert!(touching > 10_000);
+    }
+
+    #[test]
+    fn visit_order_visits_every_sample_once_outwards_from_the_start_issue15() {
+        for m in 1..12 {
+            for start in 0..m {
+                let order: Vec<usize> = visit_order(start, m).collect();
+                let mut sorted = order.clone();
+                sorted.sort_unstable();
+                assert_eq!(sorted, (0..m).collect::<Vec<_>>());
+                assert_eq!(order[0], start);
+                let dist: Vec<usize> = order.iter().map(|&k| k.abs_diff(start)).collect();
+                assert!(dist.windows(2).all(|w| w[0] <= w[1]));
+            }
+        }
     }
 }
