@@ -34,8 +34,9 @@ pub(super) enum Bound {
 /// The two tiers of the obstacle-cost lower bounds, cheapest first.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum Tier {
-    /// Inscribed circles ([`Samples::obstacle_cost_lower_bounds`]).
-    Circles,
+    /// Inscribed circles ([`Samples::obstacle_cost_lower_bounds`]), summed from this sample
+    /// outwards.
+    Circles(usize),
     /// Rectangle distances ([`Samples::obstacle_cost_tight_bounds`]).
     Rectangles,
 }
@@ -53,34 +54,36 @@ pub(super) const APPROX_MARGIN_M: f64 = 1e-6;
 
 impl Samples<'_> {
     /// Lower bounds of the obstacle-cost terms 1/distance (run [`Samples::approx_rows`] first),
-    /// pushed to `out` in the order the exact sum adds them (obstacle by obstacle, sample by sample), without the trigonometry of
-    /// the published conversion. Positions use the tangent's unit normal and box axes the unit
-    /// chord (the published heading rules: the last sample repeats the previous one, the heading
-    /// fix is evaluated as published), so each box is within ~1e-10 m of the published one; a
-    /// sample whose heading is not known that well (a chord under 1 mm) is bounded through the
-    /// reference point, which lies in the ego box whatever its heading. The distance is at most
-    /// the inscribed-circle bound plus [`APPROX_MARGIN_M`].
+    /// summed over the samples in `order` (each below m; every obstacle at each), without the
+    /// trigonometry of the published conversion. Positions use the tangent's unit normal and
+    /// box axes the unit chord (the published heading rules: the last sample repeats the
+    /// previous one, the heading fix is evaluated as published), so each box is within ~1e-10 m
+    /// of the published one; a sample whose heading is not known that well (a chord under 1 mm)
+    /// is bounded through the reference point, which lies in the ego box whatever its heading.
+    /// The distance is at most the inscribed-circle bound plus [`APPROX_MARGIN_M`].
     ///
     /// Stops (returns [`Bound::Exceeds`]) as soon as `exceeds` holds for the running sum of the
-    /// terms pushed so far (a float sum of non-negative terms, within ~1e-14 of any other
-    /// order's, which the caller's relative margin covers). Where the circles (or the reference
-    /// point and an obstacle's circle) overlap by more than [`APPROX_MARGIN_M`], the published
-    /// boxes overlap too: it stops with [`Bound::Collides`] at that sample.
+    /// terms so far: a partial sum of non-negative terms, in any order within ~1e-14 of the
+    /// same terms in the exact sum's order, which the caller's relative margin covers, so the
+    /// order is free (the caller starts where the terms are likely large). Where the circles
+    /// (or the reference point and an obstacle's circle) overlap by more than
+    /// [`APPROX_MARGIN_M`], the published boxes overlap too: it stops with [`Bound::Collides`]
+    /// at that sample.
     pub(super) fn obstacle_cost_lower_bounds(
         &mut self,
         obstacles: &[Vec<Ends>],
         (ego_ends, ego_r): ([(f64, f64); 2], f64),
+        order: impl Iterator<Item = usize>,
         exceeds: impl Fn(f64) -> bool,
     ) -> Bound {
-        let m = self.m;
         let mut sum = 0.0;
-        for ends in obstacles {
-            for (k, o) in ends.iter().enumerate().take(m) {
-                let (x, y, axis) = (&self.approx.x, &self.approx.y, &self.approx.axis);
-                let Some((o_ends, o_r)) = o else {
+        let (x, y, axis) = (&self.approx.x, &self.approx.y, &self.approx.axis);
+        for k in order {
+            let (px, py) = (x[k], y[k]);
+            for ends in obstacles {
+                let Some((o_ends, o_r)) = ends.get(k).copied().flatten() else {
                     continue;
                 };
-                let (px, py) = (x[k], y[k]);
                 let mut d2 = f64::INFINITY;
                 let upper = match axis[k] {
                     Some((ux, uy)) => {

@@ -9,7 +9,7 @@
 use super::bounds::{Bound, Ends, Tier};
 use super::candidates::{exceeds, Builder, Candidate, Profile1d, Profiles, TimeSamples};
 use super::queue::{cheap_cost, from_total_order_key, total_order_key, QueueEntry};
-use super::trace::{trace_candidate, Geometry, HeadingFix, RefCache, TraceScratch, TraceStop};
+use super::trace::{trace_candidate, visit_order, Geometry, HeadingFix, RefCache, TraceScratch, TraceStop};
 use super::{CandidateCounts, Costs, LanePlan, Mode, Path, PlanRequest, SHORT_PATH_M};
 use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Rect, EGO_SIZE};
 use crate::profile::Profile;
@@ -267,7 +267,10 @@ fn trace(
                 exceeds(rest[0])
             };
             match tier {
-                Tier::Circles => samples.obstacle_cost_lower_bounds(obstacle_ends, ego.circles, exceeds),
+                Tier::Circles(from) => {
+                    let order = visit_order(from, samples.m);
+                    samples.obstacle_cost_lower_bounds(obstacle_ends, ego.circles, order, exceeds)
+                }
                 Tier::Rectangles => {
                     rest.clear();
                     match samples.obstacle_cost_tight_bounds(obstacle_rects, &ego.shape, rest, exceeds) {

@@ -428,7 +428,7 @@ pub(super) fn trace_candidate(
             Some(TraceStop::Collision)
         }
     };
-    if let Some(why) = stop(bounded(&mut samples, Tier::Circles), hint) {
+    if let Some(why) = stop(bounded(&mut samples, Tier::Circles(start)), hint) {
         return Err(why);
     }
     if let Some(k) = samples.approx_collision(obstacle_rects, &ego_shape, visit_order(start, m).skip(NEAR_HINT)) {
