@@ -37,8 +37,9 @@ pub(super) enum Tier {
     /// Inscribed circles ([`Samples::obstacle_cost_lower_bounds`]), summed from this sample
     /// outwards.
     Circles(usize),
-    /// Rectangle distances ([`Samples::obstacle_cost_tight_bounds`]).
-    Rectangles,
+    /// Rectangle distances ([`Samples::obstacle_cost_tight_bounds`]), computed from this
+    /// sample outwards.
+    Rectangles(usize),
 }
 
 /// End circles of an obstacle's box at one time index (see [`OrientedBox::inscribed_ends`]);
@@ -80,30 +81,27 @@ impl Samples<'_> {
         let (x, y, axis) = (&self.approx.x, &self.approx.y, &self.approx.axis);
         for k in order {
             let (px, py) = (x[k], y[k]);
+            // The ego's end circles, or its reference point (a circle of radius 0) where the
+            // heading is not known well enough.
+            let (ego_pts, r) = match axis[k] {
+                Some((ux, uy)) => (
+                    ego_ends.map(|(bx, by)| (px + ux * bx - uy * by, py + uy * bx + ux * by)),
+                    ego_r,
+                ),
+                None => ([(px, py); 2], 0.0),
+            };
             for ends in obstacles {
                 let Some((o_ends, o_r)) = ends.get(k).copied().flatten() else {
                     continue;
                 };
                 let mut d2 = f64::INFINITY;
-                let upper = match axis[k] {
-                    Some((ux, uy)) => {
-                        for (bx, by) in ego_ends {
-                            let (ex, ey) = (px + ux * bx - uy * by, py + uy * bx + ux * by);
-                            for (ox, oy) in o_ends {
-                                let (dx, dy) = (ex - ox, ey - oy);
-                                d2 = d2.min(dx * dx + dy * dy);
-                            }
-                        }
-                        d2.sqrt() - ego_r - o_r
+                for (ex, ey) in ego_pts {
+                    for (ox, oy) in o_ends {
+                        let (dx, dy) = (ex - ox, ey - oy);
+                        d2 = d2.min(dx * dx + dy * dy);
                     }
-                    None => {
-                        for (ox, oy) in o_ends {
-                            let (dx, dy) = (px - ox, py - oy);
-                            d2 = d2.min(dx * dx + dy * dy);
-                        }
-                        d2.sqrt() - o_r
-                    }
-                } + APPROX_MARGIN_M;
+                }
+                let upper = d2.sqrt() - r - o_r + APPROX_MARGIN_M;
                 if upper < 0.0 {
                     return Bound::Collides(k);
                 }
@@ -116,38 +114,47 @@ impl Samples<'_> {
         Bound::Below
     }
 
-    /// Tighter lower bounds than [`Samples::obstacle_cost_lower_bounds`] (run it first: this
-    /// reuses its approximate rows), from the distance between the approximate rectangles
+    /// Tighter lower bounds than [`Samples::obstacle_cost_lower_bounds`] (after
+    /// [`Samples::approx_rows`]), from the distance between the approximate rectangles
     /// ([`Rect::distance`], exact for disjoint rectangles up to rounding; for approximate boxes
     /// that overlap, the published boxes are within ~1e-10 m of touching or overlap too, and the
-    /// candidate then collides or its term is huge, so any bound holds). Stops early as
-    /// [`Samples::obstacle_cost_lower_bounds`] does.
+    /// candidate then collides or its term is huge, so any bound holds). The terms are computed
+    /// over the samples in `order` (every one below m, each at every obstacle) and written to
+    /// `out` where the exact sum adds them (obstacle by obstacle, sample by sample; 0 for a
+    /// non-finite obstacle box). Stops early as [`Samples::obstacle_cost_lower_bounds`] does
+    /// (`out` is then incomplete).
     pub(super) fn obstacle_cost_tight_bounds(
         &self,
         obstacles: &[Vec<Option<Rect>>],
         ego: &BoxShape,
+        order: impl Iterator<Item = usize>,
         out: &mut Vec<f64>,
         exceeds: impl Fn(f64) -> bool,
     ) -> Bound {
         let ApproxRows { x, y, axis } = &*self.approx;
+        let m = self.m;
+        out.clear();
+        out.resize(obstacles.iter().map(|rects| rects.len().min(m)).sum(), 0.0);
         let mut sum = 0.0;
-        for rects in obstacles {
-            for (k, o) in rects.iter().enumerate().take(self.m) {
-                let Some(o) = o else {
-                    out.push(0.0);
-                    continue;
-                };
-                let upper = match axis[k] {
-                    Some((ux, uy)) => ego.rect_at(x[k], y[k], ux, uy).distance(o),
-                    // The reference point lies in the ego box: its distance to the rectangle.
-                    None => o.distance_to_point(x[k], y[k]),
-                } + APPROX_MARGIN_M;
-                let term = if upper > 0.0 { 1.0 / upper } else { 0.0 };
-                out.push(term);
-                sum += term;
-                if exceeds(sum) {
-                    return Bound::Exceeds;
+        for k in order {
+            let e = axis[k].map(|(ux, uy)| ego.rect_at(x[k], y[k], ux, uy));
+            let mut first = 0;
+            for rects in obstacles {
+                let len = rects.len().min(m);
+                if let Some(Some(o)) = rects.get(k).filter(|_| k < len) {
+                    let upper = match &e {
+                        Some(e) => e.distance(o),
+                        // The reference point lies in the ego box: its distance to the rectangle.
+                        None => o.distance_to_point(x[k], y[k]),
+                    } + APPROX_MARGIN_M;
+                    let term = if upper > 0.0 { 1.0 / upper } else { 0.0 };
+                    out[first + k] = term;
+                    sum += term;
+                    if exceeds(sum) {
+                        return Bound::Exceeds;
+                    }
                 }
+                first += len;
             }
         }
         Bound::Below

@@ -271,9 +271,9 @@ fn trace(
                     let order = visit_order(from, samples.m);
                     samples.obstacle_cost_lower_bounds(obstacle_ends, ego.circles, order, exceeds)
                 }
-                Tier::Rectangles => {
-                    rest.clear();
-                    match samples.obstacle_cost_tight_bounds(obstacle_rects, &ego.shape, rest, exceeds) {
+                Tier::Rectangles(from) => {
+                    let order = visit_order(from, samples.m);
+                    match samples.obstacle_cost_tight_bounds(obstacle_rects, &ego.shape, order, rest, exceeds) {
                         Bound::Below if exceeds_bound(rest) => Bound::Exceeds,
                         found => found,
                     }

@@ -435,7 +435,7 @@ pub(super) fn trace_candidate(
         *hint = Some(k);
         return Err(TraceStop::Collision);
     }
-    if let Some(why) = stop(bounded(&mut samples, Tier::Rectangles), hint) {
+    if let Some(why) = stop(bounded(&mut samples, Tier::Rectangles(start)), hint) {
         return Err(why);
     }
     // No proof: the published conversion and collision test at every sample.
