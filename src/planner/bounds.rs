@@ -314,3 +314,255 @@ pub(super) fn prepare_obstacles(
         rects.extend(ob.boxes.iter().map(|o| o.is_finite().then(|| o.rect())));
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::{wrap_angle, BoxSize, OrientedBox, Pose2, EGO_SIZE};
+    use crate::planner::trace::{visit_order, FixLine, HeadingFix, RefCache};
+    use crate::road::{Spline2d, WaypointFilter};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use std::f64::consts::PI;
+
+    const N: usize = 51;
+
+    /// One random candidate along a random curved lane: a profile that stops (held samples
+    /// repeat bit for bit) or keeps going, lateral offsets that ease from one value to another,
+    /// and the rows a [`Samples`] borrows.
+    struct Candidate {
+        spline: Spline2d,
+        s: Vec<f64>,
+        d: Vec<f64>,
+        times: Vec<f64>,
+        refs: RefCache,
+        slot: usize,
+        rows: [Vec<f64>; 3],
+        known: [Vec<u32>; 2],
+        approx: ApproxRows,
+        fix: Option<(f64, f64, usize)>,
+    }
+
+    impl Candidate {
+        fn random(rng: &mut ChaCha8Rng, with_fix: bool) -> Self {
+            let wiggle = rng.random_range(-15.0..15.0);
+            let points = [
+                [0.0, 0.0],
+                [40.0, wiggle],
+                [90.0, -wiggle * 0.5],
+                [150.0, wiggle],
+                [220.0, 0.0],
+            ];
+            let spline = Spline2d::new(&points, WaypointFilter::DedupeOnly).expect("valid spline");
+            let (v, stop_at) = (rng.random_range(0.0..20.0), rng.random_range(10..N + 10));
+            let (d0, d1) = (rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0));
+            let times: Vec<f64> = (0..N).map(|k| k as f64 * 0.1).collect();
+            let s: Vec<f64> = (0..N).map(|k| 5.0 + v * times[k.min(stop_at)]).collect();
+            let d = (0..N)
+                .map(|k| {
+                    let u = (k.min(stop_at) as f64 / N as f64).min(1.0);
+                    d0 + (d1 - d0) * u * u * (3.0 - 2.0 * u)
+                })
+                .collect();
+            let mut refs = RefCache::default();
+            refs.reset(1, N);
+            let slot = refs.slot(0, &s, &spline);
+            let m = refs.len[slot];
+            let fix = with_fix.then(|| {
+                let start = rng.random_range(-0.5..0.5);
+                (start, rng.random_range(0.5..5.0), rng.random_range(1..=m))
+            });
+            Candidate {
+                spline,
+                s,
+                d,
+                times,
+                refs,
+                slot,
+                rows: [vec![0.0; N], vec![0.0; N], vec![0.0; N]],
+                known: [vec![0; N], vec![0; N]],
+                approx: ApproxRows::default(),
+                fix,
+            }
+        }
+
+        fn samples(&mut self, stationary: StationaryHeading) -> Samples<'_> {
+            let [x, y, yaw] = &mut self.rows;
+            let [pos_known, yaw_known] = &mut self.known;
+            let mut samples = Samples {
+                spline: &self.spline,
+                d: &self.d,
+                s: &self.s,
+                refs: &mut self.refs,
+                slot: self.slot,
+                m: 0,
+                stationary,
+                fix: None,
+                x,
+                y,
+                pos_known,
+                yaw,
+                yaw_known,
+                current: 1,
+                approx: &mut self.approx,
+            };
+            samples.m = samples.refs.len[self.slot];
+            if let Some((yaw_start, horizon_s, n_inside)) = self.fix {
+                let fix = HeadingFix {
+                    yaw_start,
+                    horizon_s,
+                    n_inside,
+                    times: &self.times,
+                };
+                let yaw_end = wrap_angle(samples.ref_yaw(samples.m - 1));
+                let rate = wrap_angle(yaw_end - fix.yaw_start) / fix.horizon_s;
+                samples.fix = Some(FixLine { fix, yaw_end, rate });
+            }
+            samples.approx_rows();
+            samples
+        }
+    }
+
+    /// The published ego box at sample k.
+    fn published_box(samples: &mut Samples<'_>, k: usize) -> (Pose2, OrientedBox) {
+        let (px, py) = samples.position(k);
+        let pose = Pose2::new(px, py, samples.heading(k));
+        (pose, BoxShape::new(EGO_SIZE, 0.0).place(&pose))
+    }
+
+    fn stationary(case: usize) -> StationaryHeading {
+        if case.is_multiple_of(2) {
+            StationaryHeading::Chord
+        } else {
+            StationaryHeading::HoldPrevious
+        }
+    }
+
+    #[test]
+    fn approximate_collision_proofs_never_claim_what_the_published_test_rejects_issue15() {
+        let mut rng = ChaCha8Rng::seed_from_u64(15);
+        let ego = BoxShape::new(EGO_SIZE, 0.0);
+        let (mut proofs, mut touching) = (0, 0);
+        for case in 0..60 {
+            let mut cand = Candidate::random(&mut rng, case % 3 == 0);
+            let mut samples = cand.samples(stationary(case));
+            for k in 0..samples.m {
+                let (pose, e) = published_box(&mut samples, k);
+                let (c, s) = (pose.yaw.cos(), pose.yaw.sin());
+                for trial in 0..12 {
+                    let size = BoxSize {
+                        length: rng.random_range(1.0..6.0),
+                        width: rng.random_range(0.5..3.0),
+                    };
+                    let obstacle = if trial < 6 {
+                        // Anywhere near the ego box, any heading.
+                        let (dx, dy) = (rng.random_range(-6.0..9.0), rng.random_range(-5.0..5.0));
+                        Pose2::new(pose.x + dx, pose.y + dy, rng.random_range(-PI..PI))
+                    } else {
+                        // Touching the published box ahead of it or beside it, facing the same
+                        // way, the gap within ±2 µm (half of them within ±1 nm).
+                        let gap = if trial % 2 == 0 { 2e-6 } else { 1e-9 } * rng.random_range(-1.0..1.0);
+                        touching += 1;
+                        if trial < 9 {
+                            let ahead = EGO_SIZE.length + gap;
+                            Pose2::new(pose.x + c * ahead, pose.y + s * ahead, pose.yaw)
+                        } else {
+                            let side = EGO_SIZE.width / 2.0 + size.width / 2.0 + gap;
+                            Pose2::new(pose.x - s * side, pose.y + c * side, pose.yaw)
+                        }
+                    };
+                    let o = OrientedBox::from_rear_pose(&obstacle, size, 0.0);
+                    let mut row = vec![None; N];
+                    row[k] = Some(o.rect());
+                    let rows = [row];
+                    let by_rows = samples.approx_collision(&rows, &ego, std::iter::once(k)).is_some();
+                    let near = samples.approx_collision_near(&rows, &ego, std::iter::once(k)).is_some();
+                    let published = !e.circles_apart(&o) && e.overlaps(&o);
+                    assert!(!by_rows || published, "rows proof without a published overlap at {k}");
+                    assert!(!near || published, "pose proof without a published overlap at {k}");
+                    proofs += usize::from(by_rows) + usize::from(near);
+                }
+            }
+        }
+        // The proofs are exercised, not vacuous.
+        assert!(proofs > 10_000, "only {proofs} proofs");
+        assert!(touching > 10_000);
+    }
+
+    #[test]
+    fn both_tiers_bound_the_published_obstacle_cost_from_below_in_any_order_issue15() {
+        let mut rng = ChaCha8Rng::seed_from_u64(16);
+        let ego = BoxShape::new(EGO_SIZE, 0.0);
+        let (mut apart, mut collides) = (0, 0);
+        for case in 0..200 {
+            let mut cand = Candidate::random(&mut rng, case % 3 == 0);
+            let mut samples = cand.samples(stationary(case));
+            let m = samples.m;
+            // Obstacles keeping a random offset from the published ego pose (some cases
+            // close enough to touch or collide), some predicted boxes non-finite.
+            let published: Vec<OrientedBox> = (0..m).map(|k| published_box(&mut samples, k).1).collect();
+            let obstacles: Vec<PerceivedObstacle> = (0..3)
+                .map(|_| {
+                    let (along, across) = (rng.random_range(-8.0..8.0), rng.random_range(-4.5..4.5));
+                    let (turn, len) = (rng.random_range(-0.3..0.3), rng.random_range(20..N + 5));
+                    let boxes = (0..len.min(N))
+                        .map(|k| {
+                            let e = published[k.min(m - 1)].rect();
+                            let (c, s) = (e.ux, e.uy);
+                            let (x, y) = (e.cx + c * along - s * across, e.cy + s * along + c * across);
+                            let yaw = if k % 17 == 16 { f64::NAN } else { s.atan2(c) + turn };
+                            let size = BoxSize {
+                                length: 4.0,
+                                width: 2.0,
+                            };
+                            OrientedBox::from_rear_pose(&Pose2::new(x, y, yaw), size, 0.2)
+                        })
+                        .collect();
+                    PerceivedObstacle {
+                        lane_ids: vec![0],
+                        pose: Pose2::new(0.0, 0.0, 0.0),
+                        following_speed: 0.0,
+                        boxes,
+                    }
+                })
+                .collect();
+            let (mut ends, mut rects) = (Vec::new(), Vec::new());
+            prepare_obstacles(&obstacles, &mut ends, &mut rects);
+            // The published terms, in the exact sum's order.
+            let (mut terms, mut hit) = (Vec::new(), false);
+            for ob in &obstacles {
+                for (e, o) in published.iter().zip(&ob.boxes) {
+                    hit |= !e.circles_apart(o) && e.overlaps(o);
+                    let dist = e.distance(o);
+                    terms.push(if dist.is_finite() && dist > 0.0 {
+                        1.0 / dist
+                    } else {
+                        0.0
+                    });
+                }
+            }
+            let exact: f64 = terms.iter().sum();
+            let exceeds = |sum: f64| sum * (1.0 - 1e-9) > exact;
+            let start = rng.random_range(0..m);
+            let order = || visit_order(start, m);
+            let tier1 = samples.obstacle_cost_lower_bounds(&ends, ego.inscribed_circles(), order(), exceeds);
+            let mut out = Vec::new();
+            let tier2 = samples.obstacle_cost_tight_bounds(&rects, &ego, order(), &mut out, exceeds);
+            if hit {
+                collides += 1;
+                continue;
+            }
+            apart += 1;
+            assert_eq!(tier1, Bound::Below, "case {case}");
+            assert_eq!(tier2, Bound::Below, "case {case}");
+            assert_eq!(out.len(), terms.len());
+            for (j, (&lower, &published)) in out.iter().zip(&terms).enumerate() {
+                assert!(
+                    lower <= published * (1.0 + 1e-9),
+                    "case {case} term {j}: {lower} > {published}"
+                );
+            }
+        }
+        assert!(apart > 50 && collides > 10, "{apart} apart, {collides} colliding");
+    }
+}
