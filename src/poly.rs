@@ -178,6 +178,34 @@ pub fn time_powers(t: f64) -> TimePowers {
     [t, t2, t3, t4, t5]
 }
 
+/// The powers ([`time_powers`]) of a grid of sample times, one column per power, so that a
+/// polynomial is evaluated at many samples in straight loops over the columns
+/// ([`Prepared::fill`]), which the compiler vectorises.
+#[derive(Debug, Clone, Default)]
+pub struct PowerColumns {
+    /// t, t², t³, t⁴, t⁵ of every sample time.
+    columns: [Vec<f64>; 5],
+}
+
+impl PowerColumns {
+    /// The columns of the sample times `times` [s].
+    pub fn new(times: &[f64]) -> Self {
+        let mut columns: [Vec<f64>; 5] = Default::default();
+        for &t in times {
+            for (column, power) in columns.iter_mut().zip(time_powers(t)) {
+                column.push(power);
+            }
+        }
+        PowerColumns { columns }
+    }
+
+    /// The powers of sample `k`.
+    #[inline]
+    pub fn at(&self, k: usize) -> TimePowers {
+        self.columns.each_ref().map(|column| column[k])
+    }
+}
+
 /// A polynomial with its derivative coefficients multiplied out, for evaluating many samples at
 /// shared sample times: the same products in the same order as [`Poly5::eval`], so the same
 /// values bit for bit (`2.0 * c2 * t` is `(2.0 * c2) * t`).
@@ -216,6 +244,40 @@ impl Prepared {
             second: s[0] + s[1] * t + s[2] * t2 + s[3] * t3,
             third: j[0] + j[1] * t + j[2] * t2,
         }
+    }
+
+    /// Writes value and derivatives at the first `rows[0].len()` sample times of `powers` into
+    /// `rows` (value, first, second, third; each at least that long): sample by sample the
+    /// same arithmetic as [`Prepared::eval`], so the same values bit for bit.
+    #[inline]
+    pub fn fill(&self, powers: &PowerColumns, rows: [&mut [f64]; 4]) {
+        let [value, first, second, third] = rows;
+        let n = value.len();
+        let c = &powers.columns;
+        let t = [&c[0][..n], &c[1][..n], &c[2][..n], &c[3][..n], &c[4][..n]];
+        let (first, second, third) = (&mut first[..n], &mut second[..n], &mut third[..n]);
+        fill_rows(self, t, value, first, second, third);
+    }
+}
+
+/// [`Prepared::fill`] on rows and columns of one length: the same products and sums in the
+/// same order for every sample, which a vectorised loop keeps lane by lane (Rust never fuses
+/// a multiply and an add). Not inlined: as separate arguments the rows are known not to alias
+/// the columns, so the loop vectorises without run-time overlap checks.
+#[inline(never)]
+fn fill_rows(p: &Prepared, t: [&[f64]; 5], value: &mut [f64], first: &mut [f64], second: &mut [f64], third: &mut [f64]) {
+    let [t1, t2, t3, t4, t5] = t;
+    let n = value.len();
+    let (t1, t2, t3, t4, t5) = (&t1[..n], &t2[..n], &t3[..n], &t4[..n], &t5[..n]);
+    let (first, second, third) = (&mut first[..n], &mut second[..n], &mut third[..n]);
+    let ([v0, v1, v2, v3, v4, v5], [f0, f1, f2, f3, f4]) = (p.value, p.first);
+    let ([s0, s1, s2, s3], [j0, j1, j2]) = (p.second, p.third);
+    for k in 0..n {
+        let (t, t2, t3, t4, t5) = (t1[k], t2[k], t3[k], t4[k], t5[k]);
+        value[k] = v0 + v1 * t + v2 * t2 + v3 * t3 + v4 * t4 + v5 * t5;
+        first[k] = f0 + f1 * t + f2 * t2 + f3 * t3 + f4 * t4;
+        second[k] = s0 + s1 * t + s2 * t2 + s3 * t3;
+        third[k] = j0 + j1 * t + j2 * t2;
     }
 }
 
@@ -306,6 +368,31 @@ mod tests {
                 [a.value, a.first, a.second, a.third].map(f64::to_bits),
                 [b.value, b.first, b.second, b.third].map(f64::to_bits)
             );
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn filled_columns_are_bit_identical_to_eval_issue15(
+            c in proptest::array::uniform6(-1e3..1e3f64), dt in 0.01..0.3f64, n in 0usize..64,
+        ) {
+            let times: Vec<f64> = (0..64).map(|k| k as f64 * dt).collect();
+            let (poly, powers) = (Poly5 { c }.prepared(), PowerColumns::new(&times));
+            let mut rows = vec![[f64::NAN; 4]; 64].concat();
+            let (value, rest) = rows.split_at_mut(64);
+            let (first, rest) = rest.split_at_mut(64);
+            let (second, third) = rest.split_at_mut(64);
+            poly.fill(&powers, [&mut value[..n], first, second, third]);
+            for (k, &t) in times.iter().enumerate() {
+                let filled = [value[k], first[k], second[k], third[k]].map(f64::to_bits);
+                if k < n {
+                    let e = poly.eval(&time_powers(t));
+                    prop_assert_eq!(filled, [e.value, e.first, e.second, e.third].map(f64::to_bits));
+                    prop_assert_eq!(powers.at(k), time_powers(t));
+                } else {
+                    prop_assert!(filled.iter().all(|&b| f64::from_bits(b).is_nan()), "sample {} written", k);
+                }
+            }
         }
     }
 

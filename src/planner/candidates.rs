@@ -4,7 +4,7 @@
 
 use super::{Mode, PlanRequest, TRAJECTORY_LENGTH_S};
 use crate::geometry::EGO_SIZE;
-use crate::poly::{time_powers, Poly5, Prepared, TimePowers};
+use crate::poly::{Poly5, PowerColumns};
 use crate::profile::{LateralOffsets, LeaderSelection, LimitCompare, Profile, TimeGrid};
 use crate::road::{to_frenet, CartesianState, FrenetState, Projection, Twist};
 
@@ -143,7 +143,7 @@ pub(super) struct Candidate {
 pub struct TimeSamples {
     pub t: Vec<f64>,
     /// Powers of every sample time, shared by every polynomial evaluated on the grid.
-    pub(super) powers: Vec<TimePowers>,
+    pub(super) powers: PowerColumns,
     pub(super) grid: TimeGrid,
     pub(super) dt: f64,
 }
@@ -164,7 +164,7 @@ impl TimeSamples {
                 t.extend((0..=n).map(|k| k as f64 * dt));
             }
         }
-        let powers = t.iter().map(|&ti| time_powers(ti)).collect();
+        let powers = PowerColumns::new(&t);
         TimeSamples { t, powers, grid, dt }
     }
 
@@ -270,26 +270,6 @@ pub(super) fn abs_sum(values: &[f64]) -> f64 {
     values.iter().fold(-0.0, |acc, v| acc + v.abs())
 }
 
-/// Evaluates `poly` at the leading samples whose time powers are `powers`.
-#[inline]
-pub(super) fn fill_inside(poly: &Prepared, powers: &[TimePowers], rows: [&mut [f64]; 4]) {
-    let [value, first, second, third] = rows;
-    let n = powers.len();
-    for ((((p, v), f), s), j) in powers
-        .iter()
-        .zip(&mut value[..n])
-        .zip(&mut first[..n])
-        .zip(&mut second[..n])
-        .zip(&mut third[..n])
-    {
-        let e = poly.eval(p);
-        *v = e.value;
-        *f = e.first;
-        *s = e.second;
-        *j = e.third;
-    }
-}
-
 pub(super) struct Builder<'a> {
     pub(super) profile: &'a Profile,
     pub(super) times: &'a TimeSamples,
@@ -316,7 +296,7 @@ impl<'a> Builder<'a> {
         let n_in = self.times.inside(horizon_s);
         let poly = poly.prepared();
         let [value, first, second, third] = out.push_zeroed();
-        fill_inside(&poly, &self.times.powers[..n_in], [value, first, second, third]);
+        poly.fill(&self.times.powers, [&mut value[..n_in], first, second, third]);
         value[n_in..].fill(d_end);
         let c_d = abs_sum(value);
         let (c_dd, c_ddd, c_dddd) = (
@@ -400,7 +380,7 @@ impl<'a> Builder<'a> {
         let n = self.times.t.len();
         let n_in = self.times.inside(spec.horizon_s);
         let poly = spec.poly.prepared();
-        let at = |k: usize| poly.eval(&self.times.powers[k]);
+        let at = |k: usize| poly.eval(&self.times.powers.at(k));
         // Before the horizon the polynomial; after it the hold (stopping), or the running sum
         // from the last polynomial sample (0 when there is none) and the end speed.
         let (v_first, v_last, d_last) = match spec.hold {
@@ -444,7 +424,7 @@ impl<'a> Builder<'a> {
         let poly_raw = poly;
         let poly = poly.prepared();
         let [value, first, second, third] = rows;
-        fill_inside(&poly, &self.times.powers[..n_in], [value, first, second, third]);
+        poly.fill(&self.times.powers, [&mut value[..n_in], first, second, third]);
         match hold {
             Some(s_f) => value[n_in..].fill(s_f),
             None => {
