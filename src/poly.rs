@@ -256,17 +256,50 @@ impl Prepared {
         let c = &powers.columns;
         let t = [&c[0][..n], &c[1][..n], &c[2][..n], &c[3][..n], &c[4][..n]];
         let (first, second, third) = (&mut first[..n], &mut second[..n], &mut third[..n]);
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (just detected), the one feature `fill_rows_avx2` enables.
+            #[allow(unsafe_code)]
+            unsafe {
+                fill_rows_avx2(self, t, value, first, second, third)
+            };
+            return;
+        }
         fill_rows(self, t, value, first, second, third);
     }
 }
 
 /// [`Prepared::fill`] on rows and columns of one length: the same products and sums in the
 /// same order for every sample, which a vectorised loop keeps lane by lane (Rust never fuses
-/// a multiply and an add). Not inlined: as separate arguments the rows are known not to alias
-/// the columns, so the loop vectorises without run-time overlap checks.
+/// a multiply and an add, so wider vectors change no bit). Not inlined: as separate arguments
+/// the rows are known not to alias the columns, so the loop vectorises without run-time
+/// overlap checks.
 #[inline(never)]
 fn fill_rows(p: &Prepared, t: [&[f64]; 5], value: &mut [f64], first: &mut [f64], second: &mut [f64], third: &mut [f64]) {
+    fill_rows_inline(p, t, [value, first, second, third]);
+}
+
+/// [`fill_rows`] compiled with AVX2 (four samples a vector instead of two). It enables no
+/// fused multiply-add.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline(never)]
+fn fill_rows_avx2(
+    p: &Prepared,
+    t: [&[f64]; 5],
+    value: &mut [f64],
+    first: &mut [f64],
+    second: &mut [f64],
+    third: &mut [f64],
+) {
+    fill_rows_inline(p, t, [value, first, second, third]);
+}
+
+/// The body of [`fill_rows`] and [`fill_rows_avx2`].
+#[inline(always)]
+fn fill_rows_inline(p: &Prepared, t: [&[f64]; 5], rows: [&mut [f64]; 4]) {
     let [t1, t2, t3, t4, t5] = t;
+    let [value, first, second, third] = rows;
     let n = value.len();
     let (t1, t2, t3, t4, t5) = (&t1[..n], &t2[..n], &t3[..n], &t4[..n], &t5[..n]);
     let (first, second, third) = (&mut first[..n], &mut second[..n], &mut third[..n]);
@@ -378,19 +411,29 @@ mod tests {
         ) {
             let times: Vec<f64> = (0..64).map(|k| k as f64 * dt).collect();
             let (poly, powers) = (Poly5 { c }.prepared(), PowerColumns::new(&times));
-            let mut rows = vec![[f64::NAN; 4]; 64].concat();
-            let (value, rest) = rows.split_at_mut(64);
-            let (first, rest) = rest.split_at_mut(64);
-            let (second, third) = rest.split_at_mut(64);
-            poly.fill(&powers, [&mut value[..n], first, second, third]);
-            for (k, &t) in times.iter().enumerate() {
-                let filled = [value[k], first[k], second[k], third[k]].map(f64::to_bits);
-                if k < n {
-                    let e = poly.eval(&time_powers(t));
-                    prop_assert_eq!(filled, [e.value, e.first, e.second, e.third].map(f64::to_bits));
-                    prop_assert_eq!(powers.at(k), time_powers(t));
+            let mut rows = vec![f64::NAN; 4 * 64];
+            // The dispatched fill (AVX2 where the CPU has it), then the portable loop on its own.
+            for portable in [false, true] {
+                rows.fill(f64::NAN);
+                let (value, rest) = rows.split_at_mut(64);
+                let (first, rest) = rest.split_at_mut(64);
+                let (second, third) = rest.split_at_mut(64);
+                if portable {
+                    let c = &powers.columns;
+                    let t = [&c[0][..n], &c[1][..n], &c[2][..n], &c[3][..n], &c[4][..n]];
+                    fill_rows(&poly, t, &mut value[..n], first, second, third);
                 } else {
-                    prop_assert!(filled.iter().all(|&b| f64::from_bits(b).is_nan()), "sample {} written", k);
+                    poly.fill(&powers, [&mut value[..n], first, second, third]);
+                }
+                for (k, &t) in times.iter().enumerate() {
+                    let filled = [value[k], first[k], second[k], third[k]].map(f64::to_bits);
+                    if k < n {
+                        let e = poly.eval(&time_powers(t));
+                        prop_assert_eq!(filled, [e.value, e.first, e.second, e.third].map(f64::to_bits));
+                        prop_assert_eq!(powers.at(k), time_powers(t));
+                    } else {
+                        prop_assert!(filled.iter().all(|&b| f64::from_bits(b).is_nan()), "sample {} written", k);
+                    }
                 }
             }
         }
