@@ -21,11 +21,29 @@ pub(super) fn from_total_order_key(key: i64) -> f64 {
 }
 
 /// An entry of the search queue: (cheap cost or its lower bound as a [`total_order_key`],
-/// candidate index), reversed so that a max-heap yields the cheapest first.
-pub(super) type QueueEntry = Reverse<(i64, u32)>;
+/// candidate index) packed into one integer that orders as the pair does ([`queue_entry`]),
+/// reversed so that a max-heap yields the cheapest first. One integer compares without
+/// branches, which a pair does not.
+pub(super) type QueueEntry = Reverse<u128>;
 
-/// Kinematic feasibility (Frenet only) and cheap costs: fills `queue` with (cheap cost as a
-/// total-order key, index) of every candidate not known to be infeasible, and `exact` (per
+/// The queue entry of candidate `index` with cheap cost (or bound) `cost`: the key with its
+/// sign bit flipped (so that it orders as an unsigned integer), then the index.
+#[inline]
+pub(super) fn queue_entry(cost: f64, index: u32) -> QueueEntry {
+    let key = (total_order_key(cost) as u64) ^ (1 << 63);
+    Reverse(((key as u128) << 32) | index as u128)
+}
+
+/// The cost and candidate index of a [`queue_entry`].
+#[inline]
+pub(super) fn entry_parts(entry: QueueEntry) -> (f64, usize) {
+    let Reverse(packed) = entry;
+    let key = ((packed >> 32) as u64 ^ (1 << 63)) as i64;
+    (from_total_order_key(key), (packed as u32) as usize)
+}
+
+/// Kinematic feasibility (Frenet only) and cheap costs: fills `queue` with the [`queue_entry`]
+/// (cheap cost, index) of every candidate not known to be infeasible, and `exact` (per
 /// candidate) with whether that key is its cheap cost or, while its longitudinal profile is
 /// pending, a lower bound of it. Returns the counts so far (generated, too fast, too much
 /// acceleration).
@@ -54,7 +72,7 @@ pub(super) fn queue_by_cheap_cost(
             counts.too_much_accel += 1;
             continue;
         }
-        queue.push(Reverse((total_order_key(cheap_cost(h, lats, lons, c)), i as u32)));
+        queue.push(queue_entry(cheap_cost(h, lats, lons, c), i as u32));
     }
     counts
 }
@@ -86,6 +104,24 @@ mod tests {
     fn sort_keys_invert() {
         for x in VALUES {
             assert_eq!(from_total_order_key(total_order_key(x)).to_bits(), x.to_bits());
+        }
+    }
+
+    #[test]
+    fn queue_entries_order_as_cost_then_index_issue15() {
+        let indexes = [0u32, 1, 7, 419, u32::MAX];
+        for a in VALUES {
+            for b in VALUES {
+                for i in indexes {
+                    for j in indexes {
+                        let (ea, eb) = (queue_entry(a, i), queue_entry(b, j));
+                        let pair = Reverse((total_order_key(a), i)).cmp(&Reverse((total_order_key(b), j)));
+                        assert_eq!(ea.cmp(&eb), pair, "({a}, {i}) vs ({b}, {j})");
+                        let (cost, index) = entry_parts(ea);
+                        assert_eq!((cost.to_bits(), index), (a.to_bits(), i as usize));
+                    }
+                }
+            }
         }
     }
 

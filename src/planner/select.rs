@@ -7,12 +7,11 @@
 
 use super::bounds::{Bound, Ends};
 use super::candidates::{exceeds, Builder, Candidate, Profile1d, Profiles, TimeSamples};
-use super::queue::{cheap_cost, from_total_order_key, total_order_key, QueueEntry};
+use super::queue::{cheap_cost, entry_parts, queue_entry, QueueEntry};
 use super::trace::{trace_candidate, Geometry, HeadingFix, RefCache, TraceScratch, TraceStop};
 use super::{CandidateCounts, Costs, LanePlan, Mode, Path, PlanRequest, SHORT_PATH_M};
 use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Rect, EGO_SIZE};
 use crate::profile::Profile;
-use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
 /// One lane's sampled candidates and what the search reads.
@@ -95,9 +94,8 @@ pub(super) fn search(
     let mut heap = BinaryHeap::from(std::mem::take(queue));
     let mut nan = false;
     let mut next = None;
-    while let Some(Reverse((key, i))) = next.take().or_else(|| heap.pop()) {
-        let i = i as usize;
-        let cheap = from_total_order_key(key);
+    while let Some(entry) = next.take().or_else(|| heap.pop()) {
+        let (cheap, i) = entry_parts(entry);
         if let Some(b) = &best {
             if !lane.collect_all && cheap > b.total {
                 counts.pruned += 1 + heap.len() as u32;
@@ -114,7 +112,7 @@ pub(super) fn search(
                 counts.too_much_accel += 1;
             } else {
                 exact[i] = true;
-                let entry = Reverse((total_order_key(cheap_cost(h, lane.lats, lons, &c)), i as u32));
+                let entry = queue_entry(cheap_cost(h, lane.lats, lons, &c), i as u32);
                 // Still the first in the queue: taken next without going through the heap.
                 if heap.peek().is_none_or(|top| entry > *top) {
                     next = Some(entry);
