@@ -6,6 +6,7 @@ use super::candidates::{Candidate, Profiles};
 use super::CandidateCounts;
 use crate::profile::Hyper;
 use std::cmp::Reverse;
+use std::collections::BinaryHeap;
 
 /// An integer key that orders floats as [`f64::total_cmp`] does.
 #[inline]
@@ -40,6 +41,69 @@ pub(super) fn entry_parts(entry: QueueEntry) -> (f64, usize) {
     let Reverse(packed) = entry;
     let key = ((packed >> 32) as u64 ^ (1 << 63)) as i64;
     (from_total_order_key(key), (packed as u32) as usize)
+}
+
+/// The search queue of one lane: its entries sorted once, the cheapest last, and the entries
+/// put back with a higher cost ([`SearchQueue::put_back`]) in a heap of their own; pops in the
+/// order a single heap of all of them would (the entries are unique: they hold the index).
+/// Sorting once costs less than a heap when most entries are popped (a blocked lane pops
+/// about half of its ~420).
+#[derive(Debug, Default)]
+pub(super) struct SearchQueue {
+    sorted: Vec<QueueEntry>,
+    back: BinaryHeap<QueueEntry>,
+    /// An entry put back that is still the first: popped next without the heap.
+    next: Option<QueueEntry>,
+}
+
+impl SearchQueue {
+    /// The queue of `entries` (whose memory it keeps until [`SearchQueue::into_vec`]).
+    pub(super) fn new(mut entries: Vec<QueueEntry>) -> Self {
+        entries.sort_unstable();
+        SearchQueue {
+            sorted: entries,
+            back: BinaryHeap::new(),
+            next: None,
+        }
+    }
+
+    /// The first entry (the cheapest), removed.
+    #[inline]
+    pub(super) fn pop(&mut self) -> Option<QueueEntry> {
+        if let Some(entry) = self.next.take() {
+            return Some(entry);
+        }
+        match (self.sorted.last(), self.back.peek()) {
+            (Some(first), Some(waiting)) if waiting > first => self.back.pop(),
+            (Some(_), _) => self.sorted.pop(),
+            (None, _) => self.back.pop(),
+        }
+    }
+
+    /// Puts back an entry popped, with its cost raised (a bound replaced by the cost).
+    pub(super) fn put_back(&mut self, entry: QueueEntry) {
+        if let Some(held) = self.next.take() {
+            self.back.push(held);
+        }
+        let first = |top: Option<&QueueEntry>| top.is_none_or(|top| entry > *top);
+        if first(self.sorted.last()) && first(self.back.peek()) {
+            self.next = Some(entry);
+        } else {
+            self.back.push(entry);
+        }
+    }
+
+    /// How many entries are left.
+    pub(super) fn len(&self) -> usize {
+        self.sorted.len() + self.back.len() + usize::from(self.next.is_some())
+    }
+
+    /// The sorted entries' memory, emptied, to be reused.
+    pub(super) fn into_vec(self) -> Vec<QueueEntry> {
+        let mut v = self.sorted;
+        v.clear();
+        v
+    }
 }
 
 /// Kinematic feasibility (Frenet only) and cheap costs: fills `queue` with the [`queue_entry`]
@@ -120,6 +184,39 @@ mod tests {
                         let (cost, index) = entry_parts(ea);
                         assert_eq!((cost.to_bits(), index), (a.to_bits(), i as usize));
                     }
+                }
+            }
+        }
+    }
+
+    /// Pops, and puts back some of what it pops with a higher cost, as the search does: the
+    /// same order as one binary heap of every entry.
+    #[test]
+    fn search_queue_pops_as_one_heap_issue15() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut random = move |m: u64| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state % m
+        };
+        for round in 0..200 {
+            let n = random(500) as u32;
+            // Costs on a coarse grid, so that many tie and the index decides.
+            let entries: Vec<QueueEntry> = (0..n).map(|i| queue_entry(random(40) as f64 * 0.5, i)).collect();
+            let mut put_back = vec![false; n as usize];
+            let (mut fast, mut heap) = (SearchQueue::new(entries.clone()), BinaryHeap::from(entries));
+            loop {
+                let (a, b) = (fast.pop(), heap.pop());
+                assert_eq!(a, b, "round {round}");
+                assert_eq!(fast.len(), heap.len());
+                let Some(entry) = a else { break };
+                let (cost, i) = entry_parts(entry);
+                if !put_back[i] && random(3) == 0 {
+                    put_back[i] = true;
+                    let raised = queue_entry(cost + random(4) as f64 * 0.5, i as u32);
+                    fast.put_back(raised);
+                    heap.push(raised);
                 }
             }
         }

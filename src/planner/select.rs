@@ -7,12 +7,11 @@
 
 use super::bounds::{Bound, Ends};
 use super::candidates::{exceeds, Builder, Candidate, Profile1d, Profiles, TimeSamples};
-use super::queue::{cheap_cost, entry_parts, queue_entry, QueueEntry};
+use super::queue::{cheap_cost, entry_parts, queue_entry, QueueEntry, SearchQueue};
 use super::trace::{trace_candidate, Geometry, HeadingFix, RefCache, TraceScratch, TraceStop};
 use super::{CandidateCounts, Costs, LanePlan, Mode, Path, PlanRequest, SHORT_PATH_M};
 use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Rect, EGO_SIZE};
 use crate::profile::Profile;
-use std::collections::BinaryHeap;
 
 /// One lane's sampled candidates and what the search reads.
 pub(super) struct Lane<'a> {
@@ -65,9 +64,9 @@ pub(super) struct Evaluated {
     pub(super) c_o: f64,
 }
 
-/// Branch-and-bound over the candidates in `queue`, whose keys are exact where `exact` says so
-/// (see [`super::queue::queue_by_cheap_cost`]),
-/// visited in ascending cheap cost: the best candidate (lowest total; ties to the later index)
+/// Branch-and-bound over the candidates in `entries`, whose keys are exact where `exact` says so
+/// (see [`super::queue::queue_by_cheap_cost`]), visited in ascending cheap cost from a
+/// [`SearchQueue`]: the best candidate (lowest total; ties to the later index)
 /// and, with `collect_all`, every feasible one.
 ///
 /// A candidate whose key is a lower bound (its longitudinal profile pending) is sampled when it
@@ -81,7 +80,7 @@ pub(super) fn search(
     lane: &Lane<'_>,
     b: &Builder<'_>,
     lons: &mut Profiles,
-    (queue, exact): (&mut Vec<QueueEntry>, &mut [bool]),
+    (entries, exact): (&mut Vec<QueueEntry>, &mut [bool]),
     work: &mut SearchScratch<'_>,
     counts: &mut CandidateCounts,
     lazy: bool,
@@ -91,14 +90,13 @@ pub(super) fn search(
     // With `collect_all`, every feasible candidate is evaluated and kept (for pictures, 4.12).
     let mut feasible: Vec<Evaluated> = Vec::new();
     let ego = Ego::new();
-    let mut heap = BinaryHeap::from(std::mem::take(queue));
+    let mut queue = SearchQueue::new(std::mem::take(entries));
     let mut nan = false;
-    let mut next = None;
-    while let Some(entry) = next.take().or_else(|| heap.pop()) {
+    while let Some(entry) = queue.pop() {
         let (cheap, i) = entry_parts(entry);
         if let Some(b) = &best {
             if !lane.collect_all && cheap > b.total {
-                counts.pruned += 1 + heap.len() as u32;
+                counts.pruned += 1 + queue.len() as u32;
                 break;
             }
         }
@@ -112,13 +110,7 @@ pub(super) fn search(
                 counts.too_much_accel += 1;
             } else {
                 exact[i] = true;
-                let entry = queue_entry(cheap_cost(h, lane.lats, lons, &c), i as u32);
-                // Still the first in the queue: taken next without going through the heap.
-                if heap.peek().is_none_or(|top| entry > *top) {
-                    next = Some(entry);
-                } else {
-                    heap.push(entry);
-                }
+                queue.put_back(queue_entry(cheap_cost(h, lane.lats, lons, &c), i as u32));
             }
             continue;
         }
@@ -156,8 +148,7 @@ pub(super) fn search(
             best = Some(evaluated(g));
         }
     }
-    *queue = heap.into_vec();
-    queue.clear();
+    *entries = queue.into_vec();
     (!nan).then_some((best, feasible))
 }
 
