@@ -30,9 +30,6 @@ pub(super) struct Profile1d<'a> {
     /// Weighted lateral or longitudinal cost (c_lat or c_lon).
     pub(super) cost: f64,
     pub(super) raw: [f64; 5],
-    /// Kinematic limits respected (longitudinal only; always true for lateral).
-    pub(super) ok_speed: bool,
-    pub(super) ok_accel: bool,
 }
 
 /// The scalar part of a stored profile.
@@ -40,6 +37,7 @@ pub(super) struct Profile1d<'a> {
 pub(super) struct ProfileCosts {
     pub(super) cost: f64,
     pub(super) raw: [f64; 5],
+    /// Kinematic limits respected (longitudinal only; always true for lateral).
     pub(super) ok_speed: bool,
     pub(super) ok_accel: bool,
 }
@@ -100,8 +98,6 @@ impl Profiles {
             third,
             cost: c.cost,
             raw: c.raw,
-            ok_speed: c.ok_speed,
-            ok_accel: c.ok_accel,
         }
     }
 
@@ -665,7 +661,8 @@ mod tests {
                         let (l, e) = (lazy.get(i), eager.get(i));
                         assert!(bound <= e.cost, "bound {bound} > cost {}", e.cost);
                         assert_eq!(l.cost.to_bits(), e.cost.to_bits());
-                        assert_eq!((l.raw, l.ok_speed, l.ok_accel), (e.raw, e.ok_speed, e.ok_accel));
+                        let (lc, ec) = (lazy.costs[i], eager.costs[i]);
+                        assert_eq!((l.raw, lc.ok_speed, lc.ok_accel), (e.raw, ec.ok_speed, ec.ok_accel));
                         for (a, b) in [
                             (l.value, e.value),
                             (l.first, e.first),

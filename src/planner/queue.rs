@@ -125,7 +125,7 @@ pub(super) fn queue_by_cheap_cost(
     };
     exact.clear();
     for (i, c) in cands.iter().enumerate() {
-        let lon = lons.get(c.lon);
+        let lon = lons.costs[c.lon];
         let known = !lons.is_pending(c.lon);
         exact.push(known);
         if known && !lon.ok_speed {
@@ -144,7 +144,7 @@ pub(super) fn queue_by_cheap_cost(
 /// The cheap cost of candidate `c` (a lower bound while its longitudinal profile is pending).
 #[inline]
 pub(super) fn cheap_cost(h: &Hyper, lats: &Profiles, lons: &Profiles, c: &Candidate) -> f64 {
-    h.klat * lats.get(c.lat).cost + h.klon * lons.get(c.lon).cost
+    h.klat * lats.costs[c.lat].cost + h.klon * lons.costs[c.lon].cost
 }
 
 #[cfg(test)]

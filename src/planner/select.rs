@@ -103,7 +103,7 @@ pub(super) fn search(
         let c = Candidate { cheap, ..lane.cands[i] };
         if !exact[i] {
             b.complete(lons, c.lon);
-            let lon = lons.get(c.lon);
+            let lon = lons.costs[c.lon];
             if !lon.ok_speed {
                 counts.too_fast += 1;
             } else if !lon.ok_accel {
