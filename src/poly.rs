@@ -275,7 +275,14 @@ impl Prepared {
 /// the rows are known not to alias the columns, so the loop vectorises without run-time
 /// overlap checks.
 #[inline(never)]
-fn fill_rows(p: &Prepared, t: [&[f64]; 5], value: &mut [f64], first: &mut [f64], second: &mut [f64], third: &mut [f64]) {
+fn fill_rows(
+    p: &Prepared,
+    t: [&[f64]; 5],
+    value: &mut [f64],
+    first: &mut [f64],
+    second: &mut [f64],
+    third: &mut [f64],
+) {
     fill_rows_inline(p, t, [value, first, second, third]);
 }
 

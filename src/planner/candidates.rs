@@ -260,10 +260,24 @@ impl Limit {
     }
 }
 
-/// Σ|v| in order from −0, as `Iterator::sum` adds.
+/// `acc` + Σ|v| in sample order (from −0 it is what `Iterator::sum` adds).
 #[inline]
-pub(super) fn abs_sum(values: &[f64]) -> f64 {
-    values.iter().fold(-0.0, |acc, v| acc + v.abs())
+pub(super) fn abs_sum_from(acc: f64, values: &[f64]) -> f64 {
+    values.iter().fold(acc, |acc, v| acc + v.abs())
+}
+
+/// Σ|v| of the first `n` samples of each row, every sum from −0 in sample order (as
+/// [`abs_sum_from`] adds), all rows in one pass.
+#[inline]
+pub(super) fn abs_sums<const R: usize>(rows: [&[f64]; R], n: usize) -> [f64; R] {
+    let rows = rows.map(|row| &row[..n]);
+    let mut sums = [-0.0; R];
+    for k in 0..n {
+        for (sum, row) in sums.iter_mut().zip(&rows) {
+            *sum += row[k].abs();
+        }
+    }
+    sums
 }
 
 pub(super) struct Builder<'a> {
@@ -294,12 +308,8 @@ impl<'a> Builder<'a> {
         let [value, first, second, third] = out.push_zeroed();
         poly.fill(&self.times.powers, [&mut value[..n_in], first, second, third]);
         value[n_in..].fill(d_end);
-        let c_d = abs_sum(value);
-        let (c_dd, c_ddd, c_dddd) = (
-            abs_sum(&first[..n_in]),
-            abs_sum(&second[..n_in]),
-            abs_sum(&third[..n_in]),
-        );
+        let [c_d_inside, c_dd, c_ddd, c_dddd] = abs_sums([&*value, &*first, &*second, &*third], n_in);
+        let c_d = abs_sum_from(c_d_inside, &value[n_in..]);
         let c_ed = value[n - 1].abs();
         out.costs.push(ProfileCosts {
             raw: [c_d, c_ed, c_dd, c_ddd, c_dddd],
@@ -458,7 +468,7 @@ impl<'a> Builder<'a> {
                 ok_accel &= !self.max_accel.exceeded_by(a_max);
             }
         }
-        let (c_sdd, c_sddd) = (abs_sum(&second[..n_in]), abs_sum(&third[..n_in]));
+        let [c_sdd, c_sddd] = abs_sums([&*second, &*third], n_in);
         let c_eff = 100.0 / (value[n - 1] - value[0]).max(10.0);
         let end_error = match hold {
             None => (end_term - first[n - 1]).abs(),
@@ -673,6 +683,32 @@ mod tests {
                         }
                     }
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn abs_sums_in_one_pass_match_the_sample_order_sums_issue15() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut random = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            // Mixed signs and magnitudes, so that the order of the additions shows in the bits.
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for n in 0..=51 {
+            let rows: Vec<Vec<f64>> = (0..4)
+                .map(|r| (0..51).map(|_| random() * 10f64.powi(r * 3 - 4)).collect())
+                .collect();
+            let sums = abs_sums([&rows[0][..], &rows[1], &rows[2], &rows[3]], n);
+            for (sum, row) in sums.iter().zip(&rows) {
+                let sequential: f64 = row[..n].iter().map(|v| v.abs()).sum();
+                assert_eq!(sum.to_bits(), sequential.to_bits(), "n = {n}");
+                assert_eq!(
+                    abs_sum_from(*sum, &row[n..]).to_bits(),
+                    row.iter().map(|v| v.abs()).sum::<f64>().to_bits()
+                );
             }
         }
     }
