@@ -4,7 +4,7 @@
 
 use super::{Mode, PlanRequest, TRAJECTORY_LENGTH_S};
 use crate::geometry::EGO_SIZE;
-use crate::poly::{time_powers, Poly5, Prepared, TimePowers};
+use crate::poly::{Poly5, PowerColumns};
 use crate::profile::{LateralOffsets, LeaderSelection, LimitCompare, Profile, TimeGrid};
 use crate::road::{to_frenet, CartesianState, FrenetState, Projection, Twist};
 
@@ -30,9 +30,6 @@ pub(super) struct Profile1d<'a> {
     /// Weighted lateral or longitudinal cost (c_lat or c_lon).
     pub(super) cost: f64,
     pub(super) raw: [f64; 5],
-    /// Kinematic limits respected (longitudinal only; always true for lateral).
-    pub(super) ok_speed: bool,
-    pub(super) ok_accel: bool,
 }
 
 /// The scalar part of a stored profile.
@@ -40,6 +37,7 @@ pub(super) struct Profile1d<'a> {
 pub(super) struct ProfileCosts {
     pub(super) cost: f64,
     pub(super) raw: [f64; 5],
+    /// Kinematic limits respected (longitudinal only; always true for lateral).
     pub(super) ok_speed: bool,
     pub(super) ok_accel: bool,
 }
@@ -100,8 +98,6 @@ impl Profiles {
             third,
             cost: c.cost,
             raw: c.raw,
-            ok_speed: c.ok_speed,
-            ok_accel: c.ok_accel,
         }
     }
 
@@ -143,7 +139,7 @@ pub(super) struct Candidate {
 pub struct TimeSamples {
     pub t: Vec<f64>,
     /// Powers of every sample time, shared by every polynomial evaluated on the grid.
-    pub(super) powers: Vec<TimePowers>,
+    pub(super) powers: PowerColumns,
     pub(super) grid: TimeGrid,
     pub(super) dt: f64,
 }
@@ -164,7 +160,7 @@ impl TimeSamples {
                 t.extend((0..=n).map(|k| k as f64 * dt));
             }
         }
-        let powers = t.iter().map(|&ti| time_powers(ti)).collect();
+        let powers = PowerColumns::new(&t);
         TimeSamples { t, powers, grid, dt }
     }
 
@@ -264,30 +260,24 @@ impl Limit {
     }
 }
 
-/// Σ|v| in order from −0, as `Iterator::sum` adds.
+/// `acc` + Σ|v| in sample order (from −0 it is what `Iterator::sum` adds).
 #[inline]
-pub(super) fn abs_sum(values: &[f64]) -> f64 {
-    values.iter().fold(-0.0, |acc, v| acc + v.abs())
+pub(super) fn abs_sum_from(acc: f64, values: &[f64]) -> f64 {
+    values.iter().fold(acc, |acc, v| acc + v.abs())
 }
 
-/// Evaluates `poly` at the leading samples whose time powers are `powers`.
+/// Σ|v| of the first `n` samples of each row, every sum from −0 in sample order (as
+/// [`abs_sum_from`] adds), all rows in one pass.
 #[inline]
-pub(super) fn fill_inside(poly: &Prepared, powers: &[TimePowers], rows: [&mut [f64]; 4]) {
-    let [value, first, second, third] = rows;
-    let n = powers.len();
-    for ((((p, v), f), s), j) in powers
-        .iter()
-        .zip(&mut value[..n])
-        .zip(&mut first[..n])
-        .zip(&mut second[..n])
-        .zip(&mut third[..n])
-    {
-        let e = poly.eval(p);
-        *v = e.value;
-        *f = e.first;
-        *s = e.second;
-        *j = e.third;
+pub(super) fn abs_sums<const R: usize>(rows: [&[f64]; R], n: usize) -> [f64; R] {
+    let rows = rows.map(|row| &row[..n]);
+    let mut sums = [-0.0; R];
+    for k in 0..n {
+        for (sum, row) in sums.iter_mut().zip(&rows) {
+            *sum += row[k].abs();
+        }
     }
+    sums
 }
 
 pub(super) struct Builder<'a> {
@@ -316,14 +306,10 @@ impl<'a> Builder<'a> {
         let n_in = self.times.inside(horizon_s);
         let poly = poly.prepared();
         let [value, first, second, third] = out.push_zeroed();
-        fill_inside(&poly, &self.times.powers[..n_in], [value, first, second, third]);
+        poly.fill(&self.times.powers, [&mut value[..n_in], first, second, third]);
         value[n_in..].fill(d_end);
-        let c_d = abs_sum(value);
-        let (c_dd, c_ddd, c_dddd) = (
-            abs_sum(&first[..n_in]),
-            abs_sum(&second[..n_in]),
-            abs_sum(&third[..n_in]),
-        );
+        let [c_d_inside, c_dd, c_ddd, c_dddd] = abs_sums([&*value, &*first, &*second, &*third], n_in);
+        let c_d = abs_sum_from(c_d_inside, &value[n_in..]);
         let c_ed = value[n - 1].abs();
         out.costs.push(ProfileCosts {
             raw: [c_d, c_ed, c_dd, c_ddd, c_dddd],
@@ -400,7 +386,7 @@ impl<'a> Builder<'a> {
         let n = self.times.t.len();
         let n_in = self.times.inside(spec.horizon_s);
         let poly = spec.poly.prepared();
-        let at = |k: usize| poly.eval(&self.times.powers[k]);
+        let at = |k: usize| poly.eval(&self.times.powers.at(k));
         // Before the horizon the polynomial; after it the hold (stopping), or the running sum
         // from the last polynomial sample (0 when there is none) and the end speed.
         let (v_first, v_last, d_last) = match spec.hold {
@@ -444,7 +430,7 @@ impl<'a> Builder<'a> {
         let poly_raw = poly;
         let poly = poly.prepared();
         let [value, first, second, third] = rows;
-        fill_inside(&poly, &self.times.powers[..n_in], [value, first, second, third]);
+        poly.fill(&self.times.powers, [&mut value[..n_in], first, second, third]);
         match hold {
             Some(s_f) => value[n_in..].fill(s_f),
             None => {
@@ -482,7 +468,7 @@ impl<'a> Builder<'a> {
                 ok_accel &= !self.max_accel.exceeded_by(a_max);
             }
         }
-        let (c_sdd, c_sddd) = (abs_sum(&second[..n_in]), abs_sum(&third[..n_in]));
+        let [c_sdd, c_sddd] = abs_sums([&*second, &*third], n_in);
         let c_eff = 100.0 / (value[n - 1] - value[0]).max(10.0);
         let end_error = match hold {
             None => (end_term - first[n - 1]).abs(),
@@ -685,7 +671,8 @@ mod tests {
                         let (l, e) = (lazy.get(i), eager.get(i));
                         assert!(bound <= e.cost, "bound {bound} > cost {}", e.cost);
                         assert_eq!(l.cost.to_bits(), e.cost.to_bits());
-                        assert_eq!((l.raw, l.ok_speed, l.ok_accel), (e.raw, e.ok_speed, e.ok_accel));
+                        let (lc, ec) = (lazy.costs[i], eager.costs[i]);
+                        assert_eq!((l.raw, lc.ok_speed, lc.ok_accel), (e.raw, ec.ok_speed, ec.ok_accel));
                         for (a, b) in [
                             (l.value, e.value),
                             (l.first, e.first),
@@ -696,6 +683,32 @@ mod tests {
                         }
                     }
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn abs_sums_in_one_pass_match_the_sample_order_sums_issue15() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut random = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            // Mixed signs and magnitudes, so that the order of the additions shows in the bits.
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for n in 0..=51 {
+            let rows: Vec<Vec<f64>> = (0..4)
+                .map(|r| (0..51).map(|_| random() * 10f64.powi(r * 3 - 4)).collect())
+                .collect();
+            let sums = abs_sums([&rows[0][..], &rows[1], &rows[2], &rows[3]], n);
+            for (sum, row) in sums.iter().zip(&rows) {
+                let sequential: f64 = row[..n].iter().map(|v| v.abs()).sum();
+                assert_eq!(sum.to_bits(), sequential.to_bits(), "n = {n}");
+                assert_eq!(
+                    abs_sum_from(*sum, &row[n..]).to_bits(),
+                    row.iter().map(|v| v.abs()).sum::<f64>().to_bits()
+                );
             }
         }
     }

@@ -8,13 +8,11 @@
 
 use super::bounds::{Bound, Ends, Tier};
 use super::candidates::{exceeds, Builder, Candidate, Profile1d, Profiles, TimeSamples};
-use super::queue::{cheap_cost, from_total_order_key, total_order_key, QueueEntry};
+use super::queue::{cheap_cost, entry_parts, queue_entry, QueueEntry, SearchQueue};
 use super::trace::{trace_candidate, visit_order, Geometry, HeadingFix, RefCache, TraceScratch, TraceStop};
 use super::{CandidateCounts, Costs, LanePlan, Mode, Path, PlanRequest, SHORT_PATH_M};
 use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Rect, EGO_SIZE};
 use crate::profile::Profile;
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 
 /// One lane's sampled candidates and what the search reads.
 pub(super) struct Lane<'a> {
@@ -67,9 +65,9 @@ pub(super) struct Evaluated {
     pub(super) c_o: f64,
 }
 
-/// Branch-and-bound over the candidates in `queue`, whose keys are exact where `exact` says so
-/// (see [`super::queue::queue_by_cheap_cost`]),
-/// visited in ascending cheap cost: the best candidate (lowest total; ties to the later index)
+/// Branch-and-bound over the candidates in `entries`, whose keys are exact where `exact` says so
+/// (see [`super::queue::queue_by_cheap_cost`]), visited in ascending cheap cost from a
+/// [`SearchQueue`]: the best candidate (lowest total; ties to the later index)
 /// and, with `collect_all`, every feasible one.
 ///
 /// A candidate whose key is a lower bound (its longitudinal profile pending) is sampled when it
@@ -83,7 +81,7 @@ pub(super) fn search(
     lane: &Lane<'_>,
     b: &Builder<'_>,
     lons: &mut Profiles,
-    (queue, exact): (&mut Vec<QueueEntry>, &mut [bool]),
+    (entries, exact): (&mut Vec<QueueEntry>, &mut [bool]),
     work: &mut SearchScratch<'_>,
     counts: &mut CandidateCounts,
     lazy: bool,
@@ -93,35 +91,27 @@ pub(super) fn search(
     // With `collect_all`, every feasible candidate is evaluated and kept (for pictures, 4.12).
     let mut feasible: Vec<Evaluated> = Vec::new();
     let ego = Ego::new();
-    let mut heap = BinaryHeap::from(std::mem::take(queue));
+    let mut queue = SearchQueue::new(std::mem::take(entries));
     let mut nan = false;
-    let mut next = None;
-    while let Some(Reverse((key, i))) = next.take().or_else(|| heap.pop()) {
-        let i = i as usize;
-        let cheap = from_total_order_key(key);
+    while let Some(entry) = queue.pop() {
+        let (cheap, i) = entry_parts(entry);
         if let Some(b) = &best {
             if !lane.collect_all && cheap > b.total {
-                counts.pruned += 1 + heap.len() as u32;
+                counts.pruned += 1 + queue.len() as u32;
                 break;
             }
         }
         let c = Candidate { cheap, ..lane.cands[i] };
         if !exact[i] {
             b.complete(lons, c.lon);
-            let lon = lons.get(c.lon);
+            let lon = lons.costs[c.lon];
             if !lon.ok_speed {
                 counts.too_fast += 1;
             } else if !lon.ok_accel {
                 counts.too_much_accel += 1;
             } else {
                 exact[i] = true;
-                let entry = Reverse((total_order_key(cheap_cost(h, lane.lats, lons, &c)), i as u32));
-                // Still the first in the queue: taken next without going through the heap.
-                if heap.peek().is_none_or(|top| entry > *top) {
-                    next = Some(entry);
-                } else {
-                    heap.push(entry);
-                }
+                queue.put_back(queue_entry(cheap_cost(h, lane.lats, lons, &c), i as u32));
             }
             continue;
         }
@@ -159,8 +149,7 @@ pub(super) fn search(
             best = Some(evaluated(g));
         }
     }
-    *queue = heap.into_vec();
-    queue.clear();
+    *entries = queue.into_vec();
     (!nan).then_some((best, feasible))
 }
 
