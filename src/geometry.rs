@@ -52,14 +52,7 @@ impl Pose2 {
     /// Expresses `self` (a pose in the parent frame) in the frame whose origin is `frame` (also a
     /// pose in the parent frame): planner-spec 3.2 "to local". Heading is wrapped.
     pub fn to_local(&self, frame: &Pose2) -> Pose2 {
-        let (s, c) = frame.yaw.sin_cos();
-        let dx = self.x - frame.x;
-        let dy = self.y - frame.y;
-        Pose2 {
-            x: c * dx + s * dy,
-            y: -s * dx + c * dy,
-            yaw: wrap_angle(self.yaw - frame.yaw),
-        }
+        LocalFrame::new(frame).to_local(self)
     }
 
     /// Expresses `self` (a pose in the frame `frame`) in the parent frame: planner-spec 3.2
@@ -84,6 +77,39 @@ impl Pose2 {
     /// The same pose as a nalgebra isometry (for callers that want nalgebra's algebra).
     pub fn to_isometry(&self) -> Isometry2<f64> {
         Isometry2::new(Vector2::new(self.x, self.y), self.yaw)
+    }
+}
+
+/// A frame to express many poses in ([`Pose2::to_local`]): its origin and the sine and cosine
+/// of its heading, taken once.
+#[derive(Debug, Clone, Copy)]
+pub struct LocalFrame {
+    origin: Pose2,
+    sin: f64,
+    cos: f64,
+}
+
+impl LocalFrame {
+    pub fn new(origin: &Pose2) -> Self {
+        let (sin, cos) = origin.yaw.sin_cos();
+        LocalFrame {
+            origin: *origin,
+            sin,
+            cos,
+        }
+    }
+
+    /// `pose` (in the parent frame) in this frame, as [`Pose2::to_local`] computes it.
+    #[inline]
+    pub fn to_local(&self, pose: &Pose2) -> Pose2 {
+        let (s, c, frame) = (self.sin, self.cos, &self.origin);
+        let dx = pose.x - frame.x;
+        let dy = pose.y - frame.y;
+        Pose2 {
+            x: c * dx + s * dy,
+            y: -s * dx + c * dy,
+            yaw: wrap_angle(pose.yaw - frame.yaw),
+        }
     }
 }
 
@@ -782,6 +808,19 @@ mod tests {
             // Overlap may flip only when the boxes are within round-off of touching.
             if d1 > 1e-9 || d2 > 1e-9 { prop_assert!((d1 - d2).abs() < 1e-9, "{d1} vs {d2}"); }
             else if a.overlaps(&b) != a2.overlaps(&b2) { prop_assert!(d1 < 1e-9 && d2 < 1e-9); }
+        }
+
+        #[test]
+        fn a_kept_frame_is_the_published_to_local_bit_for_bit_issue15(frame in pose(), poses in prop::collection::vec(pose(), 1..20)) {
+            let kept = LocalFrame::new(&frame);
+            for p in &poses {
+                // The published form: the frame's sine and cosine taken for every pose.
+                let (s, c) = frame.yaw.sin_cos();
+                let (dx, dy) = (p.x - frame.x, p.y - frame.y);
+                let published = [c * dx + s * dy, -s * dx + c * dy, wrap_angle(p.yaw - frame.yaw)];
+                let got = kept.to_local(p);
+                prop_assert_eq!([got.x, got.y, got.yaw].map(f64::to_bits), published.map(f64::to_bits));
+            }
         }
 
         #[test]

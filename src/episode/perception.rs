@@ -1,11 +1,11 @@
 //! The obstacles as the planner perceives them in its frame (planner-spec 7.2), kept from lane
 //! to lane and frame to frame: an obstacle whose pose and prediction did not change since the
 //! previous lane is not transformed again (every obstacle under `once_per_frame`, a standing one
-//! under the published `per_lane` re-prediction), and the buffers are reused instead of
-//! allocated per lane.
+//! under the published `per_lane` re-prediction), the buffers are reused instead of allocated
+//! per lane, and the ego frame's sine and cosine are taken once per obstacle, not per pose.
 
 use super::PlanningMode;
-use crate::geometry::{BoxShape, Pose2};
+use crate::geometry::{BoxShape, LocalFrame, Pose2};
 use crate::planner::PerceivedObstacle;
 use crate::profile::LeaderSpeed;
 use crate::scene::Obstacle;
@@ -88,12 +88,13 @@ fn perceive_into(
     };
     match mode {
         PlanningMode::Local => {
-            entry.pose = ob.pose.to_local(ego);
+            let frame = LocalFrame::new(ego);
+            entry.pose = frame.to_local(&ob.pose);
             let shape = BoxShape::new(ob.size, ob.clearance);
             entry.boxes.clear();
             entry
                 .boxes
-                .extend(ob.predicted.iter().map(|p| shape.place(&p.to_local(ego))));
+                .extend(ob.predicted.iter().map(|p| shape.place(&frame.to_local(p))));
         }
         PlanningMode::Global => {
             entry.pose = ob.pose;
