@@ -7,8 +7,8 @@
 
 use crate::geometry::{BoxShape, BoxSize, OrientedBox, Pose2, EGO_SIZE};
 use crate::road::{
-    pose_at, to_cartesian, to_frenet, CartesianState, FrenetState, Point, Projection, Road, RoadEnd, Spline2d,
-    StopTarget, Twist,
+    pose_at_cached, to_cartesian, to_frenet, CartesianState, FrenetState, Point, Projection, Road, RoadEnd,
+    SegmentCache, Spline2d, StopTarget, Twist,
 };
 
 mod check;
@@ -514,6 +514,7 @@ impl Obstacle {
         } = *settings;
         let (s_end, yaw_f) = (spline.s_end(), f.yaw_f);
         let (sin_f, cos_f) = yaw_f.sin_cos();
+        let mut seg = SegmentCache::default();
         for i in 0..=steps {
             if i > 0 {
                 let v = self.speed.speed_at(t_now_s + i as f64 * dt_s);
@@ -523,7 +524,7 @@ impl Obstacle {
             if road_end != RoadEnd::NanIgnored && f.s > s_end {
                 break;
             }
-            self.predicted.push(pose_at(spline, f.s, f.d, yaw_f));
+            self.predicted.push(pose_at_cached(spline, f.s, f.d, yaw_f, &mut seg));
         }
     }
 
@@ -543,6 +544,7 @@ impl Obstacle {
         } = *settings;
         let s_end = spline.s_end();
         let (mut s, mut d) = (f.s, f.d);
+        let mut seg = SegmentCache::default();
         for i in 0..=steps {
             let t = t_now_s + i as f64 * dt_s;
             let v = self.speed.speed_at(t);
@@ -554,7 +556,7 @@ impl Obstacle {
                 break;
             }
             let yaw_f = lateral.rate_at(t).atan2(v.max(0.1));
-            self.predicted.push(pose_at(spline, s, d, yaw_f));
+            self.predicted.push(pose_at_cached(spline, s, d, yaw_f, &mut seg));
         }
     }
 

@@ -306,7 +306,7 @@ impl Spline2d {
 
     /// [`Spline2d::position_tangent_near`] through a [`SegmentCache`] (updated): the same
     /// values, bit for bit, without a look-up while `s` stays in the cached segment.
-    #[inline]
+    #[inline(always)]
     pub fn position_tangent_cached(&self, s: f64, seg: &mut SegmentCache) -> Option<(f64, f64, f64, f64)> {
         if seg.holds(s, self.s_end()) {
             return Some(seg.position_tangent(s));
@@ -579,9 +579,18 @@ pub fn to_cartesian(spline: &Spline2d, f: &FrenetState) -> CartesianState {
 /// The pose of [`to_cartesian`] at (s, d) with Frenet heading `yaw_f`, bit for bit, without the
 /// twist and acceleration (no curvature, one sine-cosine pair). NaN outside the spline.
 pub fn pose_at(spline: &Spline2d, s: f64, d: f64, yaw_f: f64) -> Pose2 {
-    match spline.position_heading(s) {
+    pose_at_cached(spline, s, d, yaw_f, &mut SegmentCache::default())
+}
+
+/// [`pose_at`] through a [`SegmentCache`] (updated): the same pose bit for bit, without a
+/// segment look-up while `s` stays in the kept segment (a prediction walks along s).
+#[inline]
+pub fn pose_at_cached(spline: &Spline2d, s: f64, d: f64, yaw_f: f64, seg: &mut SegmentCache) -> Pose2 {
+    match spline.position_tangent_cached(s, seg) {
         None => Pose2::new(f64::NAN, f64::NAN, f64::NAN),
-        Some((x, y, theta)) => {
+        Some((x, y, dx, dy)) => {
+            // The heading of `Spline2d::position_heading`.
+            let theta = dy.atan2(dx);
             let (ts, tc) = theta.sin_cos();
             Pose2 {
                 x: x + d * -ts,
@@ -743,6 +752,23 @@ mod tests {
             let full = to_cartesian(&sp, &FrenetState { s, d, yaw_f, ..Default::default() }).pose;
             let pose = pose_at(&sp, s, d, yaw_f);
             prop_assert_eq!([pose.x, pose.y, pose.yaw].map(f64::to_bits), [full.x, full.y, full.yaw].map(f64::to_bits));
+        }
+
+        #[test]
+        fn a_prediction_along_a_kept_segment_is_the_pose_of_to_cartesian_issue15(
+            s0 in -5.0..160.0f64, ds in prop_oneof![Just(0.0), -0.5..3.0f64], d in -5.0..5.0f64, yaw_f in -1.0..1.0f64,
+        ) {
+            // A prediction's walk along s (speeds ahead of any sign), past the end of the road.
+            let sp = Spline2d::new(&TWO_LANES, WaypointFilter::DedupeOnly).expect("valid");
+            let mut seg = SegmentCache::default();
+            for i in 0..60 {
+                let s = s0 + i as f64 * ds;
+                let full = to_cartesian(&sp, &FrenetState { s, d, yaw_f, ..Default::default() }).pose;
+                let pose = pose_at_cached(&sp, s, d, yaw_f, &mut seg);
+                prop_assert_eq!([pose.x, pose.y, pose.yaw].map(f64::to_bits), [full.x, full.y, full.yaw].map(f64::to_bits));
+            }
+            let end = pose_at_cached(&sp, sp.s_end(), d, yaw_f, &mut seg);
+            prop_assert_eq!(end.x.to_bits(), pose_at(&sp, sp.s_end(), d, yaw_f).x.to_bits());
         }
 
         #[test]
