@@ -1,0 +1,69 @@
+//! A [`Spline2d`] segment kept for runs of nearby look-ups, the same values bit for bit.
+
+use super::Spline2d;
+
+/// One segment of a [`Spline2d`] for runs of nearby look-ups (the grid search, the tracer's
+/// approximate reference points): its knot interval [lo, hi) and the coefficients of both
+/// coordinates (an empty interval until set).
+#[derive(Debug, Clone, Copy)]
+pub struct SegmentCache {
+    lo: f64,
+    hi: f64,
+    x: [f64; 4],
+    y: [f64; 4],
+}
+
+impl Default for SegmentCache {
+    fn default() -> Self {
+        SegmentCache {
+            lo: f64::INFINITY,
+            hi: f64::NEG_INFINITY,
+            x: [0.0; 4],
+            y: [0.0; 4],
+        }
+    }
+}
+
+impl SegmentCache {
+    pub(super) fn of(spline: &Spline2d, i: usize) -> Self {
+        let (sx, sy) = (&spline.sx, &spline.sy);
+        SegmentCache {
+            lo: sx.x[i],
+            hi: sx.x.get(i + 1).copied().unwrap_or(f64::NEG_INFINITY),
+            x: [sx.a[i], sx.b[i], sx.c[i], sx.d[i]],
+            y: [sy.a[i], sy.b[i], sy.c[i], sy.d[i]],
+        }
+    }
+
+    /// Whether the segment look-up of `s` finds this segment: inside [lo, hi) and not within
+    /// 1e-6 of the last knot `last` (the end rule of [`Spline1d::segment`](super::Spline1d::segment)).
+    #[inline(always)]
+    pub(super) fn holds(&self, s: f64, last: f64) -> bool {
+        s >= self.lo && s < self.hi && (s - last).abs() >= 1e-6
+    }
+
+    /// Position and tangent (X, Y, X′, Y′) at `s` inside the segment, as
+    /// [`Spline1d::value_slope`](super::Spline1d::value_slope) computes them.
+    #[inline(always)]
+    pub(super) fn position_tangent(&self, s: f64) -> (f64, f64, f64, f64) {
+        let u = s - self.lo;
+        let ([a, b, c, d], [e, f, g, h]) = (self.x, self.y);
+        (
+            a + b * u + c * u * u + d * u * u * u,
+            e + f * u + g * u * u + h * u * u * u,
+            b + 2.0 * c * u + 3.0 * d * u * u,
+            f + 2.0 * g * u + 3.0 * h * u * u,
+        )
+    }
+
+    /// Both coordinates at `s` inside the segment, as [`Spline1d::value_at`](super::Spline1d::value_at) computes them.
+    #[inline(always)]
+    pub(super) fn position(&self, s: f64) -> (f64, f64) {
+        let u = s - self.lo;
+        let ([a, b, c, d], [e, f, g, h]) = (self.x, self.y);
+        (
+            a + b * u + c * u * u + d * u * u * u,
+            e + f * u + g * u * u + h * u * u * u,
+        )
+    }
+}
