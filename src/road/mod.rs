@@ -7,11 +7,13 @@
 use crate::geometry::Pose2;
 
 mod lanes;
+mod segment;
 
 pub use lanes::{
     extend_past_end, first_chord_heading, points_to_local, shift_waypoints, Lane, LaneMembership, Road, RoadEnd,
     StopTarget,
 };
+pub use segment::SegmentCache;
 
 /// A planar point [m].
 pub type Point = [f64; 2];
@@ -306,7 +308,7 @@ impl Spline2d {
 
     /// [`Spline2d::position_tangent_near`] through a [`SegmentCache`] (updated): the same
     /// values, bit for bit, without a look-up while `s` stays in the cached segment.
-    #[inline]
+    #[inline(always)]
     pub fn position_tangent_cached(&self, s: f64, seg: &mut SegmentCache) -> Option<(f64, f64, f64, f64)> {
         if seg.holds(s, self.s_end()) {
             return Some(seg.position_tangent(s));
@@ -405,72 +407,6 @@ impl Spline2d {
             Projection::Grid => self.find_s_grid(x, y),
             Projection::Exact => self.find_s_exact(x, y),
         }
-    }
-}
-
-/// One segment of a [`Spline2d`] for runs of nearby look-ups (the grid search, the tracer's
-/// approximate reference points): its knot interval [lo, hi) and the coefficients of both
-/// coordinates (an empty interval until set).
-#[derive(Debug, Clone, Copy)]
-pub struct SegmentCache {
-    lo: f64,
-    hi: f64,
-    x: [f64; 4],
-    y: [f64; 4],
-}
-
-impl Default for SegmentCache {
-    fn default() -> Self {
-        SegmentCache {
-            lo: f64::INFINITY,
-            hi: f64::NEG_INFINITY,
-            x: [0.0; 4],
-            y: [0.0; 4],
-        }
-    }
-}
-
-impl SegmentCache {
-    fn of(spline: &Spline2d, i: usize) -> Self {
-        let (sx, sy) = (&spline.sx, &spline.sy);
-        SegmentCache {
-            lo: sx.x[i],
-            hi: sx.x.get(i + 1).copied().unwrap_or(f64::NEG_INFINITY),
-            x: [sx.a[i], sx.b[i], sx.c[i], sx.d[i]],
-            y: [sy.a[i], sy.b[i], sy.c[i], sy.d[i]],
-        }
-    }
-
-    /// Whether the segment look-up of `s` finds this segment: inside [lo, hi) and not within
-    /// 1e-6 of the last knot `last` (the end rule of [`Spline1d::segment`]).
-    #[inline(always)]
-    fn holds(&self, s: f64, last: f64) -> bool {
-        s >= self.lo && s < self.hi && (s - last).abs() >= 1e-6
-    }
-
-    /// Position and tangent (X, Y, X′, Y′) at `s` inside the segment, as
-    /// [`Spline1d::value_slope`] computes them.
-    #[inline(always)]
-    fn position_tangent(&self, s: f64) -> (f64, f64, f64, f64) {
-        let u = s - self.lo;
-        let ([a, b, c, d], [e, f, g, h]) = (self.x, self.y);
-        (
-            a + b * u + c * u * u + d * u * u * u,
-            e + f * u + g * u * u + h * u * u * u,
-            b + 2.0 * c * u + 3.0 * d * u * u,
-            f + 2.0 * g * u + 3.0 * h * u * u,
-        )
-    }
-
-    /// Both coordinates at `s` inside the segment, as [`Spline1d::value_at`] computes them.
-    #[inline(always)]
-    fn position(&self, s: f64) -> (f64, f64) {
-        let u = s - self.lo;
-        let ([a, b, c, d], [e, f, g, h]) = (self.x, self.y);
-        (
-            a + b * u + c * u * u + d * u * u * u,
-            e + f * u + g * u * u + h * u * u * u,
-        )
     }
 }
 
@@ -579,9 +515,18 @@ pub fn to_cartesian(spline: &Spline2d, f: &FrenetState) -> CartesianState {
 /// The pose of [`to_cartesian`] at (s, d) with Frenet heading `yaw_f`, bit for bit, without the
 /// twist and acceleration (no curvature, one sine-cosine pair). NaN outside the spline.
 pub fn pose_at(spline: &Spline2d, s: f64, d: f64, yaw_f: f64) -> Pose2 {
-    match spline.position_heading(s) {
+    pose_at_cached(spline, s, d, yaw_f, &mut SegmentCache::default())
+}
+
+/// [`pose_at`] through a [`SegmentCache`] (updated): the same pose bit for bit, without a
+/// segment look-up while `s` stays in the kept segment (a prediction walks along s).
+#[inline]
+pub fn pose_at_cached(spline: &Spline2d, s: f64, d: f64, yaw_f: f64, seg: &mut SegmentCache) -> Pose2 {
+    match spline.position_tangent_cached(s, seg) {
         None => Pose2::new(f64::NAN, f64::NAN, f64::NAN),
-        Some((x, y, theta)) => {
+        Some((x, y, dx, dy)) => {
+            // The heading of `Spline2d::position_heading`.
+            let theta = dy.atan2(dx);
             let (ts, tc) = theta.sin_cos();
             Pose2 {
                 x: x + d * -ts,
@@ -743,6 +688,23 @@ mod tests {
             let full = to_cartesian(&sp, &FrenetState { s, d, yaw_f, ..Default::default() }).pose;
             let pose = pose_at(&sp, s, d, yaw_f);
             prop_assert_eq!([pose.x, pose.y, pose.yaw].map(f64::to_bits), [full.x, full.y, full.yaw].map(f64::to_bits));
+        }
+
+        #[test]
+        fn a_prediction_along_a_kept_segment_is_the_pose_of_to_cartesian_issue15(
+            s0 in -5.0..160.0f64, ds in prop_oneof![Just(0.0), -0.5..3.0f64], d in -5.0..5.0f64, yaw_f in -1.0..1.0f64,
+        ) {
+            // A prediction's walk along s (speeds ahead of any sign), past the end of the road.
+            let sp = Spline2d::new(&TWO_LANES, WaypointFilter::DedupeOnly).expect("valid");
+            let mut seg = SegmentCache::default();
+            for i in 0..60 {
+                let s = s0 + i as f64 * ds;
+                let full = to_cartesian(&sp, &FrenetState { s, d, yaw_f, ..Default::default() }).pose;
+                let pose = pose_at_cached(&sp, s, d, yaw_f, &mut seg);
+                prop_assert_eq!([pose.x, pose.y, pose.yaw].map(f64::to_bits), [full.x, full.y, full.yaw].map(f64::to_bits));
+            }
+            let end = pose_at_cached(&sp, sp.s_end(), d, yaw_f, &mut seg);
+            prop_assert_eq!(end.x.to_bits(), pose_at(&sp, sp.s_end(), d, yaw_f).x.to_bits());
         }
 
         #[test]

@@ -8,6 +8,8 @@
 use nalgebra::{Isometry2, Vector2};
 use std::f64::consts::PI;
 
+mod box_distance;
+
 /// Maps an angle [rad] into [-π, π] by adding or subtracting 2π in a loop, as the published
 /// implementation does (bit-for-bit the same results as its loops).
 pub fn wrap_angle(mut angle_rad: f64) -> f64 {
@@ -52,14 +54,7 @@ impl Pose2 {
     /// Expresses `self` (a pose in the parent frame) in the frame whose origin is `frame` (also a
     /// pose in the parent frame): planner-spec 3.2 "to local". Heading is wrapped.
     pub fn to_local(&self, frame: &Pose2) -> Pose2 {
-        let (s, c) = frame.yaw.sin_cos();
-        let dx = self.x - frame.x;
-        let dy = self.y - frame.y;
-        Pose2 {
-            x: c * dx + s * dy,
-            y: -s * dx + c * dy,
-            yaw: wrap_angle(self.yaw - frame.yaw),
-        }
+        LocalFrame::new(frame).to_local(self)
     }
 
     /// Expresses `self` (a pose in the frame `frame`) in the parent frame: planner-spec 3.2
@@ -84,6 +79,39 @@ impl Pose2 {
     /// The same pose as a nalgebra isometry (for callers that want nalgebra's algebra).
     pub fn to_isometry(&self) -> Isometry2<f64> {
         Isometry2::new(Vector2::new(self.x, self.y), self.yaw)
+    }
+}
+
+/// A frame to express many poses in ([`Pose2::to_local`]): its origin and the sine and cosine
+/// of its heading, taken once.
+#[derive(Debug, Clone, Copy)]
+pub struct LocalFrame {
+    origin: Pose2,
+    sin: f64,
+    cos: f64,
+}
+
+impl LocalFrame {
+    pub fn new(origin: &Pose2) -> Self {
+        let (sin, cos) = origin.yaw.sin_cos();
+        LocalFrame {
+            origin: *origin,
+            sin,
+            cos,
+        }
+    }
+
+    /// `pose` (in the parent frame) in this frame, as [`Pose2::to_local`] computes it.
+    #[inline]
+    pub fn to_local(&self, pose: &Pose2) -> Pose2 {
+        let (s, c, frame) = (self.sin, self.cos, &self.origin);
+        let dx = pose.x - frame.x;
+        let dy = pose.y - frame.y;
+        Pose2 {
+            x: c * dx + s * dy,
+            y: -s * dx + c * dy,
+            yaw: wrap_angle(pose.yaw - frame.yaw),
+        }
     }
 }
 
@@ -198,7 +226,9 @@ impl OrientedBox {
 
     /// True when any coordinate is NaN or infinite (an obstacle predicted past the road end).
     pub fn is_finite(&self) -> bool {
-        self.corners.iter().all(|p| p.x.is_finite() && p.y.is_finite())
+        self.corners
+            .iter()
+            .fold(true, |ok, p| ok & p.x.is_finite() & p.y.is_finite())
     }
 
     /// Box overlap by the separating-axis test (planner-spec 5.6). Touching counts as overlap.
@@ -245,52 +275,6 @@ impl OrientedBox {
             return 0.0;
         }
         self.distance_apart(other)
-    }
-}
-
-impl OrientedBox {
-    /// [`OrientedBox::distance`] for boxes already known not to overlap (skips the SAT), bit
-    /// for bit: the smallest squared corner-to-edge distance in both directions, rooted once.
-    /// Only the pairs that can attain it are computed in that arithmetic (see [`CornerReach`]).
-    pub fn distance_apart(&self, other: &OrientedBox) -> f64 {
-        if !self.is_finite() || !other.is_finite() {
-            return f64::NAN;
-        }
-        let mut reach = [CornerReach::default(); 8];
-        let mut nearest = f64::INFINITY;
-        for i in 0..4 {
-            reach[i] = CornerReach::new(&self.corners[i], other);
-            reach[i + 4] = CornerReach::new(&other.corners[i], self);
-        }
-        for r in &reach {
-            nearest = nearest.min(r.d2);
-        }
-        let limit = nearest.sqrt() + EDGE_SKIP_M;
-        let limit2 = limit * limit;
-        let mut best = f64::MAX;
-        for (i, r) in reach.iter().enumerate() {
-            if r.d2 > limit2 {
-                continue;
-            }
-            let (p, polygon) = if i < 4 {
-                (&self.corners[i], &other.corners)
-            } else {
-                (&other.corners[i - 4], &self.corners)
-            };
-            for e in 0..4 {
-                if r.edges & (1 << e) != 0 {
-                    let d2 = segment_distance_squared(p, &polygon[e], &polygon[(e + 1) % 4]);
-                    if d2 < best {
-                        best = d2;
-                    }
-                }
-            }
-        }
-        if best == f64::MAX {
-            best
-        } else {
-            best.sqrt()
-        }
     }
 }
 
@@ -472,72 +456,6 @@ impl BoxShape {
     }
 }
 
-/// How far inside an edge's line, or beyond the nearest corner, a corner must lie for that edge
-/// or corner to be skipped [m].
-const EDGE_SKIP_M: f64 = 0.01;
-
-/// A corner of one box against the other rectangle, computed in that rectangle's frame (u along
-/// its length, v across). The corner lies outside the rectangle (the boxes are apart). The box
-/// distance is the smallest corner-to-rectangle distance, and:
-/// - `d2`, the squared corner-to-rectangle distance from the frame coordinates, is exact up to
-///   rounding (~1e-12 m), so a corner more than 1 cm beyond the nearest one cannot attain the
-///   minimum of the published corner-to-edge distances;
-/// - a corner's distance is attained on an edge whose line it lies on or outside of. For an edge
-///   whose line it lies inside of by δ, the squared distance to that edge is at least the
-///   squared distance to the rectangle plus min(δ, 2W)² (the edges meet at right angles). Only
-///   edges with δ > 1 cm are skipped, whose squared distances exceed the kept ones by 1e-4 m²,
-///   far above rounding.
-///
-/// So the minimum over the kept pairs equals the all-pairs minimum bit for bit. A rectangle
-/// thinner than 2 cm keeps every corner and edge.
-#[derive(Debug, Clone, Copy, Default)]
-struct CornerReach {
-    d2: f64,
-    /// Bit e: edge e (from corner e to corner e + 1: front, right, rear, left) is kept.
-    edges: u8,
-}
-
-impl CornerReach {
-    #[inline]
-    fn new(p: &Vector2<f64>, rect: &OrientedBox) -> Self {
-        let (l, w) = (rect.half_len, rect.half_wid);
-        if !(l >= EDGE_SKIP_M && w >= EDGE_SKIP_M) {
-            return CornerReach { d2: 0.0, edges: 0b1111 };
-        }
-        let (dx, dy) = (p.x - rect.centre.x, p.y - rect.centre.y);
-        let (c, s) = (rect.axis.x, rect.axis.y);
-        let u = dx * c + dy * s;
-        let v = dy * c - dx * s;
-        let eu = (u.abs() - l).max(0.0);
-        let ev = (v.abs() - w).max(0.0);
-        let edges = u8::from(u > l - EDGE_SKIP_M)
-            | u8::from(v < EDGE_SKIP_M - w) << 1
-            | u8::from(u < EDGE_SKIP_M - l) << 2
-            | u8::from(v > w - EDGE_SKIP_M) << 3;
-        CornerReach {
-            d2: eu * eu + ev * ev,
-            edges,
-        }
-    }
-}
-
-/// Squared distance from `p` to the segment from `a` to `b`, in the published arithmetic (two-
-/// term sums and products, so the same bits as the vector form).
-#[inline]
-fn segment_distance_squared(p: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
-    let (abx, aby) = (b.x - a.x, b.y - a.y);
-    let len2 = abx * abx + aby * aby;
-    let (apx, apy) = (p.x - a.x, p.y - a.y);
-    let t = if len2 > 0.0 {
-        ((apx * abx + apy * aby) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let (qx, qy) = (a.x + abx * t, a.y + aby * t);
-    let (dx, dy) = (p.x - qx, p.y - qy);
-    dx * dx + dy * dy
-}
-
 fn project(corners: &[Vector2<f64>; 4], axis: &Vector2<f64>) -> (f64, f64) {
     let mut lo = f64::INFINITY;
     let mut hi = f64::NEG_INFINITY;
@@ -553,39 +471,6 @@ fn project(corners: &[Vector2<f64>; 4], axis: &Vector2<f64>) -> (f64, f64) {
 mod tests {
     use super::*;
     use proptest::prelude::*;
-
-    /// Smallest corner-to-edge distance [m]. The minimum is taken over squared distances and
-    /// rooted once: `sqrt` is monotone, so this equals the minimum of the distances bit for bit.
-    fn corners_to_edges(points: &[Vector2<f64>; 4], polygon: &[Vector2<f64>; 4]) -> f64 {
-        let mut best = f64::MAX;
-        for i in 0..4 {
-            // The edge from corner i to corner i+1, shared by the four points.
-            let (a, ab) = (&polygon[i], polygon[(i + 1) % 4] - polygon[i]);
-            let len2 = ab.norm_squared();
-            for p in points {
-                let t = if len2 > 0.0 {
-                    ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                let d2 = (p - (a + ab * t)).norm_squared();
-                if d2 < best {
-                    best = d2;
-                }
-            }
-        }
-        if best == f64::MAX {
-            best
-        } else {
-            best.sqrt()
-        }
-    }
-
-    /// The published distance: every corner against every edge, both ways (the implementation
-    /// before edges were skipped, in vector form).
-    fn all_pairs_distance(a: &OrientedBox, b: &OrientedBox) -> f64 {
-        corners_to_edges(&a.corners, &b.corners).min(corners_to_edges(&b.corners, &a.corners))
-    }
 
     const CAR: BoxSize = BoxSize {
         length: 4.93,
@@ -648,23 +533,6 @@ mod tests {
             if a.overlaps(&b) { prop_assert!(!a.circles_apart(&b)); }
         }
 
-        #[test]
-        fn skipping_inside_edges_keeps_the_distance_bit_for_bit(
-            p in pose(), q in pose(), l in 1.0..10.0f64, w in 0.5..3.0f64, c in 0.0..0.5f64,
-            near in (-7.0..7.0f64, -4.0..4.0f64), far in 0.0..300.0f64,
-        ) {
-            // Boxes next to each other (down to touching) and far apart, in both orders.
-            let a = BoxShape::new(CAR, 0.0).place(&Pose2::new(p.x + far, p.y, p.yaw));
-            let b = BoxShape::new(BoxSize { length: l, width: w }, c).place(&q);
-            let b_near = BoxShape::new(BoxSize { length: l, width: w }, c)
-                .place(&Pose2::new(a.centre.x + near.0, a.centre.y + near.1, q.yaw));
-            for b in [b, b_near] {
-                if !a.overlaps(&b) {
-                    prop_assert_eq!(a.distance_apart(&b).to_bits(), all_pairs_distance(&a, &b).to_bits());
-                    prop_assert_eq!(b.distance_apart(&a).to_bits(), all_pairs_distance(&b, &a).to_bits());
-                }
-            }
-        }
 
         #[test]
         fn the_inscribed_circle_bound_is_an_upper_bound(
@@ -729,6 +597,19 @@ mod tests {
             // Overlap may flip only when the boxes are within round-off of touching.
             if d1 > 1e-9 || d2 > 1e-9 { prop_assert!((d1 - d2).abs() < 1e-9, "{d1} vs {d2}"); }
             else if a.overlaps(&b) != a2.overlaps(&b2) { prop_assert!(d1 < 1e-9 && d2 < 1e-9); }
+        }
+
+        #[test]
+        fn a_kept_frame_is_the_published_to_local_bit_for_bit_issue15(frame in pose(), poses in prop::collection::vec(pose(), 1..20)) {
+            let kept = LocalFrame::new(&frame);
+            for p in &poses {
+                // The published form: the frame's sine and cosine taken for every pose.
+                let (s, c) = frame.yaw.sin_cos();
+                let (dx, dy) = (p.x - frame.x, p.y - frame.y);
+                let published = [c * dx + s * dy, -s * dx + c * dy, wrap_angle(p.yaw - frame.yaw)];
+                let got = kept.to_local(p);
+                prop_assert_eq!([got.x, got.y, got.yaw].map(f64::to_bits), published.map(f64::to_bits));
+            }
         }
 
         #[test]
