@@ -247,7 +247,8 @@ fn trace(
             }
             // Two tiers: inscribed circles (cheap), then rectangles (tight); each stops as soon
             // as the terms so far exceed the bound.
-            let exceeds = |sum: f64| c.cheap + h.ko * (sum * (1.0 - 1e-9)) > bound;
+            let floor = bound_floor(c.cheap, h.ko, bound);
+            let exceeds = |sum: f64| sum > floor && c.cheap + h.ko * (sum * (1.0 - 1e-9)) > bound;
             let exceeds_bound = |rest: &mut Vec<f64>| {
                 rest.push(0.0);
                 for j in (0..rest.len() - 1).rev() {
@@ -270,6 +271,22 @@ fn trace(
             }
         },
     )
+}
+
+/// A floor for the lower bounds' partial sums of the obstacle cost, under which a candidate of
+/// cheap cost `cheap` cannot exceed `bound`: the published-order test `cheap + ko · (sum ·
+/// (1 − 1e-9)) > bound` (floating-point multiplication and addition are monotone, so a lower
+/// bound of c_o gives a lower bound of the published total) never holds for `sum` ≤ the floor,
+/// a relative 1e-6 under (bound − cheap) / ko, far beyond that division's rounding. The floor
+/// only filters, so a running sum is compared with one number until it comes close; −∞ (filter
+/// nothing) where it is not finite.
+fn bound_floor(cheap: f64, ko: f64, bound: f64) -> f64 {
+    let t = (bound - cheap) / ko;
+    if ko > 0.0 && t.is_finite() {
+        t - t.abs() * 1e-6
+    } else {
+        f64::NEG_INFINITY
+    }
 }
 
 /// The exact obstacle cost Σ 1/distance of a collision-free candidate whose ego boxes are
@@ -427,4 +444,52 @@ pub fn select_across_lanes(plans: &[LanePlan]) -> Option<usize> {
         }
     }
     best.map(|b| b.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::bound_floor;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn the_published_order_bound_test_never_holds_at_or_below_the_floor_issue15() {
+        let mut rng = ChaCha8Rng::seed_from_u64(15);
+        let special = [0.0, -0.0, 1e-300, 1e300, f64::INFINITY, f64::NAN, f64::MIN_POSITIVE];
+        let (mut held, mut cases) = (0, 0);
+        for case in 0..200_000 {
+            let pick = |rng: &mut ChaCha8Rng, scale: f64| {
+                if rng.random_range(0..20) == 0 {
+                    special[rng.random_range(0..special.len())]
+                } else {
+                    rng.random_range(0.0..scale)
+                }
+            };
+            let cheap = pick(&mut rng, 500.0);
+            let ko = pick(&mut rng, 10.0);
+            // Bounds near the cheap cost, and sums near where the test flips.
+            let bound = cheap + pick(&mut rng, 50.0) * if case % 7 == 0 { -1.0 } else { 1.0 };
+            let floor = bound_floor(cheap, ko, bound);
+            let flip = (bound - cheap) / ko;
+            for _ in 0..8 {
+                let sum = match rng.random_range(0..4) {
+                    0 => pick(&mut rng, 100.0),
+                    1 => flip * (1.0 + rng.random_range(-1e-8..1e-8)),
+                    2 => f64::from_bits(flip.to_bits().wrapping_add(rng.random_range(0..2000)) - 1000),
+                    _ => flip * (1.0 + 1e-9) * (1.0 + rng.random_range(-1e-15..1e-15)),
+                };
+                if !(sum >= 0.0) {
+                    continue;
+                }
+                let published = cheap + ko * (sum * (1.0 - 1e-9)) > bound;
+                assert!(
+                    !published || sum > floor,
+                    "cheap {cheap} ko {ko} bound {bound} sum {sum}"
+                );
+                held += usize::from(published);
+                cases += 1;
+            }
+        }
+        assert!(held > 10_000 && cases - held > 10_000, "{held} of {cases}");
+    }
 }
