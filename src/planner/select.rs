@@ -478,7 +478,7 @@ mod tests {
                     2 => f64::from_bits(flip.to_bits().wrapping_add(rng.random_range(0..2000)) - 1000),
                     _ => flip * (1.0 + 1e-9) * (1.0 + rng.random_range(-1e-15..1e-15)),
                 };
-                if !(sum >= 0.0) {
+                if sum.is_nan() || sum < 0.0 {
                     continue;
                 }
                 let published = cheap + ko * (sum * (1.0 - 1e-9)) > bound;
