@@ -203,6 +203,9 @@ pub struct PlanScratch {
     /// not known to be infeasible, and per candidate whether its key is exact.
     order: Vec<queue::QueueEntry>,
     exact: Vec<bool>,
+    /// Per lane id: whether its last search popped more than the queue's first block (its
+    /// next queue is then sorted at once, see `queue::SearchQueue::new`).
+    deep_lanes: Vec<bool>,
     refs: RefCache,
     trace: TraceScratch,
     /// Per obstacle and time index: the end circles of its box, and the box as a rectangle.
@@ -230,6 +233,7 @@ pub fn plan_lane_with(
         cands,
         order,
         exact,
+        deep_lanes,
         refs,
         trace,
         obstacle_ends,
@@ -261,6 +265,10 @@ pub fn plan_lane_with(
         collect_all,
     };
     let mut lazy = true;
+    if deep_lanes.len() <= req.lane.id {
+        deep_lanes.resize(req.lane.id + 1, false);
+    }
+    let deep = &mut deep_lanes[req.lane.id];
     let (best, feasible, counts) = loop {
         let mut counts = queue::queue_by_cheap_cost(cands, lats, lons, &profile.hyper, order, exact);
         trace.hint = None;
@@ -272,7 +280,7 @@ pub fn plan_lane_with(
             obstacle_rects,
             rest: lower_rest,
         };
-        match select::search(&lane, &b, lons, (order, exact), &mut work, &mut counts, lazy) {
+        match select::search(&lane, &b, lons, (order, exact, deep), &mut work, &mut counts, lazy) {
             Some((best, feasible)) => break (best, feasible, counts),
             None => {
                 // A NaN cost: search again in the sorted order, every profile sampled.

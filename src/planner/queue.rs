@@ -43,27 +43,66 @@ pub(super) fn entry_parts(entry: QueueEntry) -> (f64, usize) {
     (from_total_order_key(key), (packed as u32) as usize)
 }
 
-/// The search queue of one lane: its entries sorted once, the cheapest last, and the entries
-/// put back with a higher cost ([`SearchQueue::put_back`]) in a heap of their own; pops in the
-/// order a single heap of all of them would (the entries are unique: they hold the index).
-/// Sorting once costs less than a heap when most entries are popped (a blocked lane pops
-/// about half of its ~420).
+/// The search queue of one lane: the cheapest [`FIRST_BLOCK`] entries split off the rest
+/// (`select_nth_unstable`) and sorted, the rest sorted only when the search gets past them
+/// (or at once when the last search of the lane did: [`SearchQueue::new`]), the cheapest last,
+/// and the entries put back with a higher cost ([`SearchQueue::put_back`]) in a heap of their
+/// own; pops in the order a single heap of all of them would (the entries are unique: they
+/// hold the index, so the order is total and no tie is left to the sort). A search mostly
+/// either stops within a few pops (`pruned` counts the rest) or pops most of its ~200–420
+/// entries (a blocked lane), and a lane's searches stay alike from frame to frame.
 #[derive(Debug, Default)]
 pub(super) struct SearchQueue {
-    sorted: Vec<QueueEntry>,
+    /// `entries[..unsorted]`, in no order, all costlier than `entries[unsorted..]`, which are
+    /// sorted (the cheapest last) and not empty unless `unsorted` is 0.
+    entries: Vec<QueueEntry>,
+    unsorted: usize,
+    /// Entries popped from `entries`.
+    popped: usize,
     back: BinaryHeap<QueueEntry>,
     /// An entry put back that is still the first: popped next without the heap.
     next: Option<QueueEntry>,
 }
 
+/// The number of entries of a [`SearchQueue`]'s first sorted block.
+const FIRST_BLOCK: usize = 32;
+
 impl SearchQueue {
-    /// The queue of `entries` (whose memory it keeps until [`SearchQueue::into_vec`]).
-    pub(super) fn new(mut entries: Vec<QueueEntry>) -> Self {
-        entries.sort_unstable();
+    /// The queue of `entries` (whose memory it keeps until [`SearchQueue::into_vec`]), sorted
+    /// at once if `deep` (the last search of the lane went past the first block,
+    /// [`SearchQueue::went_deep`]), else in two blocks. Either way it pops the same entries.
+    pub(super) fn new(mut entries: Vec<QueueEntry>, deep: bool) -> Self {
+        let n = entries.len();
+        let unsorted = if deep || n <= FIRST_BLOCK {
+            entries.sort_unstable();
+            0
+        } else {
+            let split = n - FIRST_BLOCK;
+            // The entry at `split` is the costliest of the block: sorted in front of the rest.
+            let (_, _, cheapest) = entries.select_nth_unstable(split);
+            cheapest.sort_unstable();
+            split
+        };
         SearchQueue {
-            sorted: entries,
+            entries,
+            unsorted,
+            popped: 0,
             back: BinaryHeap::new(),
             next: None,
+        }
+    }
+
+    /// Whether more than [`FIRST_BLOCK`] entries were popped from the sorted ones.
+    pub(super) fn went_deep(&self) -> bool {
+        self.popped > FIRST_BLOCK
+    }
+
+    /// Sorts the rest once the first block is used up.
+    #[inline]
+    fn sort_rest(&mut self) {
+        if self.entries.len() == self.unsorted {
+            self.entries.sort_unstable();
+            self.unsorted = 0;
         }
     }
 
@@ -73,9 +112,14 @@ impl SearchQueue {
         if let Some(entry) = self.next.take() {
             return Some(entry);
         }
-        match (self.sorted.last(), self.back.peek()) {
+        match (self.entries.last(), self.back.peek()) {
             (Some(first), Some(waiting)) if waiting > first => self.back.pop(),
-            (Some(_), _) => self.sorted.pop(),
+            (Some(_), _) => {
+                self.popped += 1;
+                let entry = self.entries.pop();
+                self.sort_rest();
+                entry
+            }
             (None, _) => self.back.pop(),
         }
     }
@@ -86,7 +130,7 @@ impl SearchQueue {
             self.back.push(held);
         }
         let first = |top: Option<&QueueEntry>| top.is_none_or(|top| entry > *top);
-        if first(self.sorted.last()) && first(self.back.peek()) {
+        if first(self.entries.last()) && first(self.back.peek()) {
             self.next = Some(entry);
         } else {
             self.back.push(entry);
@@ -95,12 +139,12 @@ impl SearchQueue {
 
     /// How many entries are left.
     pub(super) fn len(&self) -> usize {
-        self.sorted.len() + self.back.len() + usize::from(self.next.is_some())
+        self.entries.len() + self.back.len() + usize::from(self.next.is_some())
     }
 
-    /// The sorted entries' memory, emptied, to be reused.
+    /// The entries' memory, emptied, to be reused.
     pub(super) fn into_vec(self) -> Vec<QueueEntry> {
-        let mut v = self.sorted;
+        let mut v = self.entries;
         v.clear();
         v
     }
@@ -190,7 +234,8 @@ mod tests {
     }
 
     /// Pops, and puts back some of what it pops with a higher cost, as the search does: the
-    /// same order as one binary heap of every entry.
+    /// same order as one binary heap of every entry, whether sorted at once (`deep`) or in two
+    /// blocks (queues of up to 500 entries: most pass the first block of 32).
     #[test]
     fn search_queue_pops_as_one_heap_issue15() {
         let mut state = 0x2545_f491_4f6c_dd1du64;
@@ -205,7 +250,10 @@ mod tests {
             // Costs on a coarse grid, so that many tie and the index decides.
             let entries: Vec<QueueEntry> = (0..n).map(|i| queue_entry(random(40) as f64 * 0.5, i)).collect();
             let mut put_back = vec![false; n as usize];
-            let (mut fast, mut heap) = (SearchQueue::new(entries.clone()), BinaryHeap::from(entries));
+            let (mut fast, mut heap) = (
+                SearchQueue::new(entries.clone(), round % 2 == 0),
+                BinaryHeap::from(entries),
+            );
             loop {
                 let (a, b) = (fast.pop(), heap.pop());
                 assert_eq!(a, b, "round {round}");

@@ -81,7 +81,7 @@ pub(super) fn search(
     lane: &Lane<'_>,
     b: &Builder<'_>,
     lons: &mut Profiles,
-    (entries, exact): (&mut Vec<QueueEntry>, &mut [bool]),
+    (entries, exact, deep): (&mut Vec<QueueEntry>, &mut [bool], &mut bool),
     work: &mut SearchScratch<'_>,
     counts: &mut CandidateCounts,
     lazy: bool,
@@ -91,7 +91,7 @@ pub(super) fn search(
     // With `collect_all`, every feasible candidate is evaluated and kept (for pictures, 4.12).
     let mut feasible: Vec<Evaluated> = Vec::new();
     let ego = Ego::new();
-    let mut queue = SearchQueue::new(std::mem::take(entries));
+    let mut queue = SearchQueue::new(std::mem::take(entries), *deep);
     let mut nan = false;
     while let Some(entry) = queue.pop() {
         let (cheap, i) = entry_parts(entry);
@@ -149,6 +149,7 @@ pub(super) fn search(
             best = Some(evaluated(g));
         }
     }
+    *deep = queue.went_deep();
     *entries = queue.into_vec();
     (!nan).then_some((best, feasible))
 }
