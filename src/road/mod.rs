@@ -206,6 +206,46 @@ pub struct Spline2d {
     s: Vec<f64>,
     sx: Spline1d,
     sy: Spline1d,
+    /// The first level of [`Spline2d::find_s_grid`]'s search, which does not depend on the
+    /// point searched for: its arc lengths and positions (s, X, Y), computed once.
+    coarse: Vec<[f64; 3]>,
+}
+
+/// The first step of the grid search [m] (planner-spec 2.4).
+const GRID_FIRST_STEP_M: f64 = 10.0;
+
+/// The nearest point of one level of the grid search: the first with the smallest distance.
+struct Nearest {
+    best_dist: f64,
+    best_d2: f64,
+    best_s: f64,
+}
+
+impl Nearest {
+    /// No point yet: `best_s` stays `start` if no distance compares below infinity.
+    fn new(start: f64) -> Self {
+        Nearest {
+            best_dist: f64::INFINITY,
+            best_d2: f64::INFINITY,
+            best_s: start,
+        }
+    }
+
+    /// The point at arc length `s`, (`dx`, `dy`) from the searched point. sqrt is monotone: a
+    /// squared distance no smaller than the best one's cannot give a smaller distance, so only
+    /// the others are rooted and compared as published.
+    #[inline(always)]
+    fn offer(&mut self, s: f64, dx: f64, dy: f64) {
+        let d2 = dx * dx + dy * dy;
+        if d2 < self.best_d2 {
+            let dist = d2.sqrt();
+            if dist < self.best_dist {
+                self.best_dist = dist;
+                self.best_d2 = d2;
+                self.best_s = s;
+            }
+        }
+    }
 }
 
 /// Errors building road geometry.
@@ -257,11 +297,18 @@ impl Spline2d {
         if s.len() < 2 {
             return Err(RoadError::TooFewWaypoints(s.len()));
         }
-        Ok(Spline2d {
+        let mut spline = Spline2d {
             sx: Spline1d::new(&s, &xs),
             sy: Spline1d::new(&s, &ys),
             s,
-        })
+            coarse: Vec::new(),
+        };
+        let mut coarse = Vec::new();
+        spline.grid_points(spline.s_start(), spline.s_end(), GRID_FIRST_STEP_M, |s, x, y| {
+            coarse.push([s, x, y]);
+        });
+        spline.coarse = coarse;
+        Ok(spline)
     }
 
     /// First knot's arc length (always 0) [m].
@@ -330,51 +377,56 @@ impl Spline2d {
         RefPoint { x, y, yaw, kappa }
     }
 
-    /// The published grid search for the nearest arc length (planner-spec 2.4).
+    /// The published grid search for the nearest arc length (planner-spec 2.4). Its first
+    /// level (every 10 m along the whole spline) reads the positions kept at construction: the
+    /// same arc lengths and positions bit for bit, as [`Spline2d::grid_points`] computes them.
     pub fn find_s_grid(&self, x: f64, y: f64) -> f64 {
-        let mut lo = self.s_start();
-        let mut hi = self.s_end();
-        let mut step = 10.0;
-        let mut best_s = lo;
-        // Both coordinates have the same knots, so one segment look-up serves both; the
-        // segment's coefficients are kept while the grid stays inside it (the look-up would
-        // find the same segment: inside [x_i, x_{i+1}) and not within 1e-6 of the last knot).
-        let mut hint = 0;
-        let last = self.s_end();
-        let mut seg = SegmentCache::default();
-        while step > 1e-3 {
-            // sqrt is monotone: a squared distance no smaller than the best one's cannot give a
-            // smaller distance, so only the others are rooted and compared as published.
-            let (mut best_dist, mut best_d2) = (f64::INFINITY, f64::INFINITY);
-            let mut s = lo;
-            while s <= hi {
-                let (px, py) = if seg.holds(s, last) {
-                    seg.position(s)
-                } else {
-                    match self.sx.segment_near(s, &mut hint) {
-                        Some((i, u)) => {
-                            seg = SegmentCache::of(self, i);
-                            (self.sx.value_at(i, u), self.sy.value_at(i, u))
-                        }
-                        None => (f64::NAN, f64::NAN),
-                    }
-                };
-                let d2 = (px - x) * (px - x) + (py - y) * (py - y);
-                if d2 < best_d2 {
-                    let dist = d2.sqrt();
-                    if dist < best_dist {
-                        best_dist = dist;
-                        best_d2 = d2;
-                        best_s = s;
-                    }
-                }
-                s += step;
-            }
+        let mut nearest = Nearest::new(self.s_start());
+        for &[s, px, py] in &self.coarse {
+            nearest.offer(s, px - x, py - y);
+        }
+        let mut best_s = nearest.best_s;
+        let mut step = GRID_FIRST_STEP_M;
+        let (mut lo, mut hi) = (self.s_start(), self.s_end());
+        loop {
             lo = lo.max(best_s - 2.0 * step);
             hi = hi.min(best_s + 2.0 * step);
             step /= 10.0;
+            if step <= 1e-3 {
+                return best_s;
+            }
+            let mut nearest = Nearest::new(best_s);
+            self.grid_points(lo, hi, step, |s, px, py| nearest.offer(s, px - x, py - y));
+            best_s = nearest.best_s;
         }
-        best_s
+    }
+
+    /// The points of one level of the grid search: `visit(s, X, Y)` for s = lo, lo + step, …
+    /// up to `hi` (accumulated as published). Both coordinates have the same knots, so one
+    /// segment look-up serves both; the segment's coefficients are kept while the grid stays
+    /// inside it (the look-up would find the same segment: inside [x_i, x_{i+1}) and not within
+    /// 1e-6 of the last knot).
+    #[inline(always)]
+    fn grid_points(&self, lo: f64, hi: f64, step: f64, mut visit: impl FnMut(f64, f64, f64)) {
+        let mut hint = 0;
+        let last = self.s_end();
+        let mut seg = SegmentCache::default();
+        let mut s = lo;
+        while s <= hi {
+            let (px, py) = if seg.holds(s, last) {
+                seg.position(s)
+            } else {
+                match self.sx.segment_near(s, &mut hint) {
+                    Some((i, u)) => {
+                        seg = SegmentCache::of(self, i);
+                        (self.sx.value_at(i, u), self.sy.value_at(i, u))
+                    }
+                    None => (f64::NAN, f64::NAN),
+                }
+            };
+            visit(s, px, py);
+            s += step;
+        }
     }
 
     /// Nearest arc length by the grid search refined with Newton steps, clamped to the range.
@@ -615,6 +667,27 @@ mod tests {
         ) {
             let sp = Spline2d::new(&TWO_LANES, WaypointFilter::CollinearReference).expect("valid");
             prop_assert_eq!(sp.find_s_grid(x, y).to_bits(), find_s_grid_published(&sp, x, y).to_bits());
+        }
+
+        #[test]
+        fn grid_search_from_the_kept_first_level_is_the_published_one_issue15(
+            steps in proptest::collection::vec((0.5..80.0f64, -30.0..30.0f64), 1..8),
+            start in (-1e3..1e3f64, -1e3..1e3f64),
+            at in proptest::collection::vec((-0.2..1.2f64, -40.0..40.0f64), 1..20),
+        ) {
+            // Random roads (a few hundred metres, curved, far from the origin or near it) and
+            // points along, beside and past them.
+            let mut points = vec![[start.0, start.1]];
+            for (dx, dy) in &steps {
+                let last = points[points.len() - 1];
+                points.push([last[0] + dx, last[1] + dy]);
+            }
+            let Ok(sp) = Spline2d::new(&points, WaypointFilter::DedupeOnly) else { return Ok(()); };
+            for (along, off) in at {
+                let r = sp.ref_point((along * sp.s_end()).clamp(0.0, sp.s_end()));
+                let (x, y) = (r.x - off * r.yaw.sin(), r.y + off * r.yaw.cos());
+                prop_assert_eq!(sp.find_s_grid(x, y).to_bits(), find_s_grid_published(&sp, x, y).to_bits());
+            }
         }
 
         #[test]
