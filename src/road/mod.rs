@@ -13,6 +13,7 @@ pub use lanes::{
     extend_past_end, first_chord_heading, points_to_local, shift_waypoints, Lane, LaneMembership, Road, RoadEnd,
     StopTarget,
 };
+use segment::Nearest;
 pub use segment::SegmentCache;
 
 /// A planar point [m].
@@ -213,40 +214,6 @@ pub struct Spline2d {
 
 /// The first step of the grid search [m] (planner-spec 2.4).
 const GRID_FIRST_STEP_M: f64 = 10.0;
-
-/// The nearest point of one level of the grid search: the first with the smallest distance.
-struct Nearest {
-    best_dist: f64,
-    best_d2: f64,
-    best_s: f64,
-}
-
-impl Nearest {
-    /// No point yet: `best_s` stays `start` if no distance compares below infinity.
-    fn new(start: f64) -> Self {
-        Nearest {
-            best_dist: f64::INFINITY,
-            best_d2: f64::INFINITY,
-            best_s: start,
-        }
-    }
-
-    /// The point at arc length `s`, (`dx`, `dy`) from the searched point. sqrt is monotone: a
-    /// squared distance no smaller than the best one's cannot give a smaller distance, so only
-    /// the others are rooted and compared as published.
-    #[inline(always)]
-    fn offer(&mut self, s: f64, dx: f64, dy: f64) {
-        let d2 = dx * dx + dy * dy;
-        if d2 < self.best_d2 {
-            let dist = d2.sqrt();
-            if dist < self.best_dist {
-                self.best_dist = dist;
-                self.best_d2 = d2;
-                self.best_s = s;
-            }
-        }
-    }
-}
 
 /// Errors building road geometry.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
