@@ -50,12 +50,7 @@ pub fn control_tally_values(t: &ControlTally, alpha: f64) -> Vec<Value> {
     } else {
         Rate::new(t.sensor_failures, t.feasible, alpha)
     };
-    vec![
-        Value::U64(t.infeasible),
-        Value::f(r.rate),
-        Value::f(r.wilson.lo),
-        Value::f(r.wilson.hi),
-        Value::f(r.clopper_pearson.lo),
-        Value::f(r.clopper_pearson.hi),
-    ]
+    let mut values = vec![Value::U64(t.infeasible)];
+    values.extend(super::schema::rate_values(&r, true));
+    values
 }

@@ -237,7 +237,9 @@ pub fn cells_row(sweep: &Sweep, params: &CellParams, st: &CellStats) -> Vec<Valu
     row
 }
 
-fn rate_values(r: &Rate, with_wilson: bool) -> Vec<Value> {
+/// A rate's columns: the rate, its Wilson interval (with `with_wilson`), its Clopper–Pearson
+/// interval.
+pub(super) fn rate_values(r: &Rate, with_wilson: bool) -> Vec<Value> {
     let mut v = vec![Value::f(r.rate)];
     if with_wilson {
         v.extend([Value::f(r.wilson.lo), Value::f(r.wilson.hi)]);
