@@ -141,7 +141,7 @@ impl Samples<'_> {
             let mut first = 0;
             for rects in obstacles {
                 let len = rects.len().min(m);
-                if let Some(Some(o)) = rects.get(k).filter(|_| k < len) {
+                if let Some(Some(o)) = rects.get(k) {
                     let upper = match &e {
                         Some(e) => e.distance(o),
                         // The reference point lies in the ego box: its distance to the rectangle.

@@ -415,11 +415,6 @@ pub(super) fn trace_candidate(
     // a collision without the trigonometry of the published conversion; then the same proof at
     // every other sample, between the two tiers of the lower bounds of the obstacle cost.
     let start = hint.map_or(m - 1, |h| h.min(m - 1));
-    if let Some(k) = samples.approx_collision_near(obstacle_rects, &ego_shape, visit_order(start, m).take(NEAR_HINT)) {
-        *hint = Some(k);
-        return Err(TraceStop::Collision);
-    }
-    samples.approx_rows();
     let stop = |found: Bound, hint: &mut Option<usize>| match found {
         Bound::Below => None,
         Bound::Exceeds => Some(TraceStop::Bounded),
@@ -428,12 +423,25 @@ pub(super) fn trace_candidate(
             Some(TraceStop::Collision)
         }
     };
+    // A collision proof is a `Bound::Collides` at its sample.
+    let proven = |k: Option<usize>| k.map_or(Bound::Below, Bound::Collides);
+    let near = visit_order(start, m).take(NEAR_HINT);
+    if let Some(why) = stop(
+        proven(samples.approx_collision_near(obstacle_rects, &ego_shape, near)),
+        hint,
+    ) {
+        return Err(why);
+    }
+    samples.approx_rows();
     if let Some(why) = stop(bounded(&mut samples, Tier::Circles(start)), hint) {
         return Err(why);
     }
-    if let Some(k) = samples.approx_collision(obstacle_rects, &ego_shape, visit_order(start, m).skip(NEAR_HINT)) {
-        *hint = Some(k);
-        return Err(TraceStop::Collision);
+    let others = visit_order(start, m).skip(NEAR_HINT);
+    if let Some(why) = stop(
+        proven(samples.approx_collision(obstacle_rects, &ego_shape, others)),
+        hint,
+    ) {
+        return Err(why);
     }
     if let Some(why) = stop(bounded(&mut samples, Tier::Rectangles(start)), hint) {
         return Err(why);
