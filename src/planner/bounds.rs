@@ -69,16 +69,19 @@ impl Samples<'_> {
     /// order is free (the caller starts where the terms are likely large). Where the circles
     /// (or the reference point and an obstacle's circle) overlap by more than
     /// [`APPROX_MARGIN_M`], the published boxes overlap too: it stops with [`Bound::Collides`]
-    /// at that sample.
+    /// at that sample. Each term is also written to `out` where the exact sum adds it (obstacle
+    /// by obstacle, sample by sample; 0 for a non-finite obstacle box), for the second tier.
     pub(super) fn obstacle_cost_lower_bounds(
         &mut self,
         obstacles: &[Vec<Ends>],
         (ego_ends, ego_r): ([(f64, f64); 2], f64),
         order: impl Iterator<Item = usize>,
+        out: &mut Vec<f64>,
         exceeds: impl Fn(f64) -> bool,
     ) -> Bound {
         let mut sum = 0.0;
         let (x, y, axis) = (&self.approx.x, &self.approx.y, &self.approx.axis);
+        reset_terms(out, obstacles.iter().map(Vec::len), self.m);
         for k in order {
             let (px, py) = (x[k], y[k]);
             // The ego's end circles, or its reference point (a circle of radius 0) where the
@@ -90,7 +93,10 @@ impl Samples<'_> {
                 ),
                 None => ([(px, py); 2], 0.0),
             };
+            let mut first = 0;
             for ends in obstacles {
+                let at = first + k;
+                first += ends.len().min(self.m);
                 let Some((o_ends, o_r)) = ends.get(k).copied().flatten() else {
                     continue;
                 };
@@ -105,7 +111,9 @@ impl Samples<'_> {
                 if upper < 0.0 {
                     return Bound::Collides(k);
                 }
-                sum += if upper > 0.0 { 1.0 / upper } else { 0.0 };
+                let term = if upper > 0.0 { 1.0 / upper } else { 0.0 };
+                out[at] = term;
+                sum += term;
                 if exceeds(sum) {
                     return Bound::Exceeds;
                 }
@@ -118,11 +126,14 @@ impl Samples<'_> {
     /// [`Samples::approx_rows`]), from the distance between the approximate rectangles
     /// ([`Rect::distance`], exact for disjoint rectangles up to rounding; for approximate boxes
     /// that overlap, the published boxes are within ~1e-10 m of touching or overlap too, and the
-    /// candidate then collides or its term is huge, so any bound holds). The terms are computed
-    /// over the samples in `order` (every one below m, each at every obstacle) and written to
-    /// `out` where the exact sum adds them (obstacle by obstacle, sample by sample; 0 for a
-    /// non-finite obstacle box). Stops early as [`Samples::obstacle_cost_lower_bounds`] does
-    /// (`out` is then incomplete).
+    /// candidate then collides or its term is huge, so any bound holds). `out` holds the terms
+    /// of the first tier (run to [`Bound::Below`], so every one of them), and the running sum
+    /// starts from theirs: each rectangle term computed, over the samples in `order` (every one
+    /// below m, each at every obstacle), replaces its circle term in the sum and in `out`, so
+    /// the sum is always one of lower bounds of every term and exceeds the bound sooner (the
+    /// differences add a rounding of a few ulps of the sum per term, far inside the caller's
+    /// relative margin). Stops early as [`Samples::obstacle_cost_lower_bounds`] does (`out`
+    /// then mixes both tiers).
     pub(super) fn obstacle_cost_tight_bounds(
         &self,
         obstacles: &[Vec<Option<Rect>>],
@@ -133,9 +144,8 @@ impl Samples<'_> {
     ) -> Bound {
         let ApproxRows { x, y, axis } = &*self.approx;
         let m = self.m;
-        out.clear();
-        out.resize(obstacles.iter().map(|rects| rects.len().min(m)).sum(), 0.0);
-        let mut sum = 0.0;
+        // Every term of the first tier, each replaced by its rectangle term below.
+        let mut sum: f64 = out.iter().sum();
         for k in order {
             let e = axis[k].map(|(ux, uy)| ego.rect_at(x[k], y[k], ux, uy));
             let mut first = 0;
@@ -148,8 +158,8 @@ impl Samples<'_> {
                         None => o.distance_to_point(x[k], y[k]),
                     } + APPROX_MARGIN_M;
                     let term = if upper > 0.0 { 1.0 / upper } else { 0.0 };
+                    sum += term - out[first + k];
                     out[first + k] = term;
-                    sum += term;
                     if exceeds(sum) {
                         return Bound::Exceeds;
                     }
@@ -261,6 +271,14 @@ impl Samples<'_> {
             axis.push(a);
         }
     }
+}
+
+/// Empties `out` for the obstacle-cost terms of obstacles with `lens` predicted boxes each, the
+/// first `m` samples of each (obstacle by obstacle, sample by sample, as the exact sum adds
+/// them), all 0.
+fn reset_terms(out: &mut Vec<f64>, lens: impl Iterator<Item = usize>, m: usize) {
+    out.clear();
+    out.resize(lens.map(|len| len.min(m)).sum(), 0.0);
 }
 
 /// The first sample in `order` whose approximate ego pose `pose(k)` (reference point and unit
@@ -545,8 +563,8 @@ mod tests {
             let exceeds = |sum: f64| sum * (1.0 - 1e-9) > exact;
             let start = rng.random_range(0..m);
             let order = || visit_order(start, m);
-            let tier1 = samples.obstacle_cost_lower_bounds(&ends, ego.inscribed_circles(), order(), exceeds);
             let mut out = Vec::new();
+            let tier1 = samples.obstacle_cost_lower_bounds(&ends, ego.inscribed_circles(), order(), &mut out, exceeds);
             let tier2 = samples.obstacle_cost_tight_bounds(&rects, &ego, order(), &mut out, exceeds);
             if hit {
                 collides += 1;

@@ -260,7 +260,7 @@ fn trace(
             match tier {
                 Tier::Circles(from) => {
                     let order = visit_order(from, samples.m);
-                    samples.obstacle_cost_lower_bounds(obstacle_ends, ego.circles, order, exceeds)
+                    samples.obstacle_cost_lower_bounds(obstacle_ends, ego.circles, order, rest, exceeds)
                 }
                 Tier::Rectangles(from) => {
                     let order = visit_order(from, samples.m);
