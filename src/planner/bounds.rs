@@ -224,19 +224,18 @@ impl Samples<'_> {
 
     /// Approximate positions and box axes of every sample (see
     /// [`Samples::obstacle_cost_lower_bounds`]).
+    // Once per candidate that gets past the first proofs: kept out of line, so that the tracer
+    // stays small enough to be inlined into the search (measured).
+    #[inline(never)]
     pub(super) fn approx_rows(&mut self) {
         let m = self.m;
         let ApproxRows { x, y, axis } = &mut *self.approx;
         x.clear();
         y.clear();
         axis.clear();
-        let mut tangent0 = (f64::NAN, f64::NAN);
         let refs = self.refs.approx_all(self.slot, self.s, self.spline);
-        for (k, (r, d)) in refs.iter().zip(self.d).enumerate() {
-            let [rx, ry, nx, ny] = r.unwrap_or([f64::NAN; 4]);
-            if k == 0 {
-                tangent0 = (ny, -nx);
-            }
+        let tangent0 = refs.first().map_or((f64::NAN, f64::NAN), |&[_, _, nx, ny]| (ny, -nx));
+        for (&[rx, ry, nx, ny], d) in refs.iter().zip(self.d) {
             x.push(rx + d * nx);
             y.push(ry + d * ny);
         }
@@ -246,24 +245,30 @@ impl Samples<'_> {
                 let (sin, cos) = line.heading(k).sin_cos();
                 Some((cos, sin))
             } else if k + 1 < m {
-                // A sample repeating the next one bit for bit has a published chord of exactly
-                // (+0, +0): heading atan2(+0, +0) = 0, or the previous heading (the lane heading
-                // at sample 0) with `hold_previous`.
-                let same =
-                    self.s[k].to_bits() == self.s[k + 1].to_bits() && self.d[k].to_bits() == self.d[k + 1].to_bits();
                 let (dx, dy) = (x[k + 1] - x[k], y[k + 1] - y[k]);
                 let len = (dx * dx + dy * dy).sqrt();
-                let still = same || (hold_previous && len < STATIONARY_STEP_M * (1.0 - 1e-6));
-                if still && hold_previous {
-                    if k == 0 {
-                        Some(tangent0)
-                    } else {
-                        axis[k - 1]
-                    }
-                } else if same {
-                    Some((1.0, 0.0))
+                if len >= APPROX_CHORD_MIN_M {
+                    // Neither a repeated sample (whose chord is exactly 0) nor a stationary one
+                    // (a step under STATIONARY_STEP_M, far below): the unit chord.
+                    Some((dx / len, dy / len))
                 } else {
-                    (len >= APPROX_CHORD_MIN_M).then(|| (dx / len, dy / len))
+                    // A sample repeating the next one bit for bit has a published chord of
+                    // exactly (+0, +0): heading atan2(+0, +0) = 0, or the previous heading (the
+                    // lane heading at sample 0) with `hold_previous`.
+                    let same = self.s[k].to_bits() == self.s[k + 1].to_bits()
+                        && self.d[k].to_bits() == self.d[k + 1].to_bits();
+                    let still = same || (hold_previous && len < STATIONARY_STEP_M * (1.0 - 1e-6));
+                    if still && hold_previous {
+                        if k == 0 {
+                            Some(tangent0)
+                        } else {
+                            axis[k - 1]
+                        }
+                    } else if same {
+                        Some((1.0, 0.0))
+                    } else {
+                        None
+                    }
                 }
             } else {
                 axis[k - 1]
@@ -505,6 +510,41 @@ mod tests {
         // The proofs are exercised, not vacuous.
         assert!(proofs > 10_000, "only {proofs} proofs");
         assert!(touching > 10_000);
+    }
+
+    #[test]
+    fn approximate_rows_stay_within_1e_9_of_the_published_poses_issue15() {
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        let (mut axes, mut held) = (0, 0);
+        for case in 0..300 {
+            let mut cand = Candidate::random(&mut rng, case % 3 == 0);
+            let mut samples = cand.samples(stationary(case));
+            let rows = (
+                samples.approx.x.clone(),
+                samples.approx.y.clone(),
+                samples.approx.axis.clone(),
+            );
+            for k in 0..samples.m {
+                let (px, py) = samples.position(k);
+                assert!(
+                    (rows.0[k] - px).abs() < 1e-9 && (rows.1[k] - py).abs() < 1e-9,
+                    "case {case} sample {k}"
+                );
+                // Samples repeating the next one take the rows' slow path.
+                held += usize::from(k + 1 < samples.m && samples.s[k].to_bits() == samples.s[k + 1].to_bits());
+                let Some((ux, uy)) = rows.2[k] else {
+                    continue;
+                };
+                let yaw = samples.heading(k);
+                let err = (ux - yaw.cos()).abs() + (uy - yaw.sin()).abs();
+                assert!(
+                    err < 1e-9,
+                    "case {case} sample {k}: axis ({ux}, {uy}), published heading {yaw}"
+                );
+                axes += 1;
+            }
+        }
+        assert!(axes > 5_000 && held > 1_000, "{axes} axes, {held} held");
     }
 
     #[test]

@@ -81,8 +81,12 @@ pub(super) struct RefCache {
     /// Per slot and sample (slot · n + k): the reference point, once computed.
     pub(super) pts: Vec<Option<RefSample>>,
     /// Per slot and sample: position and unit left normal from the tangent (no trigonometry;
-    /// within ~1e-15 of the published normal), for lower bounds only.
-    pub(super) approx: Vec<Option<[f64; 4]>>,
+    /// within ~1e-15 of the published normal), for lower bounds only; valid where
+    /// `approx_known` says so.
+    pub(super) approx: Vec<[f64; 4]>,
+    pub(super) approx_known: Vec<bool>,
+    /// Per slot: whether `approx` holds every sample inside the spline.
+    pub(super) approx_complete: Vec<bool>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -104,6 +108,8 @@ impl RefCache {
         self.len.clear();
         self.pts.clear();
         self.approx.clear();
+        self.approx_known.clear();
+        self.approx_complete.clear();
     }
 
     /// The slot of longitudinal profile `lon` (samples `s`), created on first use. The published
@@ -116,7 +122,9 @@ impl RefCache {
         let slot = self.len.len();
         self.len.push(s.iter().take_while(|&&v| spline.covers(v)).count());
         self.pts.resize(self.pts.len() + self.n, None);
-        self.approx.resize(self.approx.len() + self.n, None);
+        self.approx.resize(self.approx.len() + self.n, [f64::NAN; 4]);
+        self.approx_known.resize(self.approx_known.len() + self.n, false);
+        self.approx_complete.push(false);
         self.slot_of[lon] = Some(slot);
         slot
     }
@@ -124,34 +132,28 @@ impl RefCache {
     /// Position and unit left normal at sample `k` (< the slot's length), from the tangent.
     pub(super) fn approx(&mut self, slot: usize, k: usize, s: &[f64], spline: &Spline2d, hint: &mut usize) -> [f64; 4] {
         let at = slot * self.n + k;
-        if let Some(a) = self.approx[at] {
-            return a;
+        if self.approx_known[at] {
+            return self.approx[at];
         }
-        let a = match spline.position_tangent_near(s[k], hint) {
-            Some((x, y, dx, dy)) => {
-                let norm = (dx * dx + dy * dy).sqrt();
-                [x, y, -dy / norm, dx / norm]
-            }
-            None => [f64::NAN; 4],
-        };
-        self.approx[at] = Some(a);
+        let a = unit_normal(spline.position_tangent_near(s[k], hint));
+        self.approx[at] = a;
+        self.approx_known[at] = true;
         a
     }
 
     /// [`RefCache::approx`] at every sample inside the spline of the profile in `slot`, in one
     /// pass along the spline.
-    pub(super) fn approx_all(&mut self, slot: usize, s: &[f64], spline: &Spline2d) -> &[Option<[f64; 4]>] {
+    pub(super) fn approx_all(&mut self, slot: usize, s: &[f64], spline: &Spline2d) -> &[[f64; 4]] {
         let (base, m) = (slot * self.n, self.len[slot]);
         let row = &mut self.approx[base..base + m];
-        let mut seg = SegmentCache::default();
-        for (a, &sk) in row.iter_mut().zip(s).filter(|(a, _)| a.is_none()) {
-            *a = Some(match spline.position_tangent_cached(sk, &mut seg) {
-                Some((x, y, dx, dy)) => {
-                    let norm = (dx * dx + dy * dy).sqrt();
-                    [x, y, -dy / norm, dx / norm]
-                }
-                None => [f64::NAN; 4],
-            });
+        if !self.approx_complete[slot] {
+            let known = &mut self.approx_known[base..base + m];
+            let mut seg = SegmentCache::default();
+            for ((a, known), &sk) in row.iter_mut().zip(known).zip(s).filter(|((_, known), _)| !**known) {
+                *a = unit_normal(spline.position_tangent_cached(sk, &mut seg));
+                *known = true;
+            }
+            self.approx_complete[slot] = true;
         }
         row
     }
@@ -173,6 +175,18 @@ impl RefCache {
         };
         self.pts[at] = Some(r);
         r
+    }
+}
+
+/// Position and unit left normal from a position and tangent (X, Y, X′, Y′); NaN for None.
+#[inline(always)]
+fn unit_normal(point: Option<(f64, f64, f64, f64)>) -> [f64; 4] {
+    match point {
+        Some((x, y, dx, dy)) => {
+            let norm = (dx * dx + dy * dy).sqrt();
+            [x, y, -dy / norm, dx / norm]
+        }
+        None => [f64::NAN; 4],
     }
 }
 
@@ -342,6 +356,7 @@ impl Iterator for VisitOrder {
 // Eight distinct inputs (spline, the two profiles, their shared reference cache, the heading fix,
 // switches, scratch, the collision oracle); bundling them would only hide what the function reads.
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 pub(super) fn trace_candidate(
     spline: &Spline2d,
     lat: &Profile1d,
