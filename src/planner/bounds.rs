@@ -139,7 +139,7 @@ impl Samples<'_> {
         obstacles: &[Vec<Option<Rect>>],
         ego: &BoxShape,
         order: impl Iterator<Item = usize>,
-        out: &mut Vec<f64>,
+        out: &mut [f64],
         exceeds: impl Fn(f64) -> bool,
     ) -> Bound {
         let ApproxRows { x, y, axis } = &*self.approx;
