@@ -69,16 +69,19 @@ impl Samples<'_> {
     /// order is free (the caller starts where the terms are likely large). Where the circles
     /// (or the reference point and an obstacle's circle) overlap by more than
     /// [`APPROX_MARGIN_M`], the published boxes overlap too: it stops with [`Bound::Collides`]
-    /// at that sample.
+    /// at that sample. Each term is also written to `out` where the exact sum adds it (obstacle
+    /// by obstacle, sample by sample; 0 for a non-finite obstacle box), for the second tier.
     pub(super) fn obstacle_cost_lower_bounds(
         &mut self,
         obstacles: &[Vec<Ends>],
         (ego_ends, ego_r): ([(f64, f64); 2], f64),
         order: impl Iterator<Item = usize>,
+        out: &mut Vec<f64>,
         exceeds: impl Fn(f64) -> bool,
     ) -> Bound {
         let mut sum = 0.0;
         let (x, y, axis) = (&self.approx.x, &self.approx.y, &self.approx.axis);
+        reset_terms(out, obstacles.iter().map(Vec::len), self.m);
         for k in order {
             let (px, py) = (x[k], y[k]);
             // The ego's end circles, or its reference point (a circle of radius 0) where the
@@ -90,7 +93,10 @@ impl Samples<'_> {
                 ),
                 None => ([(px, py); 2], 0.0),
             };
+            let mut first = 0;
             for ends in obstacles {
+                let at = first + k;
+                first += ends.len().min(self.m);
                 let Some((o_ends, o_r)) = ends.get(k).copied().flatten() else {
                     continue;
                 };
@@ -105,7 +111,9 @@ impl Samples<'_> {
                 if upper < 0.0 {
                     return Bound::Collides(k);
                 }
-                sum += if upper > 0.0 { 1.0 / upper } else { 0.0 };
+                let term = if upper > 0.0 { 1.0 / upper } else { 0.0 };
+                out[at] = term;
+                sum += term;
                 if exceeds(sum) {
                     return Bound::Exceeds;
                 }
@@ -118,24 +126,26 @@ impl Samples<'_> {
     /// [`Samples::approx_rows`]), from the distance between the approximate rectangles
     /// ([`Rect::distance`], exact for disjoint rectangles up to rounding; for approximate boxes
     /// that overlap, the published boxes are within ~1e-10 m of touching or overlap too, and the
-    /// candidate then collides or its term is huge, so any bound holds). The terms are computed
-    /// over the samples in `order` (every one below m, each at every obstacle) and written to
-    /// `out` where the exact sum adds them (obstacle by obstacle, sample by sample; 0 for a
-    /// non-finite obstacle box). Stops early as [`Samples::obstacle_cost_lower_bounds`] does
-    /// (`out` is then incomplete).
+    /// candidate then collides or its term is huge, so any bound holds). `out` holds the terms
+    /// of the first tier (run to [`Bound::Below`], so every one of them), and the running sum
+    /// starts from theirs: each rectangle term computed, over the samples in `order` (every one
+    /// below m, each at every obstacle), replaces its circle term in the sum and in `out`, so
+    /// the sum is always one of lower bounds of every term and exceeds the bound sooner (the
+    /// differences add a rounding of a few ulps of the sum per term, far inside the caller's
+    /// relative margin). Stops early as [`Samples::obstacle_cost_lower_bounds`] does (`out`
+    /// then mixes both tiers).
     pub(super) fn obstacle_cost_tight_bounds(
         &self,
         obstacles: &[Vec<Option<Rect>>],
         ego: &BoxShape,
         order: impl Iterator<Item = usize>,
-        out: &mut Vec<f64>,
+        out: &mut [f64],
         exceeds: impl Fn(f64) -> bool,
     ) -> Bound {
         let ApproxRows { x, y, axis } = &*self.approx;
         let m = self.m;
-        out.clear();
-        out.resize(obstacles.iter().map(|rects| rects.len().min(m)).sum(), 0.0);
-        let mut sum = 0.0;
+        // Every term of the first tier, each replaced by its rectangle term below.
+        let mut sum: f64 = out.iter().sum();
         for k in order {
             let e = axis[k].map(|(ux, uy)| ego.rect_at(x[k], y[k], ux, uy));
             let mut first = 0;
@@ -148,8 +158,8 @@ impl Samples<'_> {
                         None => o.distance_to_point(x[k], y[k]),
                     } + APPROX_MARGIN_M;
                     let term = if upper > 0.0 { 1.0 / upper } else { 0.0 };
+                    sum += term - out[first + k];
                     out[first + k] = term;
-                    sum += term;
                     if exceeds(sum) {
                         return Bound::Exceeds;
                     }
@@ -214,19 +224,18 @@ impl Samples<'_> {
 
     /// Approximate positions and box axes of every sample (see
     /// [`Samples::obstacle_cost_lower_bounds`]).
+    // Once per candidate that gets past the first proofs: kept out of line, so that the tracer
+    // stays small enough to be inlined into the search (measured).
+    #[inline(never)]
     pub(super) fn approx_rows(&mut self) {
         let m = self.m;
         let ApproxRows { x, y, axis } = &mut *self.approx;
         x.clear();
         y.clear();
         axis.clear();
-        let mut tangent0 = (f64::NAN, f64::NAN);
         let refs = self.refs.approx_all(self.slot, self.s, self.spline);
-        for (k, (r, d)) in refs.iter().zip(self.d).enumerate() {
-            let [rx, ry, nx, ny] = r.unwrap_or([f64::NAN; 4]);
-            if k == 0 {
-                tangent0 = (ny, -nx);
-            }
+        let tangent0 = refs.first().map_or((f64::NAN, f64::NAN), |&[_, _, nx, ny]| (ny, -nx));
+        for (&[rx, ry, nx, ny], d) in refs.iter().zip(self.d) {
             x.push(rx + d * nx);
             y.push(ry + d * ny);
         }
@@ -236,24 +245,30 @@ impl Samples<'_> {
                 let (sin, cos) = line.heading(k).sin_cos();
                 Some((cos, sin))
             } else if k + 1 < m {
-                // A sample repeating the next one bit for bit has a published chord of exactly
-                // (+0, +0): heading atan2(+0, +0) = 0, or the previous heading (the lane heading
-                // at sample 0) with `hold_previous`.
-                let same =
-                    self.s[k].to_bits() == self.s[k + 1].to_bits() && self.d[k].to_bits() == self.d[k + 1].to_bits();
                 let (dx, dy) = (x[k + 1] - x[k], y[k + 1] - y[k]);
                 let len = (dx * dx + dy * dy).sqrt();
-                let still = same || (hold_previous && len < STATIONARY_STEP_M * (1.0 - 1e-6));
-                if still && hold_previous {
-                    if k == 0 {
-                        Some(tangent0)
-                    } else {
-                        axis[k - 1]
-                    }
-                } else if same {
-                    Some((1.0, 0.0))
+                if len >= APPROX_CHORD_MIN_M {
+                    // Neither a repeated sample (whose chord is exactly 0) nor a stationary one
+                    // (a step under STATIONARY_STEP_M, far below): the unit chord.
+                    Some((dx / len, dy / len))
                 } else {
-                    (len >= APPROX_CHORD_MIN_M).then(|| (dx / len, dy / len))
+                    // A sample repeating the next one bit for bit has a published chord of
+                    // exactly (+0, +0): heading atan2(+0, +0) = 0, or the previous heading (the
+                    // lane heading at sample 0) with `hold_previous`.
+                    let same = self.s[k].to_bits() == self.s[k + 1].to_bits()
+                        && self.d[k].to_bits() == self.d[k + 1].to_bits();
+                    let still = same || (hold_previous && len < STATIONARY_STEP_M * (1.0 - 1e-6));
+                    if still && hold_previous {
+                        if k == 0 {
+                            Some(tangent0)
+                        } else {
+                            axis[k - 1]
+                        }
+                    } else if same {
+                        Some((1.0, 0.0))
+                    } else {
+                        None
+                    }
                 }
             } else {
                 axis[k - 1]
@@ -261,6 +276,14 @@ impl Samples<'_> {
             axis.push(a);
         }
     }
+}
+
+/// Empties `out` for the obstacle-cost terms of obstacles with `lens` predicted boxes each, the
+/// first `m` samples of each (obstacle by obstacle, sample by sample, as the exact sum adds
+/// them), all 0.
+fn reset_terms(out: &mut Vec<f64>, lens: impl Iterator<Item = usize>, m: usize) {
+    out.clear();
+    out.resize(lens.map(|len| len.min(m)).sum(), 0.0);
 }
 
 /// The first sample in `order` whose approximate ego pose `pose(k)` (reference point and unit
@@ -490,6 +513,41 @@ mod tests {
     }
 
     #[test]
+    fn approximate_rows_stay_within_1e_9_of_the_published_poses_issue15() {
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        let (mut axes, mut held) = (0, 0);
+        for case in 0..300 {
+            let mut cand = Candidate::random(&mut rng, case % 3 == 0);
+            let mut samples = cand.samples(stationary(case));
+            let rows = (
+                samples.approx.x.clone(),
+                samples.approx.y.clone(),
+                samples.approx.axis.clone(),
+            );
+            for k in 0..samples.m {
+                let (px, py) = samples.position(k);
+                assert!(
+                    (rows.0[k] - px).abs() < 1e-9 && (rows.1[k] - py).abs() < 1e-9,
+                    "case {case} sample {k}"
+                );
+                // Samples repeating the next one take the rows' slow path.
+                held += usize::from(k + 1 < samples.m && samples.s[k].to_bits() == samples.s[k + 1].to_bits());
+                let Some((ux, uy)) = rows.2[k] else {
+                    continue;
+                };
+                let yaw = samples.heading(k);
+                let err = (ux - yaw.cos()).abs() + (uy - yaw.sin()).abs();
+                assert!(
+                    err < 1e-9,
+                    "case {case} sample {k}: axis ({ux}, {uy}), published heading {yaw}"
+                );
+                axes += 1;
+            }
+        }
+        assert!(axes > 5_000 && held > 1_000, "{axes} axes, {held} held");
+    }
+
+    #[test]
     fn both_tiers_bound_the_published_obstacle_cost_from_below_in_any_order_issue15() {
         let mut rng = ChaCha8Rng::seed_from_u64(16);
         let ego = BoxShape::new(EGO_SIZE, 0.0);
@@ -545,8 +603,8 @@ mod tests {
             let exceeds = |sum: f64| sum * (1.0 - 1e-9) > exact;
             let start = rng.random_range(0..m);
             let order = || visit_order(start, m);
-            let tier1 = samples.obstacle_cost_lower_bounds(&ends, ego.inscribed_circles(), order(), exceeds);
             let mut out = Vec::new();
+            let tier1 = samples.obstacle_cost_lower_bounds(&ends, ego.inscribed_circles(), order(), &mut out, exceeds);
             let tier2 = samples.obstacle_cost_tight_bounds(&rects, &ego, order(), &mut out, exceeds);
             if hit {
                 collides += 1;
