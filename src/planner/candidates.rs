@@ -258,6 +258,30 @@ impl Limit {
             value.abs() > self.bound
         }
     }
+
+    /// Whether the limit is exceeded by [`abs_max`] of `values` (the largest |v|, from 0):
+    /// `exceeded_by` grows with |v| and a NaN never exceeds (nor becomes the maximum), so that
+    /// is whether it is exceeded by 0 or by some value. Tested value by value into one flag,
+    /// without a branch or a float maximum carried from sample to sample, so the loop
+    /// vectorises.
+    #[inline]
+    pub(super) fn exceeded_by_any(&self, values: &[f64]) -> bool {
+        let bound = self.bound;
+        let any = if self.inclusive {
+            values.iter().fold(false, |any, v| any | (v.abs() >= bound))
+        } else {
+            values.iter().fold(false, |any, v| any | (v.abs() > bound))
+        };
+        any || self.exceeded_by(0.0)
+    }
+}
+
+/// The largest |v| of `values`, from 0 (NaNs skipped).
+#[inline]
+pub(super) fn abs_max(values: &[f64]) -> f64 {
+    values
+        .iter()
+        .fold(0.0f64, |m, &v| if v.abs() > m { v.abs() } else { m })
 }
 
 /// `acc` + Σ|v| in sample order (from −0 it is what `Iterator::sum` adds).
@@ -440,17 +464,19 @@ impl<'a> Builder<'a> {
                 first[n_in..].fill(end_speed);
             }
         }
-        // `exceeded_by` grows with |v|, so testing the largest |v| decides as testing each does.
-        // (A NaN never exceeds a limit and never becomes the maximum here: the same answer.)
-        let abs_max = |values: &[f64]| {
-            values
-                .iter()
-                .fold(0.0f64, |m, &v| if v.abs() > m { v.abs() } else { m })
+        // The published test: the limit exceeded by some sample. With the guard below, which
+        // needs the sampled maxima, it is decided from them; without, sample by sample
+        // (`exceeded_by_any`, the same answer).
+        let guard = self.profile.switches.guard_short_horizons;
+        let maxima = guard.then(|| (abs_max(first), abs_max(second)));
+        let (mut ok_speed, mut ok_accel) = match maxima {
+            Some((v, a)) => (!self.max_speed.exceeded_by(v), !self.max_accel.exceeded_by(a)),
+            None => (
+                !self.max_speed.exceeded_by_any(first),
+                !self.max_accel.exceeded_by_any(second),
+            ),
         };
-        let (v_abs_max, a_abs_max) = (abs_max(first), abs_max(second));
-        let mut ok_speed = !self.max_speed.exceeded_by(v_abs_max);
-        let mut ok_accel = !self.max_accel.exceeded_by(a_abs_max);
-        if self.profile.switches.guard_short_horizons && (ok_speed || ok_accel) {
+        if let Some((v_abs_max, a_abs_max)) = maxima.filter(|_| ok_speed || ok_accel) {
             // Between samples too. The sampled maxima (and the value at the horizon) plus the
             // interpolation error bound decide most candidates; only when that bound reaches a
             // limit are the polynomial's own extremes found.
@@ -708,6 +734,37 @@ mod tests {
                 assert_eq!(
                     abs_sum_from(*sum, &row[n..]).to_bits(),
                     row.iter().map(|v| v.abs()).sum::<f64>().to_bits()
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn limits_tested_value_by_value_decide_as_the_largest_value_issue15() {
+        let mut state = 0x853c_49e6_748f_ea9bu64;
+        let mut random = move |m: u64| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state % m
+        };
+        let specials = [0.0, -0.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 15.0, -16.0, 25.0, 26.0];
+        let limits = [0.0, -1.0, 15.0, 15.5, 25.0, f64::INFINITY, f64::NAN];
+        for round in 0..20_000 {
+            let n = random(60) as usize;
+            let values: Vec<f64> = (0..n)
+                .map(|_| match random(4) {
+                    0 => specials[random(specials.len() as u64) as usize],
+                    _ => (random(6_000) as f64 - 3_000.0) / 100.0,
+                })
+                .collect();
+            for compare in [LimitCompare::Real, LimitCompare::IntegerTruncated] {
+                let limit = Limit::new(limits[round % limits.len()], compare);
+                assert_eq!(
+                    limit.exceeded_by_any(&values),
+                    limit.exceeded_by(abs_max(&values)),
+                    "{values:?} {compare:?} {}",
+                    limits[round % limits.len()]
                 );
             }
         }
