@@ -48,7 +48,16 @@ pub(super) struct ProfileCosts {
 #[derive(Debug, Default)]
 pub(super) struct Profiles {
     pub(super) n: usize,
-    pub(super) data: Vec<f64>,
+    /// Blocks of four rows of `n` samples; profile `i` is in block `block[i]`. The store keeps
+    /// its blocks from lane to lane without clearing them: a block handed out
+    /// ([`Profiles::push_block`]) holds whatever it held, and its profile writes every sample.
+    data: Vec<f64>,
+    /// Blocks of `data` in use.
+    blocks: usize,
+    block: Vec<usize>,
+    /// The block of zeros that every longitudinal profile reads until it is sampled (see
+    /// [`Builder::longitudinal`]), so that a pending profile costs no rows of its own.
+    zero_block: Option<usize>,
     pub(super) costs: Vec<ProfileCosts>,
     /// Per profile: what a longitudinal profile not yet sampled is made from (its rows are
     /// zero and its cost is a lower bound until [`Builder::complete`]); None once sampled.
@@ -56,12 +65,29 @@ pub(super) struct Profiles {
 }
 
 impl Profiles {
-    /// Empties the store for profiles of `n` samples (keeping its memory).
+    /// Empties the store for profiles of `n` samples (keeping its memory, and its blocks
+    /// while `n` stays the same).
     pub(super) fn reset(&mut self, n: usize) {
+        if n != self.n {
+            self.data.clear();
+        }
         self.n = n;
-        self.data.clear();
+        self.blocks = 0;
+        self.block.clear();
+        self.zero_block = None;
         self.costs.clear();
         self.pending.clear();
+    }
+
+    /// Hands out a block, which holds stale samples (zeros when new), and returns its number.
+    fn push_block(&mut self) -> usize {
+        let b = self.blocks;
+        self.blocks += 1;
+        let end = 4 * self.n * self.blocks;
+        if self.data.len() < end {
+            self.data.resize(end, 0.0);
+        }
+        b
     }
 
     /// Whether profile `i` is not sampled yet (its cost only a lower bound).
@@ -71,9 +97,10 @@ impl Profiles {
     }
 
     /// The four sample rows of profile `i`.
+    #[inline]
     fn rows_mut(&mut self, i: usize) -> [&mut [f64]; 4] {
-        let n = self.n;
-        let (value, rest) = self.data[4 * n * i..4 * n * (i + 1)].split_at_mut(n);
+        let (n, b) = (self.n, self.block[i]);
+        let (value, rest) = self.data[4 * n * b..4 * n * (b + 1)].split_at_mut(n);
         let (first, rest) = rest.split_at_mut(n);
         let (second, third) = rest.split_at_mut(n);
         [value, first, second, third]
@@ -85,8 +112,8 @@ impl Profiles {
 
     #[inline]
     pub(super) fn get(&self, i: usize) -> Profile1d<'_> {
-        let n = self.n;
-        let block = &self.data[4 * n * i..4 * n * (i + 1)];
+        let (n, b) = (self.n, self.block[i]);
+        let block = &self.data[4 * n * b..4 * n * (b + 1)];
         let (value, rest) = block.split_at(n);
         let (first, rest) = rest.split_at(n);
         let (second, third) = rest.split_at(n);
@@ -101,12 +128,42 @@ impl Profiles {
         }
     }
 
-    /// Appends a zeroed profile and returns its four sample rows.
-    pub(super) fn push_zeroed(&mut self) -> [&mut [f64]; 4] {
-        let base = self.data.len();
-        self.data.resize(base + 4 * self.n, 0.0);
+    /// Appends a profile with a block of its own and returns its four sample rows, which hold
+    /// stale samples: the caller writes every one.
+    fn push_rows(&mut self) -> [&mut [f64]; 4] {
+        let block = self.push_block();
+        self.block.push(block);
         self.pending.push(None);
-        self.rows_mut(base / (4 * self.n.max(1)))
+        self.rows_mut(self.block.len() - 1)
+    }
+
+    /// Appends a pending longitudinal profile made from `spec` with cost `cost` (a lower bound
+    /// or NaN), reading the zero block until [`Builder::complete`] gives it a block of its own.
+    fn push_pending(&mut self, spec: LonSpec, cost: f64) -> usize {
+        let block = match self.zero_block {
+            Some(block) => block,
+            None => {
+                let block = self.push_block();
+                self.zero_block = Some(block);
+                self.rows_mut_of_block(block).fill(0.0);
+                block
+            }
+        };
+        self.block.push(block);
+        self.pending.push(Some(spec));
+        self.costs.push(ProfileCosts {
+            cost,
+            raw: [0.0; 5],
+            ok_speed: true,
+            ok_accel: true,
+        });
+        self.costs.len() - 1
+    }
+
+    /// The samples of block `b`.
+    fn rows_mut_of_block(&mut self, b: usize) -> &mut [f64] {
+        let n = self.n;
+        &mut self.data[4 * n * b..4 * n * (b + 1)]
     }
 }
 
@@ -329,9 +386,12 @@ impl<'a> Builder<'a> {
         let n = self.times.t.len();
         let n_in = self.times.inside(horizon_s);
         let poly = poly.prepared();
-        let [value, first, second, third] = out.push_zeroed();
+        let [value, first, second, third] = out.push_rows();
         poly.fill(&self.times.powers, [&mut value[..n_in], first, second, third]);
         value[n_in..].fill(d_end);
+        for row in [&mut *first, &mut *second, &mut *third] {
+            row[n_in..].fill(0.0);
+        }
         let [c_d_inside, c_dd, c_ddd, c_dddd] = abs_sums([&*value, &*first, &*second, &*third], n_in);
         let c_d = abs_sum_from(c_d_inside, &value[n_in..]);
         let c_ed = value[n - 1].abs();
@@ -372,20 +432,12 @@ impl<'a> Builder<'a> {
             end_speed,
             end_term,
         };
-        let base = out.data.len();
-        out.data.resize(base + 4 * out.n, 0.0);
-        out.pending.push(Some(spec));
-        out.costs.push(ProfileCosts {
-            cost: if pending {
-                self.longitudinal_lower_bound(&spec)
-            } else {
-                f64::NAN
-            },
-            raw: [0.0; 5],
-            ok_speed: true,
-            ok_accel: true,
-        });
-        let i = out.len() - 1;
+        let cost = if pending {
+            self.longitudinal_lower_bound(&spec)
+        } else {
+            f64::NAN
+        };
+        let i = out.push_pending(spec, cost);
         if !pending {
             self.complete(out, i);
         }
@@ -396,6 +448,7 @@ impl<'a> Builder<'a> {
     /// already is.
     pub(super) fn complete(&self, lons: &mut Profiles, i: usize) {
         if let Some(spec) = lons.pending[i].take() {
+            lons.block[i] = lons.push_block();
             let costs = self.sample_longitudinal(&spec, lons.rows_mut(i));
             lons.costs[i] = costs;
         }
@@ -454,10 +507,20 @@ impl<'a> Builder<'a> {
         let poly_raw = poly;
         let poly = poly.prepared();
         let [value, first, second, third] = rows;
+        // Every sample is written (the rows hold stale samples): after the horizon the hold,
+        // or the constant-speed extension (from 0 when there is no polynomial sample).
         poly.fill(&self.times.powers, [&mut value[..n_in], first, second, third]);
+        second[n_in..].fill(0.0);
+        third[n_in..].fill(0.0);
         match hold {
-            Some(s_f) => value[n_in..].fill(s_f),
+            Some(s_f) => {
+                value[n_in..].fill(s_f);
+                first[n_in..].fill(0.0);
+            }
             None => {
+                if let Some(v0) = value.first_mut().filter(|_| n_in == 0) {
+                    *v0 = 0.0;
+                }
                 for k in n_in.max(1)..n {
                     value[k] = value[k - 1] + end_speed * h.dt;
                 }
@@ -707,6 +770,59 @@ mod tests {
                         ] {
                             assert!(a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()));
                         }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Profiles built in a store whose blocks hold stale samples (NaNs, or other profiles')
+    /// match those built in a fresh store bit for bit: every sample is written.
+    #[test]
+    fn profiles_in_reused_blocks_match_fresh_ones_issue15() {
+        const HORIZONS: [f64; 9] = [-0.5, 0.0, 0.05, 0.3, 1.05, 2.0, 3.7, 5.0, 6.2];
+        for profile in [Profile::reference(), Profile::clean()] {
+            let times = TimeSamples::new(profile.switches.time_grid, profile.hyper.dt);
+            let b = Builder::new(&profile, &times);
+            // The profiles of every horizon, the horizons taken from `shift` on: per horizon
+            // (in HORIZONS order) the indexes of its nine profiles.
+            let build = |store: &mut Profiles, shift: usize| {
+                store.reset(times.t.len());
+                let mut built = vec![Vec::new(); HORIZONS.len()];
+                for k in 0..HORIZONS.len() {
+                    let h = (k + shift) % HORIZONS.len();
+                    let horizon = HORIZONS[h];
+                    for (s0, v0, a0) in [(0.0, 5.0, 0.0), (12.5, 14.0, -1.5), (3.0, 0.5, 2.0)] {
+                        let lat = Poly5::quintic(v0 - 5.0, a0, 0.3, 0.5, 0.0, 0.0, horizon);
+                        built[h].push(b.lateral(&lat, horizon, 0.5, store));
+                        for (hold, end_speed) in [(None, 18.0), (Some(s0 + 30.0), 0.0)] {
+                            let poly = match hold {
+                                None => Poly5::quartic(s0, v0, a0, end_speed, 0.0, horizon),
+                                Some(s_f) => Poly5::quintic(s0, v0, a0, s_f, 0.0, 0.0, horizon),
+                            };
+                            let i = b.longitudinal(&poly, horizon, hold, end_speed, 20.0, store, hold.is_some());
+                            b.complete(store, i);
+                            built[h].push(i);
+                        }
+                    }
+                }
+                built
+            };
+            let mut fresh = Profiles::default();
+            let expected = build(&mut fresh, 0);
+            // Every block NaN first; then blocks left by the same profiles in another order.
+            let mut stale = Profiles::default();
+            stale.reset(times.t.len());
+            for _ in 0..100 {
+                b.lateral(&Poly5 { c: [f64::NAN; 6] }, 6.2, f64::NAN, &mut stale);
+            }
+            for shift in [0, 4] {
+                let got = build(&mut stale, shift);
+                for (g, e) in got.iter().flatten().zip(expected.iter().flatten()) {
+                    let (l, r) = (stale.get(*g), fresh.get(*e));
+                    assert_eq!(l.cost.to_bits(), r.cost.to_bits());
+                    for (x, y) in [(l.value, r.value), (l.first, r.first), (l.second, r.second), (l.third, r.third)] {
+                        assert!(x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()), "{x:?} vs {y:?}");
                     }
                 }
             }
