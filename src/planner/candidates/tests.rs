@@ -1,0 +1,202 @@
+//! Tests of the candidate sampling and the profile store.
+
+use super::*;
+
+#[test]
+fn pending_longitudinal_profiles_bound_their_cost_and_sample_as_eager_ones_issue15() {
+    for profile in [Profile::reference(), Profile::clean()] {
+        let times = TimeSamples::new(profile.switches.time_grid, profile.hyper.dt);
+        let b = Builder::new(&profile, &times);
+        let (mut lazy, mut eager) = (Profiles::default(), Profiles::default());
+        lazy.reset(times.t.len());
+        eager.reset(times.t.len());
+        for (s0, v0, a0) in [(0.0, 5.0, 0.0), (12.5, 14.0, -1.5), (3.0, 0.5, 2.0)] {
+            for horizon in [0.3, 1.05, 2.0, 3.7, 4.5, 5.0, 6.2] {
+                for (hold, end_speed) in [
+                    (None, 18.0),
+                    (None, 0.0),
+                    (Some(s0 + 30.0), 0.0),
+                    (Some(s0 + 1e-6), 0.0),
+                ] {
+                    let poly = match hold {
+                        None => Poly5::quartic(s0, v0, a0, end_speed, 0.0, horizon),
+                        Some(s_f) => Poly5::quintic(s0, v0, a0, s_f, 0.0, 0.0, horizon),
+                    };
+                    let i = b.longitudinal(&poly, horizon, hold, end_speed, 20.0, &mut lazy, true);
+                    b.longitudinal(&poly, horizon, hold, end_speed, 20.0, &mut eager, false);
+                    let bound = lazy.get(i).cost;
+                    assert!(lazy.is_pending(i) && !eager.is_pending(i));
+                    b.complete(&mut lazy, i);
+                    let (l, e) = (lazy.get(i), eager.get(i));
+                    assert!(bound <= e.cost, "bound {bound} > cost {}", e.cost);
+                    assert_eq!(l.cost.to_bits(), e.cost.to_bits());
+                    let (lc, ec) = (lazy.costs[i], eager.costs[i]);
+                    assert_eq!((l.raw, lc.ok_speed, lc.ok_accel), (e.raw, ec.ok_speed, ec.ok_accel));
+                    for (a, b) in [
+                        (l.value, e.value),
+                        (l.first, e.first),
+                        (l.second, e.second),
+                        (l.third, e.third),
+                    ] {
+                        assert!(a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()));
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Profiles built in a store whose blocks hold stale samples (NaNs, or other profiles')
+/// match those built in a fresh store bit for bit: every sample is written.
+#[test]
+fn profiles_in_reused_blocks_match_fresh_ones_issue15() {
+    const HORIZONS: [f64; 9] = [-0.5, 0.0, 0.05, 0.3, 1.05, 2.0, 3.7, 5.0, 6.2];
+    for profile in [Profile::reference(), Profile::clean()] {
+        let times = TimeSamples::new(profile.switches.time_grid, profile.hyper.dt);
+        let b = Builder::new(&profile, &times);
+        // The profiles of every horizon, the horizons taken from `shift` on: per horizon
+        // (in HORIZONS order) the indexes of its nine profiles.
+        let build = |store: &mut Profiles, shift: usize| {
+            store.reset(times.t.len());
+            let mut built = vec![Vec::new(); HORIZONS.len()];
+            for k in 0..HORIZONS.len() {
+                let h = (k + shift) % HORIZONS.len();
+                let horizon = HORIZONS[h];
+                for (s0, v0, a0) in [(0.0, 5.0, 0.0), (12.5, 14.0, -1.5), (3.0, 0.5, 2.0)] {
+                    let lat = Poly5::quintic(v0 - 5.0, a0, 0.3, 0.5, 0.0, 0.0, horizon);
+                    built[h].push(b.lateral(&lat, horizon, 0.5, store));
+                    for (hold, end_speed) in [(None, 18.0), (Some(s0 + 30.0), 0.0)] {
+                        let poly = match hold {
+                            None => Poly5::quartic(s0, v0, a0, end_speed, 0.0, horizon),
+                            Some(s_f) => Poly5::quintic(s0, v0, a0, s_f, 0.0, 0.0, horizon),
+                        };
+                        let i = b.longitudinal(&poly, horizon, hold, end_speed, 20.0, store, hold.is_some());
+                        b.complete(store, i);
+                        built[h].push(i);
+                    }
+                }
+            }
+            built
+        };
+        let mut fresh = Profiles::default();
+        let expected = build(&mut fresh, 0);
+        // Every block NaN first; then blocks left by the same profiles in another order.
+        let mut stale = Profiles::default();
+        stale.reset(times.t.len());
+        for _ in 0..100 {
+            b.lateral(&Poly5 { c: [f64::NAN; 6] }, 6.2, f64::NAN, &mut stale);
+        }
+        for shift in [0, 4] {
+            let got = build(&mut stale, shift);
+            for (g, e) in got.iter().flatten().zip(expected.iter().flatten()) {
+                let (l, r) = (stale.get(*g), fresh.get(*e));
+                assert_eq!(l.cost.to_bits(), r.cost.to_bits());
+                for (x, y) in [
+                    (l.value, r.value),
+                    (l.first, r.first),
+                    (l.second, r.second),
+                    (l.third, r.third),
+                ] {
+                    assert!(
+                        x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()),
+                        "{x:?} vs {y:?}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn abs_sums_in_one_pass_match_the_sample_order_sums_issue15() {
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut random = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        // Mixed signs and magnitudes, so that the order of the additions shows in the bits.
+        (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    for n in 0..=51 {
+        let rows: Vec<Vec<f64>> = (0..4)
+            .map(|r| (0..51).map(|_| random() * 10f64.powi(r * 3 - 4)).collect())
+            .collect();
+        let sums = abs_sums([&rows[0][..], &rows[1], &rows[2], &rows[3]], n);
+        for (sum, row) in sums.iter().zip(&rows) {
+            let sequential: f64 = row[..n].iter().map(|v| v.abs()).sum();
+            assert_eq!(sum.to_bits(), sequential.to_bits(), "n = {n}");
+            assert_eq!(
+                abs_sum_from(*sum, &row[n..]).to_bits(),
+                row.iter().map(|v| v.abs()).sum::<f64>().to_bits()
+            );
+        }
+    }
+}
+
+#[test]
+fn limits_tested_value_by_value_decide_as_the_largest_value_issue15() {
+    let mut state = 0x853c_49e6_748f_ea9bu64;
+    let mut random = move |m: u64| {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state % m
+    };
+    let specials = [
+        0.0,
+        -0.0,
+        f64::NAN,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        15.0,
+        -16.0,
+        25.0,
+        26.0,
+    ];
+    let limits = [0.0, -1.0, 15.0, 15.5, 25.0, f64::INFINITY, f64::NAN];
+    for round in 0..20_000 {
+        let n = random(60) as usize;
+        let values: Vec<f64> = (0..n)
+            .map(|_| match random(4) {
+                0 => specials[random(specials.len() as u64) as usize],
+                _ => (random(6_000) as f64 - 3_000.0) / 100.0,
+            })
+            .collect();
+        for compare in [LimitCompare::Real, LimitCompare::IntegerTruncated] {
+            let limit = Limit::new(limits[round % limits.len()], compare);
+            assert_eq!(
+                limit.exceeded_by_any(&values),
+                limit.exceeded_by(abs_max(&values)),
+                "{values:?} {compare:?} {}",
+                limits[round % limits.len()]
+            );
+        }
+    }
+}
+
+#[test]
+fn accumulated_time_grid_has_the_published_quirks() {
+    let g = TimeSamples::new(TimeGrid::Accumulated, 0.1);
+    assert_eq!(g.t.len(), 51);
+    assert_eq!(g.t[20], 2.0000000000000004);
+    assert_eq!(g.t[50], 4.999999999999998);
+    assert_eq!(g.inside(2.0), 20, "the sample at nominal 2.0 s is after the segment");
+    assert_eq!(g.inside(4.5), 46, "t_45 = 4.5 exactly is inside");
+    let c = TimeSamples::new(TimeGrid::IntegerIndex, 0.1);
+    assert_eq!(c.t.len(), 51);
+    assert_eq!(c.inside(2.0), 21);
+}
+
+#[test]
+fn lateral_offsets_match_the_spec() {
+    let rc = lateral_offsets(LateralOffsets::FromRightEdge, 4.0, 0.5);
+    let expect = [-1.07, -0.57, -0.07, 0.43, 0.93];
+    assert_eq!(rc.len(), 5);
+    for (a, b) in rc.iter().zip(expect) {
+        assert!((a - b).abs() < 1e-12);
+    }
+    assert_eq!(
+        lateral_offsets(LateralOffsets::SymmetricWithZero, 4.0, 0.5),
+        vec![-1.0, -0.5, 0.0, 0.5, 1.0]
+    );
+}
