@@ -48,7 +48,16 @@ pub(super) struct ProfileCosts {
 #[derive(Debug, Default)]
 pub(super) struct Profiles {
     pub(super) n: usize,
-    pub(super) data: Vec<f64>,
+    /// Blocks of four rows of `n` samples; profile `i` is in block `block[i]`. The store keeps
+    /// its blocks from lane to lane without clearing them: a block handed out
+    /// ([`Profiles::push_block`]) holds whatever it held, and its profile writes every sample.
+    data: Vec<f64>,
+    /// Blocks of `data` in use.
+    blocks: usize,
+    block: Vec<usize>,
+    /// The block of zeros that every longitudinal profile reads until it is sampled (see
+    /// [`Builder::longitudinal`]), so that a pending profile costs no rows of its own.
+    zero_block: Option<usize>,
     pub(super) costs: Vec<ProfileCosts>,
     /// Per profile: what a longitudinal profile not yet sampled is made from (its rows are
     /// zero and its cost is a lower bound until [`Builder::complete`]); None once sampled.
@@ -56,12 +65,29 @@ pub(super) struct Profiles {
 }
 
 impl Profiles {
-    /// Empties the store for profiles of `n` samples (keeping its memory).
+    /// Empties the store for profiles of `n` samples (keeping its memory, and its blocks
+    /// while `n` stays the same).
     pub(super) fn reset(&mut self, n: usize) {
+        if n != self.n {
+            self.data.clear();
+        }
         self.n = n;
-        self.data.clear();
+        self.blocks = 0;
+        self.block.clear();
+        self.zero_block = None;
         self.costs.clear();
         self.pending.clear();
+    }
+
+    /// Hands out a block, which holds stale samples (zeros when new), and returns its number.
+    fn push_block(&mut self) -> usize {
+        let b = self.blocks;
+        self.blocks += 1;
+        let end = 4 * self.n * self.blocks;
+        if self.data.len() < end {
+            self.data.resize(end, 0.0);
+        }
+        b
     }
 
     /// Whether profile `i` is not sampled yet (its cost only a lower bound).
@@ -71,9 +97,10 @@ impl Profiles {
     }
 
     /// The four sample rows of profile `i`.
+    #[inline]
     fn rows_mut(&mut self, i: usize) -> [&mut [f64]; 4] {
-        let n = self.n;
-        let (value, rest) = self.data[4 * n * i..4 * n * (i + 1)].split_at_mut(n);
+        let (n, b) = (self.n, self.block[i]);
+        let (value, rest) = self.data[4 * n * b..4 * n * (b + 1)].split_at_mut(n);
         let (first, rest) = rest.split_at_mut(n);
         let (second, third) = rest.split_at_mut(n);
         [value, first, second, third]
@@ -85,8 +112,8 @@ impl Profiles {
 
     #[inline]
     pub(super) fn get(&self, i: usize) -> Profile1d<'_> {
-        let n = self.n;
-        let block = &self.data[4 * n * i..4 * n * (i + 1)];
+        let (n, b) = (self.n, self.block[i]);
+        let block = &self.data[4 * n * b..4 * n * (b + 1)];
         let (value, rest) = block.split_at(n);
         let (first, rest) = rest.split_at(n);
         let (second, third) = rest.split_at(n);
@@ -101,12 +128,42 @@ impl Profiles {
         }
     }
 
-    /// Appends a zeroed profile and returns its four sample rows.
-    pub(super) fn push_zeroed(&mut self) -> [&mut [f64]; 4] {
-        let base = self.data.len();
-        self.data.resize(base + 4 * self.n, 0.0);
+    /// Appends a profile with a block of its own and returns its four sample rows, which hold
+    /// stale samples: the caller writes every one.
+    fn push_rows(&mut self) -> [&mut [f64]; 4] {
+        let block = self.push_block();
+        self.block.push(block);
         self.pending.push(None);
-        self.rows_mut(base / (4 * self.n.max(1)))
+        self.rows_mut(self.block.len() - 1)
+    }
+
+    /// Appends a pending longitudinal profile made from `spec` with cost `cost` (a lower bound
+    /// or NaN), reading the zero block until [`Builder::complete`] gives it a block of its own.
+    fn push_pending(&mut self, spec: LonSpec, cost: f64) -> usize {
+        let block = match self.zero_block {
+            Some(block) => block,
+            None => {
+                let block = self.push_block();
+                self.zero_block = Some(block);
+                self.rows_mut_of_block(block).fill(0.0);
+                block
+            }
+        };
+        self.block.push(block);
+        self.pending.push(Some(spec));
+        self.costs.push(ProfileCosts {
+            cost,
+            raw: [0.0; 5],
+            ok_speed: true,
+            ok_accel: true,
+        });
+        self.costs.len() - 1
+    }
+
+    /// The samples of block `b`.
+    fn rows_mut_of_block(&mut self, b: usize) -> &mut [f64] {
+        let n = self.n;
+        &mut self.data[4 * n * b..4 * n * (b + 1)]
     }
 }
 
@@ -258,6 +315,30 @@ impl Limit {
             value.abs() > self.bound
         }
     }
+
+    /// Whether the limit is exceeded by [`abs_max`] of `values` (the largest |v|, from 0):
+    /// `exceeded_by` grows with |v| and a NaN never exceeds (nor becomes the maximum), so that
+    /// is whether it is exceeded by 0 or by some value. Tested value by value into one flag,
+    /// without a branch or a float maximum carried from sample to sample, so the loop
+    /// vectorises.
+    #[inline]
+    pub(super) fn exceeded_by_any(&self, values: &[f64]) -> bool {
+        let bound = self.bound;
+        let any = if self.inclusive {
+            values.iter().fold(false, |any, v| any | (v.abs() >= bound))
+        } else {
+            values.iter().fold(false, |any, v| any | (v.abs() > bound))
+        };
+        any || self.exceeded_by(0.0)
+    }
+}
+
+/// The largest |v| of `values`, from 0 (NaNs skipped).
+#[inline]
+pub(super) fn abs_max(values: &[f64]) -> f64 {
+    values
+        .iter()
+        .fold(0.0f64, |m, &v| if v.abs() > m { v.abs() } else { m })
 }
 
 /// `acc` + Σ|v| in sample order (from −0 it is what `Iterator::sum` adds).
@@ -305,9 +386,12 @@ impl<'a> Builder<'a> {
         let n = self.times.t.len();
         let n_in = self.times.inside(horizon_s);
         let poly = poly.prepared();
-        let [value, first, second, third] = out.push_zeroed();
+        let [value, first, second, third] = out.push_rows();
         poly.fill(&self.times.powers, [&mut value[..n_in], first, second, third]);
         value[n_in..].fill(d_end);
+        for row in [&mut *first, &mut *second, &mut *third] {
+            row[n_in..].fill(0.0);
+        }
         let [c_d_inside, c_dd, c_ddd, c_dddd] = abs_sums([&*value, &*first, &*second, &*third], n_in);
         let c_d = abs_sum_from(c_d_inside, &value[n_in..]);
         let c_ed = value[n - 1].abs();
@@ -348,20 +432,12 @@ impl<'a> Builder<'a> {
             end_speed,
             end_term,
         };
-        let base = out.data.len();
-        out.data.resize(base + 4 * out.n, 0.0);
-        out.pending.push(Some(spec));
-        out.costs.push(ProfileCosts {
-            cost: if pending {
-                self.longitudinal_lower_bound(&spec)
-            } else {
-                f64::NAN
-            },
-            raw: [0.0; 5],
-            ok_speed: true,
-            ok_accel: true,
-        });
-        let i = out.len() - 1;
+        let cost = if pending {
+            self.longitudinal_lower_bound(&spec)
+        } else {
+            f64::NAN
+        };
+        let i = out.push_pending(spec, cost);
         if !pending {
             self.complete(out, i);
         }
@@ -372,6 +448,7 @@ impl<'a> Builder<'a> {
     /// already is.
     pub(super) fn complete(&self, lons: &mut Profiles, i: usize) {
         if let Some(spec) = lons.pending[i].take() {
+            lons.block[i] = lons.push_block();
             let costs = self.sample_longitudinal(&spec, lons.rows_mut(i));
             lons.costs[i] = costs;
         }
@@ -430,27 +507,39 @@ impl<'a> Builder<'a> {
         let poly_raw = poly;
         let poly = poly.prepared();
         let [value, first, second, third] = rows;
+        // Every sample is written (the rows hold stale samples): after the horizon the hold,
+        // or the constant-speed extension (from 0 when there is no polynomial sample).
         poly.fill(&self.times.powers, [&mut value[..n_in], first, second, third]);
+        second[n_in..].fill(0.0);
+        third[n_in..].fill(0.0);
         match hold {
-            Some(s_f) => value[n_in..].fill(s_f),
+            Some(s_f) => {
+                value[n_in..].fill(s_f);
+                first[n_in..].fill(0.0);
+            }
             None => {
+                if let Some(v0) = value.first_mut().filter(|_| n_in == 0) {
+                    *v0 = 0.0;
+                }
                 for k in n_in.max(1)..n {
                     value[k] = value[k - 1] + end_speed * h.dt;
                 }
                 first[n_in..].fill(end_speed);
             }
         }
-        // `exceeded_by` grows with |v|, so testing the largest |v| decides as testing each does.
-        // (A NaN never exceeds a limit and never becomes the maximum here: the same answer.)
-        let abs_max = |values: &[f64]| {
-            values
-                .iter()
-                .fold(0.0f64, |m, &v| if v.abs() > m { v.abs() } else { m })
+        // The published test: the limit exceeded by some sample. With the guard below, which
+        // needs the sampled maxima, it is decided from them; without, sample by sample
+        // (`exceeded_by_any`, the same answer).
+        let guard = self.profile.switches.guard_short_horizons;
+        let maxima = guard.then(|| (abs_max(first), abs_max(second)));
+        let (mut ok_speed, mut ok_accel) = match maxima {
+            Some((v, a)) => (!self.max_speed.exceeded_by(v), !self.max_accel.exceeded_by(a)),
+            None => (
+                !self.max_speed.exceeded_by_any(first),
+                !self.max_accel.exceeded_by_any(second),
+            ),
         };
-        let (v_abs_max, a_abs_max) = (abs_max(first), abs_max(second));
-        let mut ok_speed = !self.max_speed.exceeded_by(v_abs_max);
-        let mut ok_accel = !self.max_accel.exceeded_by(a_abs_max);
-        if self.profile.switches.guard_short_horizons && (ok_speed || ok_accel) {
+        if let Some((v_abs_max, a_abs_max)) = maxima.filter(|_| ok_speed || ok_accel) {
             // Between samples too. The sampled maxima (and the value at the horizon) plus the
             // interpolation error bound decide most candidates; only when that bound reaches a
             // limit are the polynomial's own extremes found.
@@ -640,103 +729,4 @@ pub(super) fn following(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn pending_longitudinal_profiles_bound_their_cost_and_sample_as_eager_ones_issue15() {
-        for profile in [Profile::reference(), Profile::clean()] {
-            let times = TimeSamples::new(profile.switches.time_grid, profile.hyper.dt);
-            let b = Builder::new(&profile, &times);
-            let (mut lazy, mut eager) = (Profiles::default(), Profiles::default());
-            lazy.reset(times.t.len());
-            eager.reset(times.t.len());
-            for (s0, v0, a0) in [(0.0, 5.0, 0.0), (12.5, 14.0, -1.5), (3.0, 0.5, 2.0)] {
-                for horizon in [0.3, 1.05, 2.0, 3.7, 4.5, 5.0, 6.2] {
-                    for (hold, end_speed) in [
-                        (None, 18.0),
-                        (None, 0.0),
-                        (Some(s0 + 30.0), 0.0),
-                        (Some(s0 + 1e-6), 0.0),
-                    ] {
-                        let poly = match hold {
-                            None => Poly5::quartic(s0, v0, a0, end_speed, 0.0, horizon),
-                            Some(s_f) => Poly5::quintic(s0, v0, a0, s_f, 0.0, 0.0, horizon),
-                        };
-                        let i = b.longitudinal(&poly, horizon, hold, end_speed, 20.0, &mut lazy, true);
-                        b.longitudinal(&poly, horizon, hold, end_speed, 20.0, &mut eager, false);
-                        let bound = lazy.get(i).cost;
-                        assert!(lazy.is_pending(i) && !eager.is_pending(i));
-                        b.complete(&mut lazy, i);
-                        let (l, e) = (lazy.get(i), eager.get(i));
-                        assert!(bound <= e.cost, "bound {bound} > cost {}", e.cost);
-                        assert_eq!(l.cost.to_bits(), e.cost.to_bits());
-                        let (lc, ec) = (lazy.costs[i], eager.costs[i]);
-                        assert_eq!((l.raw, lc.ok_speed, lc.ok_accel), (e.raw, ec.ok_speed, ec.ok_accel));
-                        for (a, b) in [
-                            (l.value, e.value),
-                            (l.first, e.first),
-                            (l.second, e.second),
-                            (l.third, e.third),
-                        ] {
-                            assert!(a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()));
-                        }
-                    }
-                }
-            }
-        }
-    }
-
-    #[test]
-    fn abs_sums_in_one_pass_match_the_sample_order_sums_issue15() {
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut random = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            // Mixed signs and magnitudes, so that the order of the additions shows in the bits.
-            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
-        for n in 0..=51 {
-            let rows: Vec<Vec<f64>> = (0..4)
-                .map(|r| (0..51).map(|_| random() * 10f64.powi(r * 3 - 4)).collect())
-                .collect();
-            let sums = abs_sums([&rows[0][..], &rows[1], &rows[2], &rows[3]], n);
-            for (sum, row) in sums.iter().zip(&rows) {
-                let sequential: f64 = row[..n].iter().map(|v| v.abs()).sum();
-                assert_eq!(sum.to_bits(), sequential.to_bits(), "n = {n}");
-                assert_eq!(
-                    abs_sum_from(*sum, &row[n..]).to_bits(),
-                    row.iter().map(|v| v.abs()).sum::<f64>().to_bits()
-                );
-            }
-        }
-    }
-
-    #[test]
-    fn accumulated_time_grid_has_the_published_quirks() {
-        let g = TimeSamples::new(TimeGrid::Accumulated, 0.1);
-        assert_eq!(g.t.len(), 51);
-        assert_eq!(g.t[20], 2.0000000000000004);
-        assert_eq!(g.t[50], 4.999999999999998);
-        assert_eq!(g.inside(2.0), 20, "the sample at nominal 2.0 s is after the segment");
-        assert_eq!(g.inside(4.5), 46, "t_45 = 4.5 exactly is inside");
-        let c = TimeSamples::new(TimeGrid::IntegerIndex, 0.1);
-        assert_eq!(c.t.len(), 51);
-        assert_eq!(c.inside(2.0), 21);
-    }
-
-    #[test]
-    fn lateral_offsets_match_the_spec() {
-        let rc = lateral_offsets(LateralOffsets::FromRightEdge, 4.0, 0.5);
-        let expect = [-1.07, -0.57, -0.07, 0.43, 0.93];
-        assert_eq!(rc.len(), 5);
-        for (a, b) in rc.iter().zip(expect) {
-            assert!((a - b).abs() < 1e-12);
-        }
-        assert_eq!(
-            lateral_offsets(LateralOffsets::SymmetricWithZero, 4.0, 0.5),
-            vec![-1.0, -0.5, 0.0, 0.5, 1.0]
-        );
-    }
-}
+mod tests;
