@@ -6,14 +6,15 @@
 
 use crate::geometry::Pose2;
 
+mod grid_search;
 mod lanes;
 mod segment;
 
+use grid_search::GRID_FIRST_STEP_M;
 pub use lanes::{
     extend_past_end, first_chord_heading, points_to_local, shift_waypoints, Lane, LaneMembership, Road, RoadEnd,
     StopTarget,
 };
-use segment::Nearest;
 pub use segment::SegmentCache;
 
 /// A planar point [m].
@@ -210,10 +211,9 @@ pub struct Spline2d {
     /// The first level of [`Spline2d::find_s_grid`]'s search, which does not depend on the
     /// point searched for: its arc lengths and positions (s, X, Y), computed once.
     coarse: Vec<[f64; 3]>,
+    /// What the later levels of the grid search need to skip points that cannot be nearest.
+    bound: grid_search::SpeedBound,
 }
-
-/// The first step of the grid search [m] (planner-spec 2.4).
-const GRID_FIRST_STEP_M: f64 = 10.0;
 
 /// Errors building road geometry.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -269,12 +269,14 @@ impl Spline2d {
             sy: Spline1d::new(&s, &ys),
             s,
             coarse: Vec::new(),
+            bound: grid_search::SpeedBound::default(),
         };
         let mut coarse = Vec::new();
         spline.grid_points(spline.s_start(), spline.s_end(), GRID_FIRST_STEP_M, |s, x, y| {
             coarse.push([s, x, y]);
         });
         spline.coarse = coarse;
+        spline.bound = grid_search::SpeedBound::of(&spline);
         Ok(spline)
     }
 
@@ -342,58 +344,6 @@ impl Spline2d {
         let yaw = dy.atan2(dx);
         let kappa = (dx * ddy - ddx * dy) / (dx * dx + dy * dy).powf(1.5);
         RefPoint { x, y, yaw, kappa }
-    }
-
-    /// The published grid search for the nearest arc length (planner-spec 2.4). Its first
-    /// level (every 10 m along the whole spline) reads the positions kept at construction: the
-    /// same arc lengths and positions bit for bit, as [`Spline2d::grid_points`] computes them.
-    pub fn find_s_grid(&self, x: f64, y: f64) -> f64 {
-        let mut nearest = Nearest::new(self.s_start());
-        for &[s, px, py] in &self.coarse {
-            nearest.offer(s, px - x, py - y);
-        }
-        let mut best_s = nearest.best_s;
-        let mut step = GRID_FIRST_STEP_M;
-        let (mut lo, mut hi) = (self.s_start(), self.s_end());
-        loop {
-            lo = lo.max(best_s - 2.0 * step);
-            hi = hi.min(best_s + 2.0 * step);
-            step /= 10.0;
-            if step <= 1e-3 {
-                return best_s;
-            }
-            let mut nearest = Nearest::new(best_s);
-            self.grid_points(lo, hi, step, |s, px, py| nearest.offer(s, px - x, py - y));
-            best_s = nearest.best_s;
-        }
-    }
-
-    /// The points of one level of the grid search: `visit(s, X, Y)` for s = lo, lo + step, …
-    /// up to `hi` (accumulated as published). Both coordinates have the same knots, so one
-    /// segment look-up serves both; the segment's coefficients are kept while the grid stays
-    /// inside it (the look-up would find the same segment: inside [x_i, x_{i+1}) and not within
-    /// 1e-6 of the last knot).
-    #[inline(always)]
-    fn grid_points(&self, lo: f64, hi: f64, step: f64, mut visit: impl FnMut(f64, f64, f64)) {
-        let mut hint = 0;
-        let last = self.s_end();
-        let mut seg = SegmentCache::default();
-        let mut s = lo;
-        while s <= hi {
-            let (px, py) = if seg.holds(s, last) {
-                seg.position(s)
-            } else {
-                match self.sx.segment_near(s, &mut hint) {
-                    Some((i, u)) => {
-                        seg = SegmentCache::of(self, i);
-                        (self.sx.value_at(i, u), self.sy.value_at(i, u))
-                    }
-                    None => (f64::NAN, f64::NAN),
-                }
-            };
-            visit(s, px, py);
-            s += step;
-        }
     }
 
     /// Nearest arc length by the grid search refined with Newton steps, clamped to the range.

@@ -85,12 +85,22 @@ impl Nearest {
         }
     }
 
+    /// The distance of the nearest point so far [m] (infinity before any).
+    pub(super) fn best_dist(&self) -> f64 {
+        self.best_dist
+    }
+
     /// The point at arc length `s`, (`dx`, `dy`) from the searched point. sqrt is monotone: a
     /// squared distance no smaller than the best one's cannot give a smaller distance, so only
     /// the others are rooted and compared as published.
     #[inline(always)]
     pub(super) fn offer(&mut self, s: f64, dx: f64, dy: f64) {
-        let d2 = dx * dx + dy * dy;
+        self.offer_squared(s, dx * dx + dy * dy);
+    }
+
+    /// [`Nearest::offer`] of a point whose squared distance `d2` = dx·dx + dy·dy is known.
+    #[inline(always)]
+    pub(super) fn offer_squared(&mut self, s: f64, d2: f64) {
         if d2 < self.best_d2 {
             let dist = d2.sqrt();
             if dist < self.best_dist {
