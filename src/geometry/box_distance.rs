@@ -140,8 +140,10 @@ struct InFrame {
 }
 
 /// Squared distance from `p` to the segment from `a` to `b`, in the published arithmetic (two-
-/// term sums and products, so the same bits as the vector form).
-#[inline]
+/// term sums and products, so the same bits as the vector form). Never inlined: inlined, the
+/// edge vectors of all four edges were computed ahead of every pre-pass, where about three
+/// pairs per box distance are measured.
+#[inline(never)]
 fn segment_distance_squared(p: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
     let (abx, aby) = (b.x - a.x, b.y - a.y);
     let len2 = abx * abx + aby * aby;
