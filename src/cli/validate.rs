@@ -102,7 +102,13 @@ pub fn validate(args: ValidateArgs) -> Result<(), Failure> {
     crate::errln!("{}", report::header_line(&spec));
     let started = Instant::now();
     let clock = || started.elapsed().as_secs_f64();
-    let (v, wall_s) = run::validate_with_budget(&spec, &scene_sweeps, &pool, &clock, &mut |l| crate::errln!("{l}"));
+    let (v, wall_s, ahead) =
+        run::validate_with_budget(&spec, &scene_sweeps, &pool, &clock, &mut |l| crate::errln!("{l}"));
+    crate::errln!(
+        "episodes run ahead of their round: {} ({} not used)",
+        ahead.started,
+        ahead.unused
+    );
     for line in report::undecided_lines(&spec, &v) {
         crate::errln!("{line}");
     }

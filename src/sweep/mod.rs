@@ -13,11 +13,13 @@
 //! in unit order whatever the thread count, and every reduction runs serially in unit order.
 
 mod axis;
+mod pipeline;
 mod runner;
 pub mod scenario_runs;
 pub mod spec;
 
 pub use axis::{Axis, AxisKind};
+pub use pipeline::{with_pipeline, Pipeline, RunAhead, UnitKey};
 pub use runner::*;
 pub use spec::{AxisRange, AxisSpec, AxisValues, StatisticsSpec, SweepSpec};
 

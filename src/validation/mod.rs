@@ -23,7 +23,7 @@ pub use spec::{parse, Overrides, Spec, SpecError, SpecMode};
 pub use verdict::{PointStatus, Verdict};
 pub use worst_case::planned_search_episodes;
 
-use crate::sweep::{Axis, Sweep, UnitResult};
+use crate::sweep::{Axis, RunAhead, Sweep, UnitResult};
 use sequential::PointTest;
 
 /// Replicates of a point sweep: large enough never to wrap (unit u = replicate u).
@@ -115,14 +115,18 @@ pub fn default_max_episodes(spec: &Spec, points: usize, search_episodes: u64) ->
 
 /// Runs the validation of `spec` on `scene_sweeps` (one per spec scene, in order, as built
 /// from `Spec::point_sweep`). `keep_going(episodes so far)` is asked before every round.
+/// Also returns the episodes run ahead of a round (scheduling, not part of the result).
 pub fn validate(
     spec: &Spec,
     scene_sweeps: &[Sweep],
     pool: &rayon::ThreadPool,
     keep_going: impl FnMut(u64) -> bool,
-) -> Validation {
+) -> (Validation, RunAhead) {
     match &spec.mode {
-        SpecMode::Fleet(dist) => fleet::validate_fleet(spec, dist, scene_sweeps, pool, keep_going),
+        SpecMode::Fleet(dist) => (
+            fleet::validate_fleet(spec, dist, scene_sweeps, pool, keep_going),
+            RunAhead::default(),
+        ),
         SpecMode::WorstCase => worst_case::validate_worst_case(spec, scene_sweeps, pool, keep_going),
     }
 }

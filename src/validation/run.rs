@@ -5,7 +5,7 @@
 use super::report::WorstReplay;
 use super::{Spec, Validation};
 use crate::error::{Classify, ErrorClass};
-use crate::sweep::{Resolver, Sweep, SweepError, SweepSpec};
+use crate::sweep::{Resolver, RunAhead, Sweep, SweepError, SweepSpec};
 
 /// Seconds between two progress lines.
 const PROGRESS_EVERY_S: f64 = 5.0;
@@ -71,17 +71,17 @@ pub fn retain_scene(spec: &mut Spec, stem: &str) -> bool {
 
 /// Runs [`super::validate`] under the spec's `budget.max_minutes`: `elapsed_s()` is the caller's
 /// clock (seconds since the start), asked before every round; `progress` gets a line at most
-/// every 5 s. Returns the validation and the wall time [s].
+/// every 5 s. Returns the validation, the wall time [s] and the episodes run ahead.
 pub fn validate_with_budget(
     spec: &Spec,
     scene_sweeps: &[Sweep],
     pool: &rayon::ThreadPool,
     elapsed_s: &dyn Fn() -> f64,
     progress: &mut dyn FnMut(&str),
-) -> (Validation, f64) {
+) -> (Validation, f64, RunAhead) {
     let mut last_line_s = elapsed_s();
     let deadline_s = spec.budget.max_minutes.map(|m| m * 60.0);
-    let v = super::validate(spec, scene_sweeps, pool, |episodes| {
+    let (v, ahead) = super::validate(spec, scene_sweeps, pool, |episodes| {
         let elapsed = elapsed_s();
         if elapsed - last_line_s >= PROGRESS_EVERY_S {
             last_line_s = elapsed;
@@ -92,7 +92,7 @@ pub fn validate_with_budget(
         }
         deadline_s.is_none_or(|d| elapsed < d)
     });
-    (v, elapsed_s())
+    (v, elapsed_s(), ahead)
 }
 
 /// The episode to replay for the worst point: its first failure (unit and the car's values), or

@@ -86,6 +86,11 @@ pub struct BatchRequest {
     pub point: usize,
     pub first: u64,
     pub count: u64,
+    /// Episodes the point's next look would ask for after these if the point stays open: 0
+    /// when this look is expected to decide it (a failure-free point looked at on its
+    /// earliest PASS), else `batch`. A sampler may run them ahead (scheduling only: the
+    /// loop's decisions never read it).
+    pub next: u64,
 }
 
 /// What the confirmation starts from, besides fresh episodes.
@@ -111,11 +116,12 @@ pub use crate::stats::holm_holding;
 /// failure-free point needing 77 episodes is looked at after 17, 37, 57 and 77, not 20, 40,
 /// 60 and 80). Any look schedule keeps the level (the test is anytime-valid); this one only
 /// moves the looks of failure-free points, so the empirical error rates stay where the
-/// regular looks had them.
-fn look_size(test: &PointTest, alpha: f64, batch: u64) -> u64 {
+/// regular looks had them. Also returns the episodes still needed for that earliest PASS
+/// (None for a point with a failure).
+fn look_size(test: &PointTest, alpha: f64, batch: u64) -> (u64, Option<u64>) {
     match test.clean_episodes_to_pass(alpha) {
-        Some(c) if test.failures == 0 => (c - 1) % batch + 1,
-        _ => batch,
+        Some(c) if test.failures == 0 => ((c - 1) % batch + 1, Some(c)),
+        _ => (batch, None),
     }
 }
 
@@ -171,10 +177,15 @@ pub fn confirm(
         }
         let requests: Vec<BatchRequest> = open
             .iter()
-            .map(|&point| BatchRequest {
-                point,
-                first: tests[point].n,
-                count: look_size(&tests[point], settings.alpha, settings.batch).min(share),
+            .map(|&point| {
+                let (size, to_pass) = look_size(&tests[point], settings.alpha, settings.batch);
+                let count = size.min(share);
+                BatchRequest {
+                    point,
+                    first: tests[point].n,
+                    count,
+                    next: if to_pass == Some(count) { 0 } else { settings.batch },
+                }
             })
             .collect();
         let results = sample(&requests);

@@ -14,7 +14,7 @@
 use super::search;
 use super::verdict::{self, BatchRequest, ConfirmSettings, ConfirmStart};
 use super::{counts_as_failure, point_sweep, severity, SceneSearch, Spec, Validation};
-use crate::sweep::{map_concurrently, run_jobs, Sweep};
+use crate::sweep::{map_concurrently, run_jobs, with_pipeline, RunAhead, Sweep};
 
 /// Offset of the search's own sampler (the cross-entropy draws) from the spec's master seed.
 const SEARCH_SEED_OFFSET: u64 = 0x5ea6_c4b1;
@@ -40,13 +40,14 @@ struct Planned {
     held: bool,
 }
 
-/// Runs the worst-case validation (see [`super::validate`]).
+/// Runs the worst-case validation (see [`super::validate`]); also returns what the
+/// confirmation rounds ran ahead.
 pub fn validate_worst_case(
     spec: &Spec,
     scene_sweeps: &[Sweep],
     pool: &rayon::ThreadPool,
     mut keep_going: impl FnMut(u64) -> bool,
-) -> Validation {
+) -> (Validation, RunAhead) {
     // The search may take at most half of an explicit episode budget.
     let planned = planned_search_episodes(spec) * scene_sweeps.len() as u64;
     let search_skipped = match spec.budget.max_episodes {
@@ -115,27 +116,39 @@ pub fn validate_worst_case(
         held: points.iter().map(|p| p.held).collect(),
         reserved,
     };
-    let c = verdict::confirm(
-        points.len(),
-        &settings,
-        &start,
-        |reqs: &[BatchRequest]| {
-            let (points, sweeps) = (&points, &sweeps);
-            let jobs: Vec<(&Sweep, u64)> = reqs
-                .iter()
-                .flat_map(|r| {
-                    let first = points[r.point].first_replicate + r.first;
-                    (first..first + r.count).map(move |u| (&sweeps[r.point], u))
-                })
-                .collect();
-            let results = run_jobs(&jobs, pool);
-            let mut it = results.iter();
-            reqs.iter()
-                .map(|r| it.by_ref().take(r.count as usize).map(counts_as_failure).collect())
-                .collect()
-        },
-        |spent| keep_going(search_episodes + spent),
-    );
+    // The rounds run through a pipeline: while a round's last episodes run, the idle workers
+    // run the next look of the points still open (the same episodes the next round asks for,
+    // so the results and every decision are those of rounds run one after the other).
+    let (c, ahead) = with_pipeline(pool, |pipeline| {
+        verdict::confirm(
+            points.len(),
+            &settings,
+            &start,
+            |reqs: &[BatchRequest]| {
+                let (points, sweeps) = (&points, &sweeps);
+                let unit = |point: usize, index: u64| ((point, points[point].first_replicate + index), &sweeps[point]);
+                let required: Vec<_> = reqs
+                    .iter()
+                    .flat_map(|r| (r.first..r.first + r.count).map(move |i| unit(r.point, i)))
+                    .collect();
+                // The next looks, one episode of each point in turn.
+                let longest = reqs.iter().map(|r| r.next).max().unwrap_or(0);
+                let next: Vec<_> = (0..longest)
+                    .flat_map(|k| {
+                        reqs.iter()
+                            .filter(move |r| k < r.next)
+                            .map(move |r| unit(r.point, r.first + r.count + k))
+                    })
+                    .collect();
+                let results = pipeline.run(&required, &next);
+                let mut it = results.iter();
+                reqs.iter()
+                    .map(|r| it.by_ref().take(r.count as usize).map(counts_as_failure).collect())
+                    .collect()
+            },
+            |spent| keep_going(search_episodes + spent),
+        )
+    });
     let outcomes = points
         .into_iter()
         .enumerate()
@@ -149,7 +162,7 @@ pub fn validate_worst_case(
     let searches = searched.into_iter().map(|(s, _)| s).collect();
     let mut v = super::finish(outcomes, searches, search_episodes, max_episodes, c);
     v.search_skipped = search_skipped;
-    v
+    (v, ahead)
 }
 
 /// The worst-point search of one scene on replicates 0..`spec.search.replicates` of the
