@@ -179,12 +179,16 @@ pub fn write_parquet(path: &std::path::Path, schema: &Schema, rows: &[Vec<Value>
 /// A Parquet file written in batches, so that memory does not grow with the number of rows.
 /// Rows are appended straight into typed column builders (8 bytes a number instead of a
 /// 32-byte [`Value`] and a second copy when the batch is converted), and each batch becomes one
-/// row group.
+/// row group. The builders of a batch are made only once the previous batch is written, each
+/// reserved for the rows the batch will hold (no doubling reallocations on the way).
 pub struct BatchedParquet {
     writer: Option<polars::io::parquet::write::BatchedWriter<std::fs::File>>,
     path: std::path::PathBuf,
+    /// The builders of the current batch (empty until its first row).
     columns: Vec<ColumnBuilder>,
     rows: usize,
+    /// Rows the next batch's builders reserve.
+    reserve: usize,
 }
 
 enum ColumnBuilder {
@@ -194,24 +198,25 @@ enum ColumnBuilder {
     Str(StringChunkedBuilder),
 }
 
-fn column_builders(schema: &Schema) -> Vec<ColumnBuilder> {
+fn column_builders(schema: &Schema, rows: usize) -> Vec<ColumnBuilder> {
     schema
         .columns
         .iter()
         .map(|(name, kind)| {
             let name = name.as_str().into();
             match kind {
-                Kind::U64 => ColumnBuilder::U64(PrimitiveChunkedBuilder::new(name, 1024)),
-                Kind::F64 => ColumnBuilder::F64(PrimitiveChunkedBuilder::new(name, 1024)),
-                Kind::Bool => ColumnBuilder::Bool(BooleanChunkedBuilder::new(name, 1024)),
-                Kind::Str => ColumnBuilder::Str(StringChunkedBuilder::new(name, 1024)),
+                Kind::U64 => ColumnBuilder::U64(PrimitiveChunkedBuilder::new(name, rows)),
+                Kind::F64 => ColumnBuilder::F64(PrimitiveChunkedBuilder::new(name, rows)),
+                Kind::Bool => ColumnBuilder::Bool(BooleanChunkedBuilder::new(name, rows)),
+                Kind::Str => ColumnBuilder::Str(StringChunkedBuilder::new(name, rows)),
             }
         })
         .collect()
 }
 
 impl BatchedParquet {
-    pub fn create(path: &std::path::Path, schema: &Schema) -> Result<Self, ResultsError> {
+    /// A writer whose first batch reserves `reserve` rows (see [`BatchedParquet::reserve`]).
+    pub fn create(path: &std::path::Path, schema: &Schema, reserve: usize) -> Result<Self, ResultsError> {
         let empty = data_frame(schema, &[]).map_err(encode)?;
         let file = io(std::fs::File::create(path), || format!("creating {}", path.display()))?;
         // No column statistics, one encoder thread: less state held until the footer.
@@ -228,14 +233,23 @@ impl BatchedParquet {
         Ok(BatchedParquet {
             writer: Some(writer),
             path: path.to_path_buf(),
-            columns: column_builders(schema),
+            columns: Vec::new(),
             rows: 0,
+            reserve,
         })
+    }
+
+    /// Rows the builders of the next batch reserve (a batch may still grow beyond them).
+    pub fn reserve(&mut self, rows: usize) {
+        self.reserve = rows;
     }
 
     /// Appends one row (typed as the schema says; anything else is stored as null, as
     /// [`data_frame`] does).
-    pub fn push(&mut self, row: &[Value]) {
+    pub fn push(&mut self, schema: &Schema, row: &[Value]) {
+        if self.columns.is_empty() {
+            self.columns = column_builders(schema, self.reserve.max(1));
+        }
         for (builder, value) in self.columns.iter_mut().zip(row) {
             match (builder, value) {
                 (ColumnBuilder::U64(b), Value::U64(x)) => b.append_value(*x),
@@ -257,11 +271,11 @@ impl BatchedParquet {
     }
 
     /// Writes the buffered rows as one row group.
-    pub fn flush(&mut self, schema: &Schema) -> Result<(), ResultsError> {
+    pub fn flush(&mut self) -> Result<(), ResultsError> {
         if self.rows == 0 {
             return Ok(());
         }
-        let done = std::mem::replace(&mut self.columns, column_builders(schema));
+        let done = std::mem::take(&mut self.columns);
         self.rows = 0;
         let cols: Vec<Column> = done
             .into_iter()
@@ -281,8 +295,8 @@ impl BatchedParquet {
             .map_err(|e| ResultsError::Encode(format!("writing {}: {e}", self.path.display())))
     }
 
-    pub fn finish(mut self, schema: &Schema) -> Result<(), ResultsError> {
-        self.flush(schema)?;
+    pub fn finish(mut self) -> Result<(), ResultsError> {
+        self.flush()?;
         if let Some(w) = self.writer.take() {
             w.finish()
                 .map_err(|e| ResultsError::Encode(format!("finishing {}: {e}", self.path.display())))?;
@@ -339,19 +353,57 @@ mod tests {
             })
             .collect();
         let path = std::env::temp_dir().join(format!("driftsweep-batched-{}.parquet", std::process::id()));
-        let mut writer = BatchedParquet::create(&path, &schema).expect("create");
+        let mut writer = BatchedParquet::create(&path, &schema, 3).expect("create");
         for (i, row) in rows.iter().enumerate() {
-            writer.push(row);
+            writer.push(&schema, row);
             if i == 3 {
-                writer.flush(&schema).expect("a first row group");
+                writer.flush().expect("a first row group");
             }
         }
-        writer.finish(&schema).expect("finish");
+        writer.finish().expect("finish");
         let read = ParquetReader::new(std::fs::File::open(&path).expect("open"))
             .finish()
             .expect("read");
         std::fs::remove_file(&path).ok();
         let expected = data_frame(&schema, &rows).expect("frame");
         assert!(read.equals_missing(&expected), "{read}\nvs\n{expected}");
+    }
+
+    #[test]
+    fn batched_parquet_bytes_do_not_depend_on_the_rows_its_builders_reserve_issue15() {
+        let mut schema = Schema::default();
+        for (name, kind) in [("u", Kind::U64), ("f", Kind::F64), ("b", Kind::Bool), ("s", Kind::Str)] {
+            schema.push(name, kind);
+        }
+        let row = |i: u64| {
+            vec![
+                Value::U64(i),
+                Value::f(if i.is_multiple_of(5) { f64::NAN } else { i as f64 * 0.1 }),
+                Value::Bool(i.is_multiple_of(3)),
+                Value::Str(format!("s{}", i % 7)),
+            ]
+        };
+        let write = |reserve: usize, tag: &str| {
+            let path = std::env::temp_dir().join(format!("driftsweep-reserve-{tag}-{}.parquet", std::process::id()));
+            let mut writer = BatchedParquet::create(&path, &schema, reserve).expect("create");
+            for i in 0..1000u64 {
+                writer.push(&schema, &row(i));
+                if writer.buffered() >= 300 {
+                    writer.flush().expect("a row group");
+                    writer.reserve(reserve / 2);
+                }
+            }
+            writer.finish().expect("finish");
+            let bytes = std::fs::read(&path).expect("read");
+            std::fs::remove_file(&path).ok();
+            bytes
+        };
+        let grown = write(1, "grown");
+        for (reserve, tag) in [(300, "exact"), (100, "short"), (5000, "long")] {
+            assert!(
+                write(reserve, tag) == grown,
+                "reserving {reserve} rows changed the file"
+            );
+        }
     }
 }

@@ -179,6 +179,8 @@ pub struct FinalSummary {
 /// Rows per Parquet row group of the episode table. polars' writer keeps state for every row
 /// group until the footer, and a buffered row costs ~0.6 KB in column builders: finalising a
 /// 10^5-episode folder peaked at 23.9 MiB with 2048 rows, 22.1 with 4096 and 21.1 with 8192.
+/// The row groups are part of the file's bytes; each group's builders reserve its rows
+/// ([`BatchedParquet::reserve`]), which does not change them.
 const PARQUET_BATCH_ROWS: usize = 8192;
 
 /// Builds `episodes.*`, `cells.*` and `timings.csv` in `out` from the chunks of `sources` (one
@@ -203,7 +205,8 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
     };
     writeln!(episodes_csv, "{}", schema.header()).map_err(write_err)?;
     let parquet_tmp = out.join("episodes.parquet.tmp");
-    let mut parquet = BatchedParquet::create(&parquet_tmp, &schema)?;
+    let group_rows = |written: u64| PARQUET_BATCH_ROWS.min((total - written).try_into().unwrap_or(usize::MAX));
+    let mut parquet = BatchedParquet::create(&parquet_tmp, &schema, group_rows(0))?;
     // Streamed like the episode table, so that nothing held here grows with the episodes.
     let timings_tmp = out.join("timings.csv.tmp");
     let mut timings = BufWriter::new(io(fs::File::create(&timings_tmp), || {
@@ -253,9 +256,10 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
         if let (Some(f), Some(i)) = control_cols {
             tally.add(get_b(&row, f), get_b(&row, i));
         }
-        parquet.push(&row);
+        parquet.push(&schema, &row);
         if parquet.buffered() >= PARQUET_BATCH_ROWS {
-            parquet.flush(&schema)?;
+            parquet.flush()?;
+            parquet.reserve(group_rows(unit + 1));
         }
         if (unit + 1) % sweep.replicates == 0 {
             let params = sweep.cell(unit / sweep.replicates);
@@ -274,7 +278,7 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
             sources[i].display()
         )));
     }
-    parquet.finish(&schema)?;
+    parquet.finish()?;
     episodes_csv.flush().map_err(write_err)?;
     drop(episodes_csv);
     io(fs::rename(&episodes_tmp, out.join("episodes.csv")), || {
