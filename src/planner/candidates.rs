@@ -348,17 +348,39 @@ pub(super) fn abs_sum_from(acc: f64, values: &[f64]) -> f64 {
 }
 
 /// Σ|v| of the first `n` samples of each row, every sum from −0 in sample order (as
-/// [`abs_sum_from`] adds), all rows in one pass.
+/// [`abs_sum_from`] adds), all rows in one pass. The rows are zipped, not indexed: indexed
+/// (`row[k]` for `k < n` on rows sliced to `n`), the loop kept a bounds check per sample.
 #[inline]
 pub(super) fn abs_sums<const R: usize>(rows: [&[f64]; R], n: usize) -> [f64; R] {
-    let rows = rows.map(|row| &row[..n]);
     let mut sums = [-0.0; R];
-    for k in 0..n {
-        for (sum, row) in sums.iter_mut().zip(&rows) {
-            *sum += row[k].abs();
+    match rows.map(|row| &row[..n]).as_slice() {
+        [a, b] => {
+            for (a, b) in a.iter().zip(*b) {
+                add_abs(&mut sums, [*a, *b]);
+            }
+        }
+        [a, b, c, d] => {
+            for ((a, b), (c, d)) in a.iter().zip(*b).zip(c.iter().zip(*d)) {
+                add_abs(&mut sums, [*a, *b, *c, *d]);
+            }
+        }
+        rows => {
+            for k in 0..n {
+                for (sum, row) in sums.iter_mut().zip(rows) {
+                    *sum += row[k].abs();
+                }
+            }
         }
     }
     sums
+}
+
+/// Adds |v| of one sample of every row to the row's sum (rows beyond `values` untouched).
+#[inline(always)]
+fn add_abs<const R: usize, const V: usize>(sums: &mut [f64; R], values: [f64; V]) {
+    for (sum, v) in sums.iter_mut().zip(values) {
+        *sum += v.abs();
+    }
 }
 
 pub(super) struct Builder<'a> {

@@ -122,6 +122,15 @@ fn abs_sums_in_one_pass_match_the_sample_order_sums_issue15() {
             .map(|r| (0..51).map(|_| random() * 10f64.powi(r * 3 - 4)).collect())
             .collect();
         let sums = abs_sums([&rows[0][..], &rows[1], &rows[2], &rows[3]], n);
+        // The zipped two-row loop and the indexed one of other row counts give the same sums.
+        let [two, three] = [
+            &abs_sums([&rows[2][..], &rows[3]], n)[..],
+            &abs_sums([&rows[1][..], &rows[2], &rows[3]], n),
+        ];
+        assert_eq!(
+            two.iter().chain(three).map(|s| s.to_bits()).collect::<Vec<_>>(),
+            [2, 3, 1, 2, 3].map(|r| sums[r].to_bits())
+        );
         for (sum, row) in sums.iter().zip(&rows) {
             let sequential: f64 = row[..n].iter().map(|v| v.abs()).sum();
             assert_eq!(sum.to_bits(), sequential.to_bits(), "n = {n}");
