@@ -543,8 +543,16 @@ impl<'a> Builder<'a> {
                 if let Some(v0) = value.first_mut().filter(|_| n_in == 0) {
                     *v0 = 0.0;
                 }
-                for k in n_in.max(1)..n {
-                    value[k] = value[k - 1] + end_speed * h.dt;
+                // value[k] = value[k − 1] + end_speed · dt from k = max(n_in, 1), the step
+                // multiplied once (the same product every sample) and the running value kept
+                // in a register: no bounds checks and no reload of dt per sample.
+                let step = end_speed * h.dt;
+                if let Some((last, rest)) = value[n_in.max(1) - 1..].split_first_mut() {
+                    let mut last = *last;
+                    for v in rest {
+                        last += step;
+                        *v = last;
+                    }
                 }
                 first[n_in..].fill(end_speed);
             }

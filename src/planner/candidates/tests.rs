@@ -209,3 +209,43 @@ fn lateral_offsets_match_the_spec() {
         vec![-1.0, -0.5, 0.0, 0.5, 1.0]
     );
 }
+
+/// The constant-speed extension of a velocity-keeping profile (the step multiplied once, the
+/// running value in a register) holds, bit for bit, the published recurrence
+/// value[k] = value[k − 1] + end_speed · dt from k = max(n_in, 1) (0 when there is no
+/// polynomial sample), over horizons from none to all of the grid.
+#[test]
+fn constant_speed_extension_matches_the_sample_by_sample_recurrence_issue15() {
+    for profile in [Profile::reference(), Profile::clean()] {
+        let h = &profile.hyper;
+        let times = TimeSamples::new(profile.switches.time_grid, h.dt);
+        let b = Builder::new(&profile, &times);
+        let mut lons = Profiles::default();
+        lons.reset(times.t.len());
+        let count = times.t.len();
+        for (s0, v0, a0) in [(0.0, 5.0, 0.0), (12.5, 14.0, -1.5), (3.0, 0.5, 2.0)] {
+            for step in 0..=(count + 2) {
+                let horizon = step as f64 * h.dt * 1.000_000_1;
+                for end_speed in [18.0, 0.0, 7.3, 1e-3] {
+                    let poly = Poly5::quartic(s0, v0, a0, end_speed, 0.0, horizon.max(0.1));
+                    let i = b.longitudinal(&poly, horizon, None, end_speed, 20.0, &mut lons, false);
+                    let value = lons.get(i).value;
+                    let n_in = times.inside(horizon);
+                    let prepared = poly.prepared();
+                    let mut expected: Vec<f64> = (0..n_in).map(|k| prepared.eval(&times.powers.at(k)).value).collect();
+                    if n_in == 0 && count > 0 {
+                        expected.push(0.0);
+                    }
+                    for k in n_in.max(1)..count {
+                        expected.push(expected[k - 1] + end_speed * h.dt);
+                    }
+                    assert_eq!(
+                        value.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                        expected.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                        "horizon {horizon}, end speed {end_speed}"
+                    );
+                }
+            }
+        }
+    }
+}
