@@ -122,6 +122,15 @@ fn abs_sums_in_one_pass_match_the_sample_order_sums_issue15() {
             .map(|r| (0..51).map(|_| random() * 10f64.powi(r * 3 - 4)).collect())
             .collect();
         let sums = abs_sums([&rows[0][..], &rows[1], &rows[2], &rows[3]], n);
+        // The zipped two-row loop and the indexed one of other row counts give the same sums.
+        let [two, three] = [
+            &abs_sums([&rows[2][..], &rows[3]], n)[..],
+            &abs_sums([&rows[1][..], &rows[2], &rows[3]], n),
+        ];
+        assert_eq!(
+            two.iter().chain(three).map(|s| s.to_bits()).collect::<Vec<_>>(),
+            [2, 3, 1, 2, 3].map(|r| sums[r].to_bits())
+        );
         for (sum, row) in sums.iter().zip(&rows) {
             let sequential: f64 = row[..n].iter().map(|v| v.abs()).sum();
             assert_eq!(sum.to_bits(), sequential.to_bits(), "n = {n}");
@@ -199,4 +208,44 @@ fn lateral_offsets_match_the_spec() {
         lateral_offsets(LateralOffsets::SymmetricWithZero, 4.0, 0.5),
         vec![-1.0, -0.5, 0.0, 0.5, 1.0]
     );
+}
+
+/// The constant-speed extension of a velocity-keeping profile (the step multiplied once, the
+/// running value in a register) holds, bit for bit, the published recurrence
+/// value[k] = value[k − 1] + end_speed · dt from k = max(n_in, 1) (0 when there is no
+/// polynomial sample), over horizons from none to all of the grid.
+#[test]
+fn constant_speed_extension_matches_the_sample_by_sample_recurrence_issue15() {
+    for profile in [Profile::reference(), Profile::clean()] {
+        let h = &profile.hyper;
+        let times = TimeSamples::new(profile.switches.time_grid, h.dt);
+        let b = Builder::new(&profile, &times);
+        let mut lons = Profiles::default();
+        lons.reset(times.t.len());
+        let count = times.t.len();
+        for (s0, v0, a0) in [(0.0, 5.0, 0.0), (12.5, 14.0, -1.5), (3.0, 0.5, 2.0)] {
+            for step in 0..=(count + 2) {
+                let horizon = step as f64 * h.dt * 1.000_000_1;
+                for end_speed in [18.0, 0.0, 7.3, 1e-3] {
+                    let poly = Poly5::quartic(s0, v0, a0, end_speed, 0.0, horizon.max(0.1));
+                    let i = b.longitudinal(&poly, horizon, None, end_speed, 20.0, &mut lons, false);
+                    let value = lons.get(i).value;
+                    let n_in = times.inside(horizon);
+                    let prepared = poly.prepared();
+                    let mut expected: Vec<f64> = (0..n_in).map(|k| prepared.eval(&times.powers.at(k)).value).collect();
+                    if n_in == 0 && count > 0 {
+                        expected.push(0.0);
+                    }
+                    for k in n_in.max(1)..count {
+                        expected.push(expected[k - 1] + end_speed * h.dt);
+                    }
+                    assert_eq!(
+                        value.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                        expected.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                        "horizon {horizon}, end speed {end_speed}"
+                    );
+                }
+            }
+        }
+    }
 }
