@@ -15,7 +15,7 @@ impl OrientedBox {
         }
         let best = if self.skips_pairs() && other.skips_pairs() {
             let (mine, theirs) = (other.in_frame(&self.corners), self.in_frame(&other.corners));
-            let nearest = mine.d2.iter().chain(&theirs.d2).fold(f64::INFINITY, |m, &d2| m.min(d2));
+            let nearest = smallest(&mine.d2, &theirs.d2);
             let limit = nearest.sqrt() + CORNER_SKIP_M;
             let limit2 = limit * limit;
             other
@@ -139,6 +139,17 @@ struct InFrame {
     d2: [f64; 4],
 }
 
+/// The smallest of the eight squared distances of the pre-pass (∞ when all are NaN): the fold
+/// of `f64::min`, bit for bit (NaNs are never taken, and these squares are never −0), with `<`
+/// instead, which compiles without `f64::min`'s NaN blends (0.7 M instructions fewer per
+/// two_lanes episode).
+#[inline(always)]
+fn smallest(a: &[f64; 4], b: &[f64; 4]) -> f64 {
+    a.iter()
+        .chain(b)
+        .fold(f64::INFINITY, |m, &d2| if d2 < m { d2 } else { m })
+}
+
 /// Squared distance from `p` to the segment from `a` to `b`, in the published arithmetic (two-
 /// term sums and products, so the same bits as the vector form). Never inlined: inlined, the
 /// edge vectors of all four edges were computed ahead of every pre-pass, where about three
@@ -236,6 +247,19 @@ mod tests {
                 prop_assert_eq!(a.distance_apart(&b).to_bits(), all_pairs_distance(&a, &b).to_bits());
                 prop_assert_eq!(b.distance_apart(&a).to_bits(), all_pairs_distance(&b, &a).to_bits());
             }
+        }
+
+        #[test]
+        fn the_pre_pass_minimum_is_the_fold_of_f64_min_issue15(
+            values in proptest::collection::vec(
+                prop_oneof![Just(0.0), Just(f64::NAN), Just(f64::INFINITY), Just(f64::MAX), 0.0..1e-12f64, 0.0..1e6f64],
+                8,
+            ),
+        ) {
+            let a = [values[0], values[1], values[2], values[3]];
+            let b = [values[4], values[5], values[6], values[7]];
+            let published = a.iter().chain(&b).fold(f64::INFINITY, |m, &d2| m.min(d2));
+            prop_assert_eq!(smallest(&a, &b).to_bits(), published.to_bits());
         }
 
         #[test]
