@@ -53,6 +53,36 @@ pub(super) const APPROX_CHORD_MIN_M: f64 = 1e-3;
 /// approximate boxes can differ from the published ones.
 pub(super) const APPROX_MARGIN_M: f64 = 1e-6;
 
+/// One obstacle's predicted boxes as rectangles (None for a non-finite box), with the squared
+/// distance between centres beyond which none of them can touch the ego box
+/// ([`ObstacleRects::set_reach`]): the collision proofs' first filter, without a square root
+/// per test.
+#[derive(Debug, Default, Clone)]
+pub(super) struct ObstacleRects {
+    pub(super) rects: Vec<Option<Rect>>,
+    /// (ego circumradius + the largest circumradius of `rects`)² [m²]; 0 before
+    /// [`ObstacleRects::set_reach`].
+    pub(super) reach_sq_m2: f64,
+}
+
+impl ObstacleRects {
+    /// Sets [`ObstacleRects::reach_sq_m2`] for the ego box `ego` (the shape the proofs place,
+    /// [`Samples::approx_collision`]) from the rectangles now in `rects`. Rounding can only make
+    /// the reach differ by ulps, far inside [`APPROX_MARGIN_M`]: two rectangles overlapping by
+    /// more than it have centres well within the sum of their circumradii.
+    pub(super) fn set_reach(&mut self, ego: &BoxShape) {
+        let ego_r = circumradius(&ego.rect_at(0.0, 0.0, 1.0, 0.0));
+        let own_r = self.rects.iter().flatten().map(circumradius).fold(0.0, f64::max);
+        let reach = ego_r + own_r;
+        self.reach_sq_m2 = reach * reach;
+    }
+}
+
+/// The radius of the circle through a rectangle's corners, about its centre [m].
+fn circumradius(r: &Rect) -> f64 {
+    (r.half_len * r.half_len + r.half_wid * r.half_wid).sqrt()
+}
+
 impl Samples<'_> {
     /// Lower bounds of the obstacle-cost terms 1/distance (run [`Samples::approx_rows`] first),
     /// summed over the samples in `order` (each below m; every obstacle at each), without the
@@ -136,7 +166,7 @@ impl Samples<'_> {
     /// then mixes both tiers).
     pub(super) fn obstacle_cost_tight_bounds(
         &self,
-        obstacles: &[Vec<Option<Rect>>],
+        obstacles: &[ObstacleRects],
         ego: &BoxShape,
         order: impl Iterator<Item = usize>,
         out: &mut [f64],
@@ -149,7 +179,7 @@ impl Samples<'_> {
         for k in order {
             let e = axis[k].map(|(ux, uy)| ego.rect_at(x[k], y[k], ux, uy));
             let mut first = 0;
-            for rects in obstacles {
+            for ObstacleRects { rects, .. } in obstacles {
                 let len = rects.len().min(m);
                 if let Some(Some(o)) = rects.get(k) {
                     let upper = match &e {
@@ -174,7 +204,7 @@ impl Samples<'_> {
     /// [`Samples::approx_rows`] first) proves a collision ([`first_proven_collision`]).
     pub(super) fn approx_collision(
         &self,
-        obstacles: &[Vec<Option<Rect>>],
+        obstacles: &[ObstacleRects],
         ego: &BoxShape,
         order: impl Iterator<Item = usize>,
     ) -> Option<usize> {
@@ -187,7 +217,7 @@ impl Samples<'_> {
     #[inline]
     pub(super) fn approx_collision_near(
         &mut self,
-        obstacles: &[Vec<Option<Rect>>],
+        obstacles: &[ObstacleRects],
         ego: &BoxShape,
         order: impl Iterator<Item = usize>,
     ) -> Option<usize> {
@@ -293,7 +323,7 @@ fn reset_terms(out: &mut Vec<f64>, lens: impl Iterator<Item = usize>, m: usize) 
 /// margin get no proof.
 #[inline(always)]
 fn first_proven_collision(
-    obstacles: &[Vec<Option<Rect>>],
+    obstacles: &[ObstacleRects],
     ego: &BoxShape,
     mut order: impl Iterator<Item = usize>,
     mut pose: impl FnMut(usize) -> Option<(f64, f64, f64, f64)>,
@@ -303,38 +333,46 @@ fn first_proven_collision(
             return false;
         };
         let e = ego.rect_at(px, py, ux, uy);
-        obstacles
-            .iter()
-            .any(|rects| rects.get(k).copied().flatten().is_some_and(|o| proves_overlap(&e, &o)))
+        obstacles.iter().any(|ob| {
+            ob.rects
+                .get(k)
+                .copied()
+                .flatten()
+                .is_some_and(|o| proves_overlap(&e, &o, ob.reach_sq_m2))
+        })
     })
 }
 
 /// Whether the approximate ego rectangle `ego` (within ~1e-10 m of the published box) overlaps
 /// the obstacle rectangle `o` by more than [`APPROX_MARGIN_M`], which proves that the published
 /// boxes overlap (their separating-axis test finds no gap). Rectangles whose centres are farther
-/// apart than the sum of their circumradii are apart, and are not tested further.
+/// apart than `reach_sq_m2` (the square of the sum of their circumradii or more, see
+/// [`ObstacleRects::set_reach`]) are apart, and are not tested further.
 #[inline(always)]
-fn proves_overlap(ego: &Rect, o: &Rect) -> bool {
+fn proves_overlap(ego: &Rect, o: &Rect, reach_sq_m2: f64) -> bool {
     let (dx, dy) = (o.cx - ego.cx, o.cy - ego.cy);
-    let radius = |r: &Rect| (r.half_len * r.half_len + r.half_wid * r.half_wid).sqrt();
-    let reach = radius(ego) + radius(o);
-    dx * dx + dy * dy <= reach * reach && ego.sat_overlaps_by_more_than(o, APPROX_MARGIN_M)
+    dx * dx + dy * dy <= reach_sq_m2 && ego.sat_overlaps_by_more_than(o, APPROX_MARGIN_M)
 }
 
 /// Fills, per obstacle and time index, the end circles of its box and the box as a rectangle
-/// (None for a non-finite box), keeping the rows' memory.
+/// (None for a non-finite box), with each obstacle's reach to the ego box `ego`, keeping the
+/// rows' memory.
 pub(super) fn prepare_obstacles(
     obstacles: &[PerceivedObstacle],
+    ego: &BoxShape,
     obstacle_ends: &mut Vec<Vec<Ends>>,
-    obstacle_rects: &mut Vec<Vec<Option<Rect>>>,
+    obstacle_rects: &mut Vec<ObstacleRects>,
 ) {
     obstacle_ends.resize_with(obstacles.len(), Vec::new);
-    obstacle_rects.resize_with(obstacles.len(), Vec::new);
+    obstacle_rects.resize_with(obstacles.len(), ObstacleRects::default);
     for ((ends, rects), ob) in obstacle_ends.iter_mut().zip(obstacle_rects.iter_mut()).zip(obstacles) {
         ends.clear();
         ends.extend(ob.boxes.iter().map(|o| o.is_finite().then(|| o.inscribed_ends())));
-        rects.clear();
-        rects.extend(ob.boxes.iter().map(|o| o.is_finite().then(|| o.rect())));
+        rects.rects.clear();
+        rects
+            .rects
+            .extend(ob.boxes.iter().map(|o| o.is_finite().then(|| o.rect())));
+        rects.set_reach(ego);
     }
 }
 
@@ -495,8 +533,12 @@ mod tests {
                         }
                     };
                     let o = OrientedBox::from_rear_pose(&obstacle, size, 0.0);
-                    let mut row = vec![None; N];
-                    row[k] = Some(o.rect());
+                    let mut row = ObstacleRects {
+                        rects: vec![None; N],
+                        reach_sq_m2: 0.0,
+                    };
+                    row.rects[k] = Some(o.rect());
+                    row.set_reach(&ego);
                     let rows = [row];
                     let by_rows = samples.approx_collision(&rows, &ego, std::iter::once(k)).is_some();
                     let near = samples.approx_collision_near(&rows, &ego, std::iter::once(k)).is_some();
@@ -510,6 +552,56 @@ mod tests {
         // The proofs are exercised, not vacuous.
         assert!(proofs > 10_000, "only {proofs} proofs");
         assert!(touching > 10_000);
+    }
+
+    #[test]
+    fn stored_reach_never_filters_out_an_overlap_the_separating_axis_test_proves_issue15() {
+        let mut rng = ChaCha8Rng::seed_from_u64(18);
+        let ego = BoxShape::new(EGO_SIZE, 0.0);
+        let (mut proofs, mut filtered) = (0, 0);
+        for _ in 0..20_000 {
+            let (x, y, yaw) = (
+                rng.random_range(-50.0..50.0),
+                rng.random_range(-50.0..50.0),
+                rng.random_range(-PI..PI),
+            );
+            let e = ego.rect_at(x, y, yaw.cos(), yaw.sin());
+            // One obstacle of predicted boxes of different sizes (the reach takes the largest),
+            // anywhere near the ego box, some of them non-finite.
+            let rects = (0..3)
+                .map(|j| {
+                    let size = BoxSize {
+                        length: rng.random_range(0.5..7.0),
+                        width: rng.random_range(0.3..3.0),
+                    };
+                    let (dx, dy) = (rng.random_range(-8.0..8.0), rng.random_range(-6.0..6.0));
+                    let pose = Pose2::new(
+                        x + dx,
+                        y + dy,
+                        if j == 2 { f64::NAN } else { rng.random_range(-PI..PI) },
+                    );
+                    let o = OrientedBox::from_rear_pose(&pose, size, 0.0);
+                    o.is_finite().then(|| o.rect())
+                })
+                .collect();
+            let mut ob = ObstacleRects {
+                rects,
+                reach_sq_m2: 0.0,
+            };
+            ob.set_reach(&ego);
+            for o in ob.rects.iter().flatten() {
+                let sat = e.sat_overlaps_by_more_than(o, APPROX_MARGIN_M);
+                assert_eq!(proves_overlap(&e, o, ob.reach_sq_m2), sat, "{e:?} {o:?}");
+                proofs += usize::from(sat);
+                let (dx, dy) = (o.cx - e.cx, o.cy - e.cy);
+                filtered += usize::from(dx * dx + dy * dy > ob.reach_sq_m2);
+            }
+        }
+        // Both the proofs and the filter are exercised.
+        assert!(
+            proofs > 2_000 && filtered > 2_000,
+            "{proofs} proofs, {filtered} filtered"
+        );
     }
 
     #[test]
@@ -585,7 +677,7 @@ mod tests {
                 })
                 .collect();
             let (mut ends, mut rects) = (Vec::new(), Vec::new());
-            prepare_obstacles(&obstacles, &mut ends, &mut rects);
+            prepare_obstacles(&obstacles, &ego, &mut ends, &mut rects);
             // The published terms, in the exact sum's order.
             let (mut terms, mut hit) = (Vec::new(), false);
             for ob in &obstacles {

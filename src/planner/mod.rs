@@ -29,7 +29,7 @@ pub use candidates::{lateral_offsets, TimeSamples};
 pub use next_state::next_planned_state;
 pub use select::select_across_lanes;
 
-use crate::geometry::{OrientedBox, Pose2, Rect};
+use crate::geometry::{BoxShape, OrientedBox, Pose2, EGO_SIZE};
 use crate::road::{to_frenet, CartesianState, Spline2d, StopTarget};
 use bounds::Ends;
 use candidates::{Builder, Candidate, Profiles};
@@ -210,7 +210,7 @@ pub struct PlanScratch {
     trace: TraceScratch,
     /// Per obstacle and time index: the end circles of its box, and the box as a rectangle.
     obstacle_ends: Vec<Vec<Ends>>,
-    obstacle_rects: Vec<Vec<Option<Rect>>>,
+    obstacle_rects: Vec<bounds::ObstacleRects>,
     /// Suffix sums of the lower bounds of the obstacle-cost terms of the candidate in hand.
     lower_rest: Vec<f64>,
 }
@@ -254,7 +254,12 @@ pub fn plan_lane_with(
     if let Some(leader) = leader {
         candidates::following(&b, req, &f0, leader, lats, lons, cands);
     }
-    bounds::prepare_obstacles(req.obstacles, obstacle_ends, obstacle_rects);
+    bounds::prepare_obstacles(
+        req.obstacles,
+        &BoxShape::new(EGO_SIZE, 0.0),
+        obstacle_ends,
+        obstacle_rects,
+    );
     let lane = Lane {
         req,
         profile,

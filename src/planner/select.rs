@@ -6,12 +6,12 @@
 //! provably cannot beat the best. The search stops once the next cheap cost exceeds the best
 //! full cost.
 
-use super::bounds::{Bound, Ends, Tier};
+use super::bounds::{Bound, Ends, ObstacleRects, Tier};
 use super::candidates::{exceeds, Builder, Candidate, Profile1d, Profiles, TimeSamples};
 use super::queue::{cheap_cost, entry_parts, queue_entry, QueueEntry, SearchQueue};
 use super::trace::{trace_candidate, visit_order, Geometry, HeadingFix, RefCache, TraceScratch, TraceStop};
 use super::{CandidateCounts, Costs, LanePlan, Mode, Path, PlanRequest, SHORT_PATH_M};
-use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Rect, EGO_SIZE};
+use crate::geometry::{wrap_angle, BoxShape, OrientedBox, EGO_SIZE};
 use crate::profile::Profile;
 
 /// One lane's sampled candidates and what the search reads.
@@ -33,7 +33,7 @@ pub(super) struct SearchScratch<'s> {
     pub(super) trace: &'s mut TraceScratch,
     /// Per obstacle and time index: the end circles of its box, and the box as a rectangle.
     pub(super) obstacle_ends: &'s [Vec<Ends>],
-    pub(super) obstacle_rects: &'s [Vec<Option<Rect>>],
+    pub(super) obstacle_rects: &'s [ObstacleRects],
     /// Suffix sums of the lower bounds of the obstacle-cost terms of the candidate in hand.
     pub(super) rest: &'s mut Vec<f64>,
 }

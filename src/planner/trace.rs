@@ -10,10 +10,10 @@
 //! boxes get the published collision test at every sample (and then the exact obstacle cost),
 //! so a candidate is accepted exactly when the published conversion accepts it.
 
-use super::bounds::{ApproxRows, Bound, Tier};
+use super::bounds::{ApproxRows, Bound, ObstacleRects, Tier};
 use super::candidates::Profile1d;
 use super::STATIONARY_STEP_M;
-use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Pose2, Rect, EGO_SIZE};
+use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Pose2, EGO_SIZE};
 use crate::profile::{CurvatureAngle, StationaryHeading, Switches};
 use crate::road::{SegmentCache, Spline2d};
 use std::f64::consts::{FRAC_PI_2, PI};
@@ -365,7 +365,7 @@ pub(super) fn trace_candidate(
     fix: Option<HeadingFix<'_>>,
     switches: &Switches,
     scratch: &mut TraceScratch,
-    obstacle_rects: &[Vec<Option<Rect>>],
+    obstacle_rects: &[ObstacleRects],
     mut collides: impl FnMut(usize, &OrientedBox) -> bool,
     mut bounded: impl FnMut(&mut Samples<'_>, Tier) -> Bound,
 ) -> Result<Geometry, TraceStop> {
