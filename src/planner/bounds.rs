@@ -230,9 +230,8 @@ impl Samples<'_> {
     /// fix; None otherwise.
     #[inline(always)]
     pub(super) fn approx_pose(&mut self, k: usize) -> Option<(f64, f64, f64, f64)> {
-        let mut hint = 0;
         let mut at = |j: usize| {
-            let [rx, ry, nx, ny] = self.refs.approx(self.slot, j, self.s, self.spline, &mut hint);
+            let [rx, ry, nx, ny] = self.refs.approx(self.slot, j, self.s, self.spline);
             (rx + self.d[j] * nx, ry + self.d[j] * ny)
         };
         let (x0, y0) = at(k);

@@ -87,6 +87,9 @@ pub(super) struct RefCache {
     pub(super) approx_known: Vec<bool>,
     /// Per slot: whether `approx` holds every sample inside the spline.
     pub(super) approx_complete: Vec<bool>,
+    /// The lane spline's segment of the last [`RefCache::approx`] look-up (the samples a proof
+    /// tries first lie close together); emptied with the cache, whose spline may change then.
+    pub(super) near_seg: SegmentCache,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -110,6 +113,7 @@ impl RefCache {
         self.approx.clear();
         self.approx_known.clear();
         self.approx_complete.clear();
+        self.near_seg = SegmentCache::default();
     }
 
     /// The slot of longitudinal profile `lon` (samples `s`), created on first use. The published
@@ -129,13 +133,14 @@ impl RefCache {
         slot
     }
 
-    /// Position and unit left normal at sample `k` (< the slot's length), from the tangent.
-    pub(super) fn approx(&mut self, slot: usize, k: usize, s: &[f64], spline: &Spline2d, hint: &mut usize) -> [f64; 4] {
+    /// Position and unit left normal at sample `k` (< the slot's length), from the tangent
+    /// (through [`RefCache::near_seg`]: the same values bit for bit as a look-up).
+    pub(super) fn approx(&mut self, slot: usize, k: usize, s: &[f64], spline: &Spline2d) -> [f64; 4] {
         let at = slot * self.n + k;
         if self.approx_known[at] {
             return self.approx[at];
         }
-        let a = unit_normal(spline.position_tangent_near(s[k], hint));
+        let a = unit_normal(spline.position_tangent_cached(s[k], &mut self.near_seg));
         self.approx[at] = a;
         self.approx_known[at] = true;
         a
@@ -533,5 +538,63 @@ mod tests {
                 assert!(dist.windows(2).all(|w| w[0] <= w[1]));
             }
         }
+    }
+
+    #[test]
+    fn approximate_reference_points_in_any_order_are_the_look_up_ones_issue15() {
+        use crate::road::WaypointFilter;
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(19);
+        let n = 50;
+        let mut refs = RefCache::default();
+        let mut checked = 0;
+        for case in 0..200 {
+            // A new spline per lane: the cache is reset in between, as for every lane.
+            let wiggle = rng.random_range(-15.0..15.0);
+            let points = [
+                [0.0, 0.0],
+                [30.0, wiggle],
+                [70.0, -wiggle],
+                [120.0, wiggle * 0.5],
+                [180.0, 0.0],
+            ];
+            let spline = Spline2d::new(&points, WaypointFilter::DedupeOnly).expect("valid spline");
+            refs.reset(2, n);
+            let profiles: Vec<Vec<f64>> = (0..2)
+                .map(|_| {
+                    let (s0, v) = (rng.random_range(0.0..40.0), rng.random_range(0.0..30.0));
+                    (0..n).map(|k| s0 + v * 0.1 * k as f64).collect()
+                })
+                .collect();
+            for _ in 0..40 {
+                // Samples in any order, across profiles and segments, each tried again later.
+                let lon = rng.random_range(0..2);
+                let s = &profiles[lon];
+                let slot = refs.slot(lon, s, &spline);
+                if refs.len[slot] == 0 {
+                    continue;
+                }
+                let k = rng.random_range(0..refs.len[slot]);
+                let approx = refs.approx(slot, k, s, &spline).map(f64::to_bits);
+                let looked_up = unit_normal(spline.position_tangent_near(s[k], &mut 0)).map(f64::to_bits);
+                assert_eq!(approx, looked_up, "case {case}, s = {}", s[k]);
+                checked += 1;
+            }
+            for (lon, s) in profiles.iter().enumerate() {
+                let slot = refs.slot(lon, s, &spline);
+                let all: Vec<[u64; 4]> = refs
+                    .approx_all(slot, s, &spline)
+                    .iter()
+                    .map(|a| a.map(f64::to_bits))
+                    .collect();
+                for (k, a) in all.iter().enumerate() {
+                    assert_eq!(
+                        *a,
+                        unit_normal(spline.position_tangent_near(s[k], &mut 0)).map(f64::to_bits)
+                    );
+                }
+            }
+        }
+        assert!(checked > 5_000, "{checked}");
     }
 }
