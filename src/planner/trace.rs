@@ -135,6 +135,7 @@ impl RefCache {
 
     /// Position and unit left normal at sample `k` (< the slot's length), from the tangent
     /// (through [`RefCache::near_seg`]: the same values bit for bit as a look-up).
+    #[inline]
     pub(super) fn approx(&mut self, slot: usize, k: usize, s: &[f64], spline: &Spline2d) -> [f64; 4] {
         let at = slot * self.n + k;
         if self.approx_known[at] {
