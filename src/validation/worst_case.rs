@@ -14,7 +14,7 @@
 use super::search;
 use super::verdict::{self, BatchRequest, ConfirmSettings, ConfirmStart};
 use super::{counts_as_failure, point_sweep, severity, SceneSearch, Spec, Validation};
-use crate::sweep::{map_concurrently, run_jobs, with_pipeline, RunAhead, Sweep};
+use crate::sweep::{map_concurrently, run_jobs, with_pipeline, Pipeline, RunAhead, Sweep};
 
 /// Offset of the search's own sampler (the cross-entropy draws) from the spec's master seed.
 const SEARCH_SEED_OFFSET: u64 = 0x5ea6_c4b1;
@@ -124,28 +124,7 @@ pub fn validate_worst_case(
             points.len(),
             &settings,
             &start,
-            |reqs: &[BatchRequest]| {
-                let (points, sweeps) = (&points, &sweeps);
-                let unit = |point: usize, index: u64| ((point, points[point].first_replicate + index), &sweeps[point]);
-                let required: Vec<_> = reqs
-                    .iter()
-                    .flat_map(|r| (r.first..r.first + r.count).map(move |i| unit(r.point, i)))
-                    .collect();
-                // The next looks, one episode of each point in turn.
-                let longest = reqs.iter().map(|r| r.next).max().unwrap_or(0);
-                let next: Vec<_> = (0..longest)
-                    .flat_map(|k| {
-                        reqs.iter()
-                            .filter(move |r| k < r.next)
-                            .map(move |r| unit(r.point, r.first + r.count + k))
-                    })
-                    .collect();
-                let results = pipeline.run(&required, &next);
-                let mut it = results.iter();
-                reqs.iter()
-                    .map(|r| it.by_ref().take(r.count as usize).map(counts_as_failure).collect())
-                    .collect()
-            },
+            |reqs: &[BatchRequest]| sample_round(pipeline, reqs, &points, &sweeps),
             |spent| keep_going(search_episodes + spent),
         )
     });
@@ -163,6 +142,35 @@ pub fn validate_worst_case(
     let mut v = super::finish(outcomes, searches, search_episodes, max_episodes, c);
     v.search_skipped = search_skipped;
     (v, ahead)
+}
+
+/// One confirmation round through `pipeline`: the failure indicators of the episodes `reqs`
+/// asks for (per request, in order), with each request's next look queued to run ahead (one
+/// episode of each point in turn) while the round's last episodes finish.
+fn sample_round<'s>(
+    pipeline: &Pipeline<'s>,
+    reqs: &[BatchRequest],
+    points: &[Planned],
+    sweeps: &'s [Sweep],
+) -> Vec<Vec<bool>> {
+    let unit = |point: usize, index: u64| ((point, points[point].first_replicate + index), &sweeps[point]);
+    let required: Vec<_> = reqs
+        .iter()
+        .flat_map(|r| (r.first..r.first + r.count).map(move |i| unit(r.point, i)))
+        .collect();
+    let longest = reqs.iter().map(|r| r.next).max().unwrap_or(0);
+    let next: Vec<_> = (0..longest)
+        .flat_map(|k| {
+            reqs.iter()
+                .filter(move |r| k < r.next)
+                .map(move |r| unit(r.point, r.first + r.count + k))
+        })
+        .collect();
+    let results = pipeline.run(&required, &next);
+    let mut it = results.iter();
+    reqs.iter()
+        .map(|r| it.by_ref().take(r.count as usize).map(counts_as_failure).collect())
+        .collect()
 }
 
 /// The worst-point search of one scene on replicates 0..`spec.search.replicates` of the
