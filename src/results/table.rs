@@ -184,6 +184,8 @@ pub fn write_parquet(path: &std::path::Path, schema: &Schema, rows: &[Vec<Value>
 pub struct BatchedParquet {
     writer: Option<polars::io::parquet::write::BatchedWriter<std::fs::File>>,
     path: std::path::PathBuf,
+    /// The columns every row holds, as given to [`BatchedParquet::create`].
+    schema: Schema,
     /// The builders of the current batch (empty until its first row).
     columns: Vec<ColumnBuilder>,
     rows: usize,
@@ -233,6 +235,7 @@ impl BatchedParquet {
         Ok(BatchedParquet {
             writer: Some(writer),
             path: path.to_path_buf(),
+            schema: schema.clone(),
             columns: Vec::new(),
             rows: 0,
             reserve,
@@ -246,9 +249,9 @@ impl BatchedParquet {
 
     /// Appends one row (typed as the schema says; anything else is stored as null, as
     /// [`data_frame`] does).
-    pub fn push(&mut self, schema: &Schema, row: &[Value]) {
+    pub fn push(&mut self, row: &[Value]) {
         if self.columns.is_empty() {
-            self.columns = column_builders(schema, self.reserve.max(1));
+            self.columns = column_builders(&self.schema, self.reserve.max(1));
         }
         for (builder, value) in self.columns.iter_mut().zip(row) {
             match (builder, value) {
@@ -355,7 +358,7 @@ mod tests {
         let path = std::env::temp_dir().join(format!("driftsweep-batched-{}.parquet", std::process::id()));
         let mut writer = BatchedParquet::create(&path, &schema, 3).expect("create");
         for (i, row) in rows.iter().enumerate() {
-            writer.push(&schema, row);
+            writer.push(row);
             if i == 3 {
                 writer.flush().expect("a first row group");
             }
@@ -387,7 +390,7 @@ mod tests {
             let path = std::env::temp_dir().join(format!("driftsweep-reserve-{tag}-{}.parquet", std::process::id()));
             let mut writer = BatchedParquet::create(&path, &schema, reserve).expect("create");
             for i in 0..1000u64 {
-                writer.push(&schema, &row(i));
+                writer.push(&row(i));
                 if writer.buffered() >= 300 {
                     writer.flush().expect("a row group");
                     writer.reserve(reserve / 2);

@@ -256,7 +256,7 @@ pub fn finalize(out: &Path, sources: &[PathBuf], sweep: &Sweep) -> Result<FinalS
         if let (Some(f), Some(i)) = control_cols {
             tally.add(get_b(&row, f), get_b(&row, i));
         }
-        parquet.push(&schema, &row);
+        parquet.push(&row);
         if parquet.buffered() >= PARQUET_BATCH_ROWS {
             parquet.flush()?;
             parquet.reserve(group_rows(unit + 1));
