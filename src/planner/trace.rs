@@ -577,7 +577,7 @@ mod tests {
                 }
                 let k = rng.random_range(0..refs.len[slot]);
                 let approx = refs.approx(slot, k, s, &spline).map(f64::to_bits);
-                let looked_up = unit_normal(spline.position_tangent_near(s[k], &mut 0)).map(f64::to_bits);
+                let looked_up = unit_normal(spline.position_tangent(s[k])).map(f64::to_bits);
                 assert_eq!(approx, looked_up, "case {case}, s = {}", s[k]);
                 checked += 1;
             }
@@ -589,10 +589,7 @@ mod tests {
                     .map(|a| a.map(f64::to_bits))
                     .collect();
                 for (k, a) in all.iter().enumerate() {
-                    assert_eq!(
-                        *a,
-                        unit_normal(spline.position_tangent_near(s[k], &mut 0)).map(f64::to_bits)
-                    );
+                    assert_eq!(*a, unit_normal(spline.position_tangent(s[k])).map(f64::to_bits));
                 }
             }
         }

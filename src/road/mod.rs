@@ -312,18 +312,20 @@ impl Spline2d {
         Some((x, y, dy.atan2(dx)))
     }
 
-    /// Position and tangent (X, Y, X′, Y′) at `s` with a segment hint (updated); None outside
-    /// the range. Position and tangent are those of [`Spline2d::position_heading`], bit for bit.
-    #[inline]
-    pub fn position_tangent_near(&self, s: f64, hint: &mut usize) -> Option<(f64, f64, f64, f64)> {
-        let (i, u) = self.sx.segment_near(s, hint)?;
+    /// Position and tangent (X, Y, X′, Y′) at `s` from a plain segment look-up; None outside the
+    /// range. Position and tangent are those of [`Spline2d::position_heading`], bit for bit. The
+    /// reference the tests hold [`Spline2d::position_tangent_cached`] to.
+    #[cfg(test)]
+    pub(crate) fn position_tangent(&self, s: f64) -> Option<(f64, f64, f64, f64)> {
+        let (i, u) = self.sx.segment(s)?;
         let (x, dx) = self.sx.value_slope(i, u);
         let (y, dy) = self.sy.value_slope(i, u);
         Some((x, y, dx, dy))
     }
 
-    /// [`Spline2d::position_tangent_near`] through a [`SegmentCache`] (updated): the same
-    /// values, bit for bit, without a look-up while `s` stays in the cached segment.
+    /// Position and tangent (X, Y, X′, Y′) at `s` through a [`SegmentCache`] (updated); None
+    /// outside the range. The same values, bit for bit, as the segment look-up of
+    /// [`Spline2d::position_heading`], without a look-up while `s` stays in the cached segment.
     #[inline(always)]
     pub fn position_tangent_cached(&self, s: f64, seg: &mut SegmentCache) -> Option<(f64, f64, f64, f64)> {
         if seg.holds(s, self.s_end()) {
@@ -616,9 +618,8 @@ mod tests {
             s.push(sp.s_end());
             let mut seg = SegmentCache::default();
             for &si in &s {
-                let mut hint = 0;
                 let cached = sp.position_tangent_cached(si, &mut seg).map(|t| [t.0, t.1, t.2, t.3].map(f64::to_bits));
-                let looked_up = sp.position_tangent_near(si, &mut hint).map(|t| [t.0, t.1, t.2, t.3].map(f64::to_bits));
+                let looked_up = sp.position_tangent(si).map(|t| [t.0, t.1, t.2, t.3].map(f64::to_bits));
                 prop_assert_eq!(cached, looked_up, "s = {}", si);
             }
         }
