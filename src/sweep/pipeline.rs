@@ -23,6 +23,7 @@ pub struct RunAhead {
     pub unused: u64,
 }
 
+#[derive(Default)]
 struct Queues<'s> {
     required: VecDeque<(UnitKey, &'s Sweep)>,
     ahead: VecDeque<(UnitKey, &'s Sweep)>,
@@ -151,16 +152,7 @@ impl Drop for CloseOnDrop<'_, '_> {
 /// of them), and returns its result and what ran ahead.
 pub fn with_pipeline<'s, R>(pool: &rayon::ThreadPool, f: impl FnOnce(&Pipeline<'s>) -> R) -> (R, RunAhead) {
     let pipeline = Pipeline {
-        queues: Mutex::new(Queues {
-            required: VecDeque::new(),
-            ahead: VecDeque::new(),
-            running: HashSet::new(),
-            started_ahead: HashSet::new(),
-            started_ahead_count: 0,
-            used_ahead: 0,
-            done: HashMap::new(),
-            closed: false,
-        }),
+        queues: Mutex::new(Queues::default()),
         changed: Condvar::new(),
         workers: pool.current_thread_index().is_none(),
     };
