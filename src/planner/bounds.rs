@@ -259,18 +259,22 @@ impl Samples<'_> {
     pub(super) fn approx_rows(&mut self) {
         let m = self.m;
         let ApproxRows { x, y, axis } = &mut *self.approx;
-        x.clear();
-        y.clear();
-        axis.clear();
         let refs = self.refs.approx_all(self.slot, self.s, self.spline);
         let tangent0 = refs.first().map_or((f64::NAN, f64::NAN), |&[_, _, nx, ny]| (ny, -nx));
-        for (&[rx, ry, nx, ny], d) in refs.iter().zip(self.d) {
-            x.push(rx + d * nx);
-            y.push(ry + d * ny);
-        }
+        // Each row rewritten by one `extend` of an exactly sized iterator (one capacity check
+        // per row, not one per sample).
+        x.clear();
+        x.extend(refs.iter().zip(self.d).map(|(&[rx, _, nx, _], d)| rx + d * nx));
+        y.clear();
+        y.extend(refs.iter().zip(self.d).map(|(&[_, ry, _, ny], d)| ry + d * ny));
         let hold_previous = self.stationary == StationaryHeading::HoldPrevious;
-        for k in 0..m {
-            let a = if let Some(line) = &self.fix {
+        let (x, y, s, d) = (&x[..m], &y[..m], &self.s[..m], &self.d[..m]);
+        let fix = &self.fix;
+        // The previous sample's axis (the last sample and held samples repeat it).
+        let mut previous: Option<(f64, f64)> = None;
+        axis.clear();
+        axis.extend((0..m).map(|k| {
+            let a = if let Some(line) = fix {
                 let (sin, cos) = line.heading(k).sin_cos();
                 Some((cos, sin))
             } else if k + 1 < m {
@@ -284,14 +288,13 @@ impl Samples<'_> {
                     // A sample repeating the next one bit for bit has a published chord of
                     // exactly (+0, +0): heading atan2(+0, +0) = 0, or the previous heading (the
                     // lane heading at sample 0) with `hold_previous`.
-                    let same = self.s[k].to_bits() == self.s[k + 1].to_bits()
-                        && self.d[k].to_bits() == self.d[k + 1].to_bits();
+                    let same = s[k].to_bits() == s[k + 1].to_bits() && d[k].to_bits() == d[k + 1].to_bits();
                     let still = same || (hold_previous && len < STATIONARY_STEP_M * (1.0 - 1e-6));
                     if still && hold_previous {
                         if k == 0 {
                             Some(tangent0)
                         } else {
-                            axis[k - 1]
+                            previous
                         }
                     } else if same {
                         Some((1.0, 0.0))
@@ -300,10 +303,11 @@ impl Samples<'_> {
                     }
                 }
             } else {
-                axis[k - 1]
+                previous
             };
-            axis.push(a);
-        }
+            previous = a;
+            a
+        }));
     }
 }
 
