@@ -111,7 +111,8 @@ impl Samples<'_> {
     ) -> Bound {
         let mut sum = 0.0;
         let (x, y, axis) = (&self.approx.x, &self.approx.y, &self.approx.axis);
-        reset_terms(out, obstacles.iter().map(Vec::len), self.m);
+        let m = self.m;
+        reset_terms(out, obstacles.iter().map(Vec::len), m);
         for k in order {
             let (px, py) = (x[k], y[k]);
             // The ego's end circles, or its reference point (a circle of radius 0) where the
@@ -126,15 +127,20 @@ impl Samples<'_> {
             let mut first = 0;
             for ends in obstacles {
                 let at = first + k;
-                first += ends.len().min(self.m);
-                let Some((o_ends, o_r)) = ends.get(k).copied().flatten() else {
+                first += ends.len().min(m);
+                let Some(Some((o_ends, o_r))) = ends.get(k) else {
                     continue;
                 };
+                // The smallest of the four squared distances, with `<` (one `minsd` each): the
+                // same value as `f64::min` bit for bit, since no square sum is NaN-taking or −0.
                 let mut d2 = f64::INFINITY;
                 for (ex, ey) in ego_pts {
-                    for (ox, oy) in o_ends {
+                    for &(ox, oy) in o_ends {
                         let (dx, dy) = (ex - ox, ey - oy);
-                        d2 = d2.min(dx * dx + dy * dy);
+                        let v = dx * dx + dy * dy;
+                        if v < d2 {
+                            d2 = v;
+                        }
                     }
                 }
                 let upper = d2.sqrt() - r - o_r + APPROX_MARGIN_M;
@@ -267,47 +273,52 @@ impl Samples<'_> {
         x.extend(refs.iter().zip(self.d).map(|(&[rx, _, nx, _], d)| rx + d * nx));
         y.clear();
         y.extend(refs.iter().zip(self.d).map(|(&[_, ry, _, ny], d)| ry + d * ny));
-        let hold_previous = self.stationary == StationaryHeading::HoldPrevious;
-        let (x, y, s, d) = (&x[..m], &y[..m], &self.s[..m], &self.d[..m]);
-        let fix = &self.fix;
-        // The previous sample's axis (the last sample and held samples repeat it).
-        let mut previous: Option<(f64, f64)> = None;
         axis.clear();
-        axis.extend((0..m).map(|k| {
-            let a = if let Some(line) = fix {
+        if let Some(line) = &self.fix {
+            axis.extend((0..m).map(|k| {
                 let (sin, cos) = line.heading(k).sin_cos();
                 Some((cos, sin))
-            } else if k + 1 < m {
-                let (dx, dy) = (x[k + 1] - x[k], y[k + 1] - y[k]);
-                let len = (dx * dx + dy * dy).sqrt();
-                if len >= APPROX_CHORD_MIN_M {
-                    // Neither a repeated sample (whose chord is exactly 0) nor a stationary one
-                    // (a step under STATIONARY_STEP_M, far below): the unit chord.
-                    Some((dx / len, dy / len))
-                } else {
-                    // A sample repeating the next one bit for bit has a published chord of
-                    // exactly (+0, +0): heading atan2(+0, +0) = 0, or the previous heading (the
-                    // lane heading at sample 0) with `hold_previous`.
-                    let same = s[k].to_bits() == s[k + 1].to_bits() && d[k].to_bits() == d[k + 1].to_bits();
-                    let still = same || (hold_previous && len < STATIONARY_STEP_M * (1.0 - 1e-6));
-                    if still && hold_previous {
-                        if k == 0 {
-                            Some(tangent0)
-                        } else {
-                            previous
-                        }
-                    } else if same {
-                        Some((1.0, 0.0))
-                    } else {
-                        None
-                    }
-                }
+            }));
+            return;
+        }
+        let (s, d) = (&self.s[..m], &self.d[..m]);
+        let hold_previous = self.stationary == StationaryHeading::HoldPrevious;
+        // The previous sample's axis (the last sample and held samples repeat it).
+        let mut previous: Option<(f64, f64)> = None;
+        axis.extend(x.windows(2).zip(y.windows(2)).enumerate().map(|(k, (xs, ys))| {
+            let (dx, dy) = (xs[1] - xs[0], ys[1] - ys[0]);
+            let len = (dx * dx + dy * dy).sqrt();
+            previous = if len >= APPROX_CHORD_MIN_M {
+                // Neither a repeated sample (whose chord is exactly 0) nor a stationary one
+                // (a step under STATIONARY_STEP_M, far below): the unit chord.
+                Some((dx / len, dy / len))
             } else {
-                previous
+                let same = s[k].to_bits() == s[k + 1].to_bits() && d[k].to_bits() == d[k + 1].to_bits();
+                short_chord_axis(same, len, hold_previous, if k == 0 { Some(tangent0) } else { previous })
             };
-            previous = a;
-            a
+            previous
         }));
+        if m > 0 {
+            axis.push(previous);
+        }
+    }
+}
+
+/// The approximate axis of a sample whose chord to the next one is under
+/// [`APPROX_CHORD_MIN_M`] (`len` long; `same`: the next sample repeats it bit for bit), where
+/// `before` is the previous sample's axis (the lane tangent at sample 0). A sample repeating the
+/// next one has a published chord of exactly (+0, +0): heading atan2(+0, +0) = 0, or the
+/// previous heading with `hold_previous`, which also holds it for a stationary step.
+#[cold]
+#[inline(never)]
+fn short_chord_axis(same: bool, len: f64, hold_previous: bool, before: Option<(f64, f64)>) -> Option<(f64, f64)> {
+    let still = same || (hold_previous && len < STATIONARY_STEP_M * (1.0 - 1e-6));
+    if still && hold_previous {
+        before
+    } else if same {
+        Some((1.0, 0.0))
+    } else {
+        None
     }
 }
 
