@@ -78,8 +78,11 @@ pub(super) struct RefCache {
     pub(super) slot_of: Vec<Option<usize>>,
     /// Per slot: the number of leading samples inside the spline.
     pub(super) len: Vec<usize>,
-    /// Per slot and sample (slot · n + k): the reference point, once computed.
-    pub(super) pts: Vec<Option<RefSample>>,
+    /// Per slot and sample (slot · n + k): the reference point, valid where `pts_known` says
+    /// so. This row and `approx` only grow (a reset keeps their stale values, which no flag
+    /// marks known), so a new slot writes its flags only.
+    pub(super) pts: Vec<RefSample>,
+    pub(super) pts_known: Vec<bool>,
     /// Per slot and sample: position and unit left normal from the tangent (no trigonometry;
     /// within ~1e-15 of the published normal), for lower bounds only; valid where
     /// `approx_known` says so.
@@ -102,6 +105,17 @@ pub(super) struct RefSample {
     pub(super) ny: f64,
 }
 
+impl RefSample {
+    /// The value of a sample not yet computed (never read: see [`RefCache::pts_known`]).
+    const NAN: RefSample = RefSample {
+        x: f64::NAN,
+        y: f64::NAN,
+        yaw: f64::NAN,
+        nx: f64::NAN,
+        ny: f64::NAN,
+    };
+}
+
 impl RefCache {
     /// Empties the cache for `profiles` profiles of `n` samples (keeping its memory).
     pub(super) fn reset(&mut self, profiles: usize, n: usize) {
@@ -109,8 +123,7 @@ impl RefCache {
         self.slot_of.clear();
         self.slot_of.resize(profiles, None);
         self.len.clear();
-        self.pts.clear();
-        self.approx.clear();
+        self.pts_known.clear();
         self.approx_known.clear();
         self.approx_complete.clear();
         self.near_seg = SegmentCache::default();
@@ -125,9 +138,13 @@ impl RefCache {
         }
         let slot = self.len.len();
         self.len.push(s.iter().take_while(|&&v| spline.covers(v)).count());
-        self.pts.resize(self.pts.len() + self.n, None);
-        self.approx.resize(self.approx.len() + self.n, [f64::NAN; 4]);
-        self.approx_known.resize(self.approx_known.len() + self.n, false);
+        let end = self.pts_known.len() + self.n;
+        if self.pts.len() < end {
+            self.pts.resize(end, RefSample::NAN);
+            self.approx.resize(end, [f64::NAN; 4]);
+        }
+        self.pts_known.resize(end, false);
+        self.approx_known.resize(end, false);
         self.approx_complete.push(false);
         self.slot_of[lon] = Some(slot);
         slot
@@ -167,19 +184,20 @@ impl RefCache {
     /// The reference point at sample `k` (< the slot's length) of the profile in `slot`.
     pub(super) fn get(&mut self, slot: usize, k: usize, s: &[f64], spline: &Spline2d) -> RefSample {
         let at = slot * self.n + k;
-        if let Some(r) = self.pts[at] {
-            return r;
+        if self.pts_known[at] {
+            return self.pts[at];
         }
         // Held stops repeat their arc length bit for bit: the same input gives the same point.
-        let r = match self.pts[at - usize::from(k > 0)] {
-            Some(prev) if k > 0 && s[k].to_bits() == s[k - 1].to_bits() => prev,
-            _ => {
-                let (x, y, yaw) = spline.position_heading(s[k]).unwrap_or((f64::NAN, f64::NAN, f64::NAN));
-                let (ny, nx) = (yaw + FRAC_PI_2).sin_cos();
-                RefSample { x, y, yaw, nx, ny }
-            }
+        let prev = at - usize::from(k > 0);
+        let r = if k > 0 && self.pts_known[prev] && s[k].to_bits() == s[k - 1].to_bits() {
+            self.pts[prev]
+        } else {
+            let (x, y, yaw) = spline.position_heading(s[k]).unwrap_or((f64::NAN, f64::NAN, f64::NAN));
+            let (ny, nx) = (yaw + FRAC_PI_2).sin_cos();
+            RefSample { x, y, yaw, nx, ny }
         };
-        self.pts[at] = Some(r);
+        self.pts[at] = r;
+        self.pts_known[at] = true;
         r
     }
 }
