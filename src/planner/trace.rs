@@ -137,7 +137,7 @@ impl RefCache {
             return slot;
         }
         let slot = self.len.len();
-        self.len.push(s.iter().take_while(|&&v| spline.covers(v)).count());
+        self.len.push(spline.covered_prefix(s));
         let end = self.pts_known.len() + self.n;
         if self.pts.len() < end {
             self.pts.resize(end, RefSample::NAN);
@@ -557,6 +557,43 @@ mod tests {
                 assert!(dist.windows(2).all(|w| w[0] <= w[1]));
             }
         }
+    }
+
+    #[test]
+    fn slot_lengths_are_the_leading_samples_the_spline_covers_issue15() {
+        use crate::road::WaypointFilter;
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(20);
+        let points = [[0.0, 0.0], [40.0, 5.0], [90.0, -5.0], [140.0, 0.0]];
+        let spline = Spline2d::new(&points, WaypointFilter::DedupeOnly).expect("valid spline");
+        let (lo, hi) = (spline.s_start(), spline.s_end());
+        let special = [
+            lo,
+            hi,
+            -0.0,
+            0.0,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            hi + 1e-12,
+        ];
+        let (n, mut cut) = (30, 0);
+        let mut refs = RefCache::default();
+        for case in 0..2_000 {
+            refs.reset(1, n);
+            // Arc lengths in and around the range, in any order, a few of them special.
+            let s: Vec<f64> = (0..n)
+                .map(|_| match rng.random_range(0..40) {
+                    0 => special[rng.random_range(0..special.len())],
+                    _ => rng.random_range(lo - 2.0..hi + 2.0) * if case % 2 == 0 { 0.5 } else { 1.0 },
+                })
+                .collect();
+            let slot = refs.slot(0, &s, &spline);
+            let published = s.iter().take_while(|&&v| spline.covers(v)).count();
+            assert_eq!(refs.len[slot], published, "case {case}: {s:?}");
+            cut += usize::from(published < n);
+        }
+        assert!(cut > 500, "{cut}");
     }
 
     #[test]

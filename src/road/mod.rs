@@ -147,6 +147,15 @@ impl Spline1d {
         !(t.is_nan() || t < self.x[0] || t > self.x[self.x.len() - 1])
     }
 
+    /// The number of leading values of `ts` that [`Self::covers`], up to the first it does not,
+    /// with the range's ends read once: `lo <= t && t <= hi` is the same test (both comparisons
+    /// are false for a NaN).
+    #[inline]
+    fn covered_prefix(&self, ts: &[f64]) -> usize {
+        let (lo, hi) = (self.x[0], self.x[self.x.len() - 1]);
+        ts.iter().position(|&t| !(lo <= t && t <= hi)).unwrap_or(ts.len())
+    }
+
     /// Value and slope on segment `i` at offset `u` (the same arithmetic as `eval3`).
     #[inline(always)]
     fn value_slope(&self, i: usize, u: f64) -> (f64, f64) {
@@ -300,6 +309,12 @@ impl Spline2d {
     #[inline]
     pub fn covers(&self, s: f64) -> bool {
         self.sx.covers(s)
+    }
+
+    /// The number of leading arc lengths of `s` that the spline [`covers`](Spline2d::covers).
+    #[inline]
+    pub fn covered_prefix(&self, s: &[f64]) -> usize {
+        self.sx.covered_prefix(s)
     }
 
     /// Position and heading at `s` from one segment look-up (no curvature); None outside the
