@@ -132,10 +132,18 @@ impl RefCache {
     /// The slot of longitudinal profile `lon` (samples `s`), created on first use. The published
     /// conversion stops at the first sample outside the spline (planner-spec 4.6): only the
     /// leading samples inside it exist.
+    #[inline]
     pub(super) fn slot(&mut self, lon: usize, s: &[f64], spline: &Spline2d) -> usize {
-        if let Some(slot) = self.slot_of[lon] {
-            return slot;
+        match self.slot_of[lon] {
+            Some(slot) => slot,
+            None => self.new_slot(lon, s, spline),
         }
+    }
+
+    /// [`RefCache::slot`] for a profile without one yet (out of line: the look-up is the
+    /// common case).
+    #[inline(never)]
+    fn new_slot(&mut self, lon: usize, s: &[f64], spline: &Spline2d) -> usize {
         let slot = self.len.len();
         self.len.push(spline.covered_prefix(s));
         let end = self.pts_known.len() + self.n;
