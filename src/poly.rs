@@ -183,15 +183,30 @@ pub fn time_powers(t: f64) -> TimePowers {
 /// ([`Prepared::fill`]), which the compiler vectorises.
 #[derive(Debug, Clone, Default)]
 pub struct PowerColumns {
-    /// t, t², t³, t⁴, t⁵ of every sample time.
+    /// t, t², t³, t⁴, t⁵ of every sample time, then padding up to [`padded_len`] of them (the
+    /// powers of the last time again), so that a fill may run whole blocks of [`FILL_BLOCK`].
     columns: [Vec<f64>; 5],
 }
 
+/// The samples a vectorised fill computes at once (four with AVX2).
+pub const FILL_BLOCK: usize = 4;
+
+/// `n` rounded up to whole [`FILL_BLOCK`]s: the samples a fill of `n` samples may compute, for
+/// rows long enough ([`PowerColumns`] is), without the loop's scalar remainder.
+#[inline]
+pub fn padded_len(n: usize) -> usize {
+    n.next_multiple_of(FILL_BLOCK)
+}
+
 impl PowerColumns {
-    /// The columns of the sample times `times` [s].
+    /// The columns of the sample times `times` [s], padded to [`padded_len`] samples.
     pub fn new(times: &[f64]) -> Self {
         let mut columns: [Vec<f64>; 5] = Default::default();
-        for &t in times {
+        let padding = times.last().copied().unwrap_or(0.0);
+        let padded = times
+            .iter()
+            .chain(std::iter::repeat_n(&padding, padded_len(times.len()) - times.len()));
+        for &t in padded {
             for (column, power) in columns.iter_mut().zip(time_powers(t)) {
                 column.push(power);
             }
@@ -247,8 +262,9 @@ impl Prepared {
     }
 
     /// Writes value and derivatives at the first `rows[0].len()` sample times of `powers` into
-    /// `rows` (value, first, second, third; each at least that long): sample by sample the
-    /// same arithmetic as [`Prepared::eval`], so the same values bit for bit.
+    /// `rows` (value, first, second, third; each at least that long, and `powers` padded to
+    /// [`padded_len`] at most): sample by sample the same arithmetic as [`Prepared::eval`], so
+    /// the same values bit for bit. A length of whole [`FILL_BLOCK`]s runs no scalar remainder.
     #[inline]
     pub fn fill(&self, powers: &PowerColumns, rows: [&mut [f64]; 4]) {
         let [value, first, second, third] = rows;

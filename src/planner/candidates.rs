@@ -4,7 +4,7 @@
 
 use super::{Mode, PlanRequest, TRAJECTORY_LENGTH_S};
 use crate::geometry::EGO_SIZE;
-use crate::poly::{Poly5, PowerColumns};
+use crate::poly::{padded_len, Poly5, PowerColumns};
 use crate::profile::{LateralOffsets, LeaderSelection, LimitCompare, Profile, TimeGrid};
 use crate::road::{to_frenet, CartesianState, FrenetState, Projection, Twist};
 
@@ -43,12 +43,14 @@ pub(super) struct ProfileCosts {
 }
 
 /// The sampled profiles of one lane, stored back to back (value, first, second and third
-/// derivative, n samples each), so that building hundreds of them allocates a few times, not
-/// four times each.
+/// derivative, n samples each, every row padded to [`padded_len`]`(n)` so that a fill runs whole
+/// vector blocks), so that building hundreds of them allocates a few times, not four times each.
 #[derive(Debug, Default)]
 pub(super) struct Profiles {
     pub(super) n: usize,
-    /// Blocks of four rows of `n` samples; profile `i` is in block `block[i]`. The store keeps
+    /// Samples from one row to the next: `padded_len(n)` (the samples after `n` hold anything).
+    stride: usize,
+    /// Blocks of four rows of `stride` samples; profile `i` is in block `block[i]`. The store keeps
     /// its blocks from lane to lane without clearing them: a block handed out
     /// ([`Profiles::push_block`]) holds whatever it held, and its profile writes every sample.
     data: Vec<f64>,
@@ -72,6 +74,7 @@ impl Profiles {
             self.data.clear();
         }
         self.n = n;
+        self.stride = padded_len(n);
         self.blocks = 0;
         self.block.clear();
         self.zero_block = None;
@@ -83,7 +86,7 @@ impl Profiles {
     fn push_block(&mut self) -> usize {
         let b = self.blocks;
         self.blocks += 1;
-        let end = 4 * self.n * self.blocks;
+        let end = 4 * self.stride * self.blocks;
         if self.data.len() < end {
             self.data.resize(end, 0.0);
         }
@@ -96,10 +99,11 @@ impl Profiles {
         self.pending[i].is_some()
     }
 
-    /// The four sample rows of profile `i`.
+    /// The four sample rows of profile `i`, each [`padded_len`]`(n)` samples long (a fill may
+    /// write the padding).
     #[inline]
     fn rows_mut(&mut self, i: usize) -> [&mut [f64]; 4] {
-        let (n, b) = (self.n, self.block[i]);
+        let (n, b) = (self.stride, self.block[i]);
         let (value, rest) = self.data[4 * n * b..4 * n * (b + 1)].split_at_mut(n);
         let (first, rest) = rest.split_at_mut(n);
         let (second, third) = rest.split_at_mut(n);
@@ -112,11 +116,12 @@ impl Profiles {
 
     #[inline]
     pub(super) fn get(&self, i: usize) -> Profile1d<'_> {
-        let (n, b) = (self.n, self.block[i]);
-        let block = &self.data[4 * n * b..4 * n * (b + 1)];
-        let (value, rest) = block.split_at(n);
-        let (first, rest) = rest.split_at(n);
-        let (second, third) = rest.split_at(n);
+        let (n, stride, b) = (self.n, self.stride, self.block[i]);
+        let block = &self.data[4 * stride * b..4 * stride * (b + 1)];
+        let (value, rest) = block.split_at(stride);
+        let (first, rest) = rest.split_at(stride);
+        let (second, third) = rest.split_at(stride);
+        let [value, first, second, third] = [value, first, second, third].map(|row| &row[..n]);
         let c = self.costs[i];
         Profile1d {
             value,
@@ -128,8 +133,8 @@ impl Profiles {
         }
     }
 
-    /// Appends a profile with a block of its own and returns its four sample rows, which hold
-    /// stale samples: the caller writes every one.
+    /// Appends a profile with a block of its own and returns its four sample rows (padded, see
+    /// [`Profiles::rows_mut`]), which hold stale samples: the caller writes every one.
     fn push_rows(&mut self) -> [&mut [f64]; 4] {
         let block = self.push_block();
         self.block.push(block);
@@ -162,7 +167,7 @@ impl Profiles {
 
     /// The samples of block `b`.
     fn rows_mut_of_block(&mut self, b: usize) -> &mut [f64] {
-        let n = self.n;
+        let n = self.stride;
         &mut self.data[4 * n * b..4 * n * (b + 1)]
     }
 }
@@ -383,6 +388,23 @@ fn add_abs<const R: usize, const V: usize>(sums: &mut [f64; R], values: [f64; V]
     }
 }
 
+/// Fills the first `n_in` samples of the padded `rows` ([`Profiles::rows_mut`]) with `poly` and
+/// returns the rows cut to their `n` samples, for the caller to write the samples from `n_in`
+/// on. The fill runs whole vector blocks ([`padded_len`]`(n_in)` samples, no scalar
+/// remainder): the samples it writes after `n_in` are the caller's to overwrite.
+#[inline(always)]
+fn fill_inside<'r>(
+    poly: &crate::poly::Prepared,
+    powers: &PowerColumns,
+    rows: [&'r mut [f64]; 4],
+    n_in: usize,
+    n: usize,
+) -> [&'r mut [f64]; 4] {
+    let [value, first, second, third] = rows;
+    poly.fill(powers, [&mut value[..padded_len(n_in)], first, second, third]);
+    [value, first, second, third].map(|row| &mut row[..n])
+}
+
 pub(super) struct Builder<'a> {
     pub(super) profile: &'a Profile,
     pub(super) times: &'a TimeSamples,
@@ -408,8 +430,8 @@ impl<'a> Builder<'a> {
         let n = self.times.t.len();
         let n_in = self.times.inside(horizon_s);
         let poly = poly.prepared();
-        let [value, first, second, third] = out.push_rows();
-        poly.fill(&self.times.powers, [&mut value[..n_in], first, second, third]);
+        let rows = out.push_rows();
+        let [value, first, second, third] = fill_inside(&poly, &self.times.powers, rows, n_in, n);
         value[n_in..].fill(d_end);
         for row in [&mut *first, &mut *second, &mut *third] {
             row[n_in..].fill(0.0);
@@ -528,10 +550,9 @@ impl<'a> Builder<'a> {
         let n_in = self.times.inside(horizon_s);
         let poly_raw = poly;
         let poly = poly.prepared();
-        let [value, first, second, third] = rows;
         // Every sample is written (the rows hold stale samples): after the horizon the hold,
         // or the constant-speed extension (from 0 when there is no polynomial sample).
-        poly.fill(&self.times.powers, [&mut value[..n_in], first, second, third]);
+        let [value, first, second, third] = fill_inside(&poly, &self.times.powers, rows, n_in, n);
         second[n_in..].fill(0.0);
         third[n_in..].fill(0.0);
         match hold {

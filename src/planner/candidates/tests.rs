@@ -249,3 +249,46 @@ fn constant_speed_extension_matches_the_sample_by_sample_recurrence_issue15() {
         }
     }
 }
+
+/// Lateral and stopping profiles, whose fills run whole vector blocks into padded rows (the
+/// samples after the horizon written afterwards), hold bit for bit the published samples: the
+/// polynomial at every sample inside the horizon, the hold after it; with the store reused, so
+/// that the padding and every row start from stale samples, and over every horizon from none
+/// to all of the grid (every remainder of the blocks).
+#[test]
+fn padded_fills_match_the_sample_by_sample_profiles_issue15() {
+    for profile in [Profile::reference(), Profile::clean()] {
+        let h = &profile.hyper;
+        let times = TimeSamples::new(profile.switches.time_grid, h.dt);
+        let b = Builder::new(&profile, &times);
+        let (mut lats, mut lons) = (Profiles::default(), Profiles::default());
+        let count = times.t.len();
+        for (x0, v0, a0) in [(0.0, 5.0, 0.0), (-1.5, 0.4, -1.5), (3.0, -0.5, 2.0)] {
+            lats.reset(count);
+            lons.reset(count);
+            for step in 0..=(count + 2) {
+                let horizon = step as f64 * h.dt * 1.000_000_1;
+                let (d_end, s_f) = (x0 + 1.25, x0 + 30.0);
+                let lat_poly = Poly5::quintic(x0, v0, a0, d_end, 0.0, 0.0, horizon.max(0.1));
+                let lon_poly = Poly5::quintic(x0, v0, a0, s_f, 0.0, 0.0, horizon.max(0.1));
+                let lat = b.lateral(&lat_poly, horizon, d_end, &mut lats);
+                let lon = b.longitudinal(&lon_poly, horizon, Some(s_f), 0.0, 20.0, &mut lons, false);
+                let n_in = times.inside(horizon);
+                for (got, poly, hold) in [(lats.get(lat), lat_poly, d_end), (lons.get(lon), lon_poly, s_f)] {
+                    let prepared = poly.prepared();
+                    let inside: Vec<_> = (0..n_in).map(|k| prepared.eval(&times.powers.at(k))).collect();
+                    let expected = |row: fn(&crate::poly::Derivs) -> f64, after: f64| {
+                        let mut samples: Vec<u64> = inside.iter().map(|d| row(d).to_bits()).collect();
+                        samples.resize(count, after.to_bits());
+                        samples
+                    };
+                    let bits = |row: &[f64]| row.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(got.value), expected(|d| d.value, hold), "horizon {horizon}");
+                    assert_eq!(bits(got.first), expected(|d| d.first, 0.0), "horizon {horizon}");
+                    assert_eq!(bits(got.second), expected(|d| d.second, 0.0), "horizon {horizon}");
+                    assert_eq!(bits(got.third), expected(|d| d.third, 0.0), "horizon {horizon}");
+                }
+            }
+        }
+    }
+}
