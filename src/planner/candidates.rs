@@ -338,12 +338,13 @@ impl Limit {
     }
 }
 
-/// The largest |v| of `values`, from 0 (NaNs skipped).
+/// The largest |v| of `values` and then of `last` (if any), from 0 (NaNs skipped): with `last`
+/// the largest |v| of `values` followed by any number (at least one) of copies of `last`.
 #[inline]
-pub(super) fn abs_max(values: &[f64]) -> f64 {
-    values
-        .iter()
-        .fold(0.0f64, |m, &v| if v.abs() > m { v.abs() } else { m })
+pub(super) fn abs_max(values: &[f64], last: Option<f64>) -> f64 {
+    let step = |m: f64, v: f64| if v.abs() > m { v.abs() } else { m };
+    let m = values.iter().fold(0.0f64, |m, &v| step(m, v));
+    last.map_or(m, |v| step(m, v))
 }
 
 /// `acc` + Σ|v| in sample order (from −0 it is what `Iterator::sum` adds).
@@ -580,15 +581,17 @@ impl<'a> Builder<'a> {
         }
         // The published test: the limit exceeded by some sample. With the guard below, which
         // needs the sampled maxima, it is decided from them; without, sample by sample
-        // (`exceeded_by_any`, the same answer).
+        // (`exceeded_by_any`, the same answer), the samples after the horizon by the first of
+        // them: each row holds one value there (the end speed or 0, and 0).
         let guard = self.profile.switches.guard_short_horizons;
-        let maxima = guard.then(|| (abs_max(first), abs_max(second)));
+        let row_max = |row: &[f64]| abs_max(&row[..n_in], row.get(n_in).copied());
+        let maxima = guard.then(|| (row_max(first), row_max(second)));
+        let exceeded = |limit: &Limit, row: &[f64]| {
+            limit.exceeded_by_any(&row[..n_in]) || row.get(n_in).is_some_and(|&v| limit.exceeded_by(v))
+        };
         let (mut ok_speed, mut ok_accel) = match maxima {
             Some((v, a)) => (!self.max_speed.exceeded_by(v), !self.max_accel.exceeded_by(a)),
-            None => (
-                !self.max_speed.exceeded_by_any(first),
-                !self.max_accel.exceeded_by_any(second),
-            ),
+            None => (!exceeded(&self.max_speed, first), !exceeded(&self.max_accel, second)),
         };
         if let Some((v_abs_max, a_abs_max)) = maxima.filter(|_| ok_speed || ok_accel) {
             // Between samples too. The sampled maxima (and the value at the horizon) plus the

@@ -175,7 +175,7 @@ fn limits_tested_value_by_value_decide_as_the_largest_value_issue15() {
             let limit = Limit::new(limits[round % limits.len()], compare);
             assert_eq!(
                 limit.exceeded_by_any(&values),
-                limit.exceeded_by(abs_max(&values)),
+                limit.exceeded_by(abs_max(&values, None)),
                 "{values:?} {compare:?} {}",
                 limits[round % limits.len()]
             );
@@ -289,6 +289,51 @@ fn padded_fills_match_the_sample_by_sample_profiles_issue15() {
                     assert_eq!(bits(got.third), expected(|d| d.third, 0.0), "horizon {horizon}");
                 }
             }
+        }
+    }
+}
+
+/// A row that holds one value after sample `n_in` (a longitudinal profile after its horizon)
+/// is tested against a limit, and its largest |v| taken, from its first `n_in` samples and the
+/// first held one: the same answers, bit for bit, as over the whole row.
+#[test]
+fn limits_and_maxima_from_the_first_held_sample_match_the_whole_row_issue15() {
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut random = move |m: u64| {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state % m
+    };
+    let specials = [
+        0.0,
+        -0.0,
+        f64::NAN,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        15.0,
+        -16.0,
+        25.0,
+        26.0,
+    ];
+    let limits = [0.0, -1.0, 15.0, 15.5, 25.0, f64::INFINITY, f64::NAN];
+    let mut sample = |random: &mut dyn FnMut(u64) -> u64| match random(4) {
+        0 => specials[random(specials.len() as u64) as usize],
+        _ => (random(6_000) as f64 - 3_000.0) / 100.0,
+    };
+    for round in 0..20_000 {
+        let n = random(60) as usize;
+        let n_in = random(n as u64 + 1) as usize;
+        let held = sample(&mut random);
+        let mut row: Vec<f64> = (0..n_in).map(|_| sample(&mut random)).collect();
+        row.resize(n, held);
+        let whole = abs_max(&row, None);
+        let split = abs_max(&row[..n_in], row.get(n_in).copied());
+        assert_eq!(split.to_bits(), whole.to_bits(), "{row:?} from {n_in}");
+        for compare in [LimitCompare::Real, LimitCompare::IntegerTruncated] {
+            let limit = Limit::new(limits[round % limits.len()], compare);
+            let split = limit.exceeded_by_any(&row[..n_in]) || row.get(n_in).is_some_and(|&v| limit.exceeded_by(v));
+            assert_eq!(split, limit.exceeded_by_any(&row), "{row:?} from {n_in} {compare:?}");
         }
     }
 }
