@@ -317,7 +317,7 @@ fn limits_and_maxima_from_the_first_held_sample_match_the_whole_row_issue15() {
         26.0,
     ];
     let limits = [0.0, -1.0, 15.0, 15.5, 25.0, f64::INFINITY, f64::NAN];
-    let mut sample = |random: &mut dyn FnMut(u64) -> u64| match random(4) {
+    let sample = |random: &mut dyn FnMut(u64) -> u64| match random(4) {
         0 => specials[random(specials.len() as u64) as usize],
         _ => (random(6_000) as f64 - 3_000.0) / 100.0,
     };
