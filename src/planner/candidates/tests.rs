@@ -175,7 +175,7 @@ fn limits_tested_value_by_value_decide_as_the_largest_value_issue15() {
             let limit = Limit::new(limits[round % limits.len()], compare);
             assert_eq!(
                 limit.exceeded_by_any(&values),
-                limit.exceeded_by(abs_max(&values)),
+                limit.exceeded_by(abs_max(&values, None)),
                 "{values:?} {compare:?} {}",
                 limits[round % limits.len()]
             );
@@ -246,6 +246,94 @@ fn constant_speed_extension_matches_the_sample_by_sample_recurrence_issue15() {
                     );
                 }
             }
+        }
+    }
+}
+
+/// Lateral and stopping profiles, whose fills run whole vector blocks into padded rows (the
+/// samples after the horizon written afterwards), hold bit for bit the published samples: the
+/// polynomial at every sample inside the horizon, the hold after it; with the store reused, so
+/// that the padding and every row start from stale samples, and over every horizon from none
+/// to all of the grid (every remainder of the blocks).
+#[test]
+fn padded_fills_match_the_sample_by_sample_profiles_issue15() {
+    for profile in [Profile::reference(), Profile::clean()] {
+        let h = &profile.hyper;
+        let times = TimeSamples::new(profile.switches.time_grid, h.dt);
+        let b = Builder::new(&profile, &times);
+        let (mut lats, mut lons) = (Profiles::default(), Profiles::default());
+        let count = times.t.len();
+        for (x0, v0, a0) in [(0.0, 5.0, 0.0), (-1.5, 0.4, -1.5), (3.0, -0.5, 2.0)] {
+            lats.reset(count);
+            lons.reset(count);
+            for step in 0..=(count + 2) {
+                let horizon = step as f64 * h.dt * 1.000_000_1;
+                let (d_end, s_f) = (x0 + 1.25, x0 + 30.0);
+                let lat_poly = Poly5::quintic(x0, v0, a0, d_end, 0.0, 0.0, horizon.max(0.1));
+                let lon_poly = Poly5::quintic(x0, v0, a0, s_f, 0.0, 0.0, horizon.max(0.1));
+                let lat = b.lateral(&lat_poly, horizon, d_end, &mut lats);
+                let lon = b.longitudinal(&lon_poly, horizon, Some(s_f), 0.0, 20.0, &mut lons, false);
+                let n_in = times.inside(horizon);
+                for (got, poly, hold) in [(lats.get(lat), lat_poly, d_end), (lons.get(lon), lon_poly, s_f)] {
+                    let prepared = poly.prepared();
+                    let inside: Vec<_> = (0..n_in).map(|k| prepared.eval(&times.powers.at(k))).collect();
+                    let expected = |row: fn(&crate::poly::Derivs) -> f64, after: f64| {
+                        let mut samples: Vec<u64> = inside.iter().map(|d| row(d).to_bits()).collect();
+                        samples.resize(count, after.to_bits());
+                        samples
+                    };
+                    let bits = |row: &[f64]| row.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(got.value), expected(|d| d.value, hold), "horizon {horizon}");
+                    assert_eq!(bits(got.first), expected(|d| d.first, 0.0), "horizon {horizon}");
+                    assert_eq!(bits(got.second), expected(|d| d.second, 0.0), "horizon {horizon}");
+                    assert_eq!(bits(got.third), expected(|d| d.third, 0.0), "horizon {horizon}");
+                }
+            }
+        }
+    }
+}
+
+/// A row that holds one value after sample `n_in` (a longitudinal profile after its horizon)
+/// is tested against a limit, and its largest |v| taken, from its first `n_in` samples and the
+/// first held one: the same answers, bit for bit, as over the whole row.
+#[test]
+fn limits_and_maxima_from_the_first_held_sample_match_the_whole_row_issue15() {
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut random = move |m: u64| {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state % m
+    };
+    let specials = [
+        0.0,
+        -0.0,
+        f64::NAN,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        15.0,
+        -16.0,
+        25.0,
+        26.0,
+    ];
+    let limits = [0.0, -1.0, 15.0, 15.5, 25.0, f64::INFINITY, f64::NAN];
+    let sample = |random: &mut dyn FnMut(u64) -> u64| match random(4) {
+        0 => specials[random(specials.len() as u64) as usize],
+        _ => (random(6_000) as f64 - 3_000.0) / 100.0,
+    };
+    for round in 0..20_000 {
+        let n = random(60) as usize;
+        let n_in = random(n as u64 + 1) as usize;
+        let held = sample(&mut random);
+        let mut row: Vec<f64> = (0..n_in).map(|_| sample(&mut random)).collect();
+        row.resize(n, held);
+        let whole = abs_max(&row, None);
+        let split = abs_max(&row[..n_in], row.get(n_in).copied());
+        assert_eq!(split.to_bits(), whole.to_bits(), "{row:?} from {n_in}");
+        for compare in [LimitCompare::Real, LimitCompare::IntegerTruncated] {
+            let limit = Limit::new(limits[round % limits.len()], compare);
+            let split = limit.exceeded_by_any(&row[..n_in]) || row.get(n_in).is_some_and(|&v| limit.exceeded_by(v));
+            assert_eq!(split, limit.exceeded_by_any(&row), "{row:?} from {n_in} {compare:?}");
         }
     }
 }
