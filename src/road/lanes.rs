@@ -199,17 +199,22 @@ impl Road {
         (d - (lane.offset_m + half)).max((lane.offset_m - half) - d).max(0.0)
     }
 
-    /// Exact Frenet (s, d) of a point on the reference line [m].
+    /// Exact Frenet (s, d) of a point on the reference line [m], from one exact projection (the
+    /// offset is measured at the arc length `s`).
     pub fn reference_frenet(&self, x: f64, y: f64) -> (f64, f64) {
         let s = self.reference_spline.find_s_exact(x, y);
-        let (_, d) = signed_offsets(&self.reference_spline, x, y);
+        let (_, d) = signed_offsets_at(&self.reference_spline, s, x, y);
         (s, d)
     }
 }
 
 /// Exact projection onto a spline: (along-track residual beyond the ends, signed lateral offset).
 fn signed_offsets(spline: &Spline2d, x: f64, y: f64) -> (f64, f64) {
-    let s = spline.find_s_exact(x, y);
+    signed_offsets_at(spline, spline.find_s_exact(x, y), x, y)
+}
+
+/// [`signed_offsets`] of the point (x, y) whose exact projection is the arc length `s`.
+fn signed_offsets_at(spline: &Spline2d, s: f64, x: f64, y: f64) -> (f64, f64) {
     let r = spline.ref_point(s);
     let (sn, cs) = r.yaw.sin_cos();
     let (ex, ey) = (x - r.x, y - r.y);
