@@ -51,7 +51,7 @@ pub(super) fn monitor(road: &Road, ego: &Pose2, obstacles: &[Obstacle], off_road
             m.nearest = i;
         }
     }
-    for (c, d) in ego_box.corners.iter().zip(m.corner_offsets_m.iter_mut()) {
+    for (c, d) in ego_box.corners().iter().zip(m.corner_offsets_m.iter_mut()) {
         *d = road.reference_offset_m(c.x, c.y);
         m.off_road_m = m.off_road_m.max(road.outside_road_at_offset_m(*d));
     }

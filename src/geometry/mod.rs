@@ -132,10 +132,13 @@ pub const EGO_SIZE: BoxSize = BoxSize {
 
 /// An oriented rectangle given by its 4 corners in order (front-left, front-right, rear-right,
 /// rear-left), with its axis-aligned bounds and bounding circle for quick rejection. Always a
-/// rectangle: only [`BoxShape::place`] makes one.
+/// rectangle: only [`BoxShape::place`] makes one, and nothing changes it after.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OrientedBox {
-    pub corners: [Vector2<f64>; 4],
+    corners: [Vector2<f64>; 4],
+    /// Every coordinate of `corners` is finite (what [`OrientedBox::is_finite`] answers, taken
+    /// once when the box is made instead of at each of the distance and bound tests).
+    finite: bool,
     /// Axis-aligned bounds: min x, max x, min y, max y [m].
     pub aabb: [f64; 4],
     /// Centre of the rectangle and of its bounding circle [m].
@@ -205,8 +208,10 @@ impl BoxShape {
             aabb[3] = aabb[3].max(p.y);
         }
         let centre = Vector2::new(c * self.mid_x + pose.x, s * self.mid_x + pose.y);
+        let finite = corners.iter().fold(true, |ok, p| ok & p.x.is_finite() & p.y.is_finite());
         OrientedBox {
             corners,
+            finite,
             aabb,
             centre,
             radius: self.radius,
@@ -224,11 +229,17 @@ impl OrientedBox {
         BoxShape::new(size, clearance).place(pose)
     }
 
-    /// True when any coordinate is NaN or infinite (an obstacle predicted past the road end).
+    /// The four corners (front-left, front-right, rear-right, rear-left) [m].
+    #[inline]
+    pub fn corners(&self) -> &[Vector2<f64>; 4] {
+        &self.corners
+    }
+
+    /// False when any corner coordinate is NaN or infinite (an obstacle predicted past the road
+    /// end).
+    #[inline]
     pub fn is_finite(&self) -> bool {
-        self.corners
-            .iter()
-            .fold(true, |ok, p| ok & p.x.is_finite() & p.y.is_finite())
+        self.finite
     }
 
     /// Box overlap by the separating-axis test (planner-spec 5.6). Touching counts as overlap.
@@ -597,6 +608,23 @@ mod tests {
             // Overlap may flip only when the boxes are within round-off of touching.
             if d1 > 1e-9 || d2 > 1e-9 { prop_assert!((d1 - d2).abs() < 1e-9, "{d1} vs {d2}"); }
             else if a.overlaps(&b) != a2.overlaps(&b2) { prop_assert!(d1 < 1e-9 && d2 < 1e-9); }
+        }
+
+        #[test]
+        fn a_placed_box_knows_whether_its_corners_are_finite_issue15(
+            p in pose(),
+            which in 0usize..4,
+            bad in prop::sample::select(vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e308, -1e308, 0.5]),
+            clearance in 0.0f64..1.0,
+        ) {
+            // One coordinate of the pose replaced by a non-finite or huge value (or none).
+            let mut q = [p.x, p.y, p.yaw];
+            if which < 3 {
+                q[which] = bad;
+            }
+            let b = OrientedBox::from_rear_pose(&Pose2::new(q[0], q[1], q[2]), CAR, clearance);
+            let published = b.corners().iter().fold(true, |ok, c| ok & c.x.is_finite() & c.y.is_finite());
+            prop_assert_eq!(b.is_finite(), published);
         }
 
         #[test]

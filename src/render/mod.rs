@@ -80,7 +80,7 @@ fn boundary_lines(road: &Road) -> Vec<Vec<(f64, f64)>> {
 }
 
 fn polygon(b: &OrientedBox) -> Vec<(f64, f64)> {
-    let mut p: Vec<(f64, f64)> = b.corners.iter().map(|c| (c.x, c.y)).collect();
+    let mut p: Vec<(f64, f64)> = b.corners().iter().map(|c| (c.x, c.y)).collect();
     p.push(p[0]);
     p
 }
