@@ -131,7 +131,7 @@ pub const EGO_SIZE: BoxSize = BoxSize {
 };
 
 /// An oriented rectangle given by its 4 corners in order (front-left, front-right, rear-right,
-/// rear-left), with its axis-aligned bounds and bounding circle for quick rejection. Always a
+/// rear-left), with its bounding circle for quick rejection. Always a
 /// rectangle: only [`BoxShape::place`] makes one, and nothing changes it after.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OrientedBox {
@@ -139,8 +139,6 @@ pub struct OrientedBox {
     /// Every coordinate of `corners` is finite (what [`OrientedBox::is_finite`] answers, taken
     /// once when the box is made instead of at each of the distance and bound tests).
     finite: bool,
-    /// Axis-aligned bounds: min x, max x, min y, max y [m].
-    pub aabb: [f64; 4],
     /// Centre of the rectangle and of its bounding circle [m].
     pub centre: Vector2<f64>,
     /// Radius of the bounding circle [m] (half the diagonal).
@@ -200,19 +198,11 @@ impl BoxShape {
         let (front, rear, half_w) = (self.front, self.rear, self.half_w);
         let body = [(front, half_w), (front, -half_w), (rear, -half_w), (rear, half_w)];
         let corners = body.map(|(bx, by)| Vector2::new(c * bx - s * by + pose.x, s * bx + c * by + pose.y));
-        let mut aabb = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
-        for p in &corners {
-            aabb[0] = aabb[0].min(p.x);
-            aabb[1] = aabb[1].max(p.x);
-            aabb[2] = aabb[2].min(p.y);
-            aabb[3] = aabb[3].max(p.y);
-        }
         let centre = Vector2::new(c * self.mid_x + pose.x, s * self.mid_x + pose.y);
         let finite = corners.iter().fold(true, |ok, p| ok & p.x.is_finite() & p.y.is_finite());
         OrientedBox {
             corners,
             finite,
-            aabb,
             centre,
             radius: self.radius,
             axis: Vector2::new(c, s),
@@ -242,15 +232,31 @@ impl OrientedBox {
         self.finite
     }
 
+    /// Axis-aligned bounds: min x, max x, min y, max y [m] (`f64::min`/`max` over the corners,
+    /// which pass over NaN coordinates). Taken where a test needs them, not kept in the box:
+    /// far fewer boxes are tested for overlap than placed.
+    #[inline]
+    pub fn aabb(&self) -> [f64; 4] {
+        let mut aabb = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
+        for p in &self.corners {
+            aabb[0] = aabb[0].min(p.x);
+            aabb[1] = aabb[1].max(p.x);
+            aabb[2] = aabb[2].min(p.y);
+            aabb[3] = aabb[3].max(p.y);
+        }
+        aabb
+    }
+
     /// Box overlap by the separating-axis test (planner-spec 5.6). Touching counts as overlap.
     /// Non-finite boxes never overlap anything.
     pub fn overlaps(&self, other: &OrientedBox) -> bool {
         // Axis-aligned pre-check: a strict gap in x or in y means no collision. Written with
         // `!(a <= b)` so that NaN bounds also count as "no collision", as in the reference.
-        if !(self.aabb[0] <= other.aabb[1] && other.aabb[0] <= self.aabb[1]) {
+        let (mine, theirs) = (self.aabb(), other.aabb());
+        if !(mine[0] <= theirs[1] && theirs[0] <= mine[1]) {
             return false;
         }
-        if !(self.aabb[2] <= other.aabb[3] && other.aabb[2] <= self.aabb[3]) {
+        if !(mine[2] <= theirs[3] && theirs[2] <= mine[3]) {
             return false;
         }
         let axes = [
@@ -516,7 +522,7 @@ mod tests {
             },
             0.2,
         );
-        assert_eq!(b.aabb, [-0.2, 5.2, -1.3, 1.3]);
+        assert_eq!(b.aabb(), [-0.2, 5.2, -1.3, 1.3]);
     }
 
     #[test]
