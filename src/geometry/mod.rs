@@ -199,7 +199,9 @@ impl BoxShape {
         let body = [(front, half_w), (front, -half_w), (rear, -half_w), (rear, half_w)];
         let corners = body.map(|(bx, by)| Vector2::new(c * bx - s * by + pose.x, s * bx + c * by + pose.y));
         let centre = Vector2::new(c * self.mid_x + pose.x, s * self.mid_x + pose.y);
-        let finite = corners.iter().fold(true, |ok, p| ok & p.x.is_finite() & p.y.is_finite());
+        let finite = corners
+            .iter()
+            .fold(true, |ok, p| ok & p.x.is_finite() & p.y.is_finite());
         OrientedBox {
             corners,
             finite,
