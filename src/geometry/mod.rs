@@ -131,13 +131,14 @@ pub const EGO_SIZE: BoxSize = BoxSize {
 };
 
 /// An oriented rectangle given by its 4 corners in order (front-left, front-right, rear-right,
-/// rear-left), with its axis-aligned bounds and bounding circle for quick rejection. Always a
-/// rectangle: only [`BoxShape::place`] makes one.
+/// rear-left), with its bounding circle for quick rejection. Always a
+/// rectangle: only [`BoxShape::place`] makes one, and nothing changes it after.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OrientedBox {
-    pub corners: [Vector2<f64>; 4],
-    /// Axis-aligned bounds: min x, max x, min y, max y [m].
-    pub aabb: [f64; 4],
+    corners: [Vector2<f64>; 4],
+    /// Every coordinate of `corners` is finite (what [`OrientedBox::is_finite`] answers, taken
+    /// once when the box is made instead of at each of the distance and bound tests).
+    finite: bool,
     /// Centre of the rectangle and of its bounding circle [m].
     pub centre: Vector2<f64>,
     /// Radius of the bounding circle [m] (half the diagonal).
@@ -197,17 +198,13 @@ impl BoxShape {
         let (front, rear, half_w) = (self.front, self.rear, self.half_w);
         let body = [(front, half_w), (front, -half_w), (rear, -half_w), (rear, half_w)];
         let corners = body.map(|(bx, by)| Vector2::new(c * bx - s * by + pose.x, s * bx + c * by + pose.y));
-        let mut aabb = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
-        for p in &corners {
-            aabb[0] = aabb[0].min(p.x);
-            aabb[1] = aabb[1].max(p.x);
-            aabb[2] = aabb[2].min(p.y);
-            aabb[3] = aabb[3].max(p.y);
-        }
         let centre = Vector2::new(c * self.mid_x + pose.x, s * self.mid_x + pose.y);
+        let finite = corners
+            .iter()
+            .fold(true, |ok, p| ok & p.x.is_finite() & p.y.is_finite());
         OrientedBox {
             corners,
-            aabb,
+            finite,
             centre,
             radius: self.radius,
             axis: Vector2::new(c, s),
@@ -224,11 +221,32 @@ impl OrientedBox {
         BoxShape::new(size, clearance).place(pose)
     }
 
-    /// True when any coordinate is NaN or infinite (an obstacle predicted past the road end).
+    /// The four corners (front-left, front-right, rear-right, rear-left) [m].
+    #[inline]
+    pub fn corners(&self) -> &[Vector2<f64>; 4] {
+        &self.corners
+    }
+
+    /// False when any corner coordinate is NaN or infinite (an obstacle predicted past the road
+    /// end).
+    #[inline]
     pub fn is_finite(&self) -> bool {
-        self.corners
-            .iter()
-            .fold(true, |ok, p| ok & p.x.is_finite() & p.y.is_finite())
+        self.finite
+    }
+
+    /// Axis-aligned bounds: min x, max x, min y, max y [m] (`f64::min`/`max` over the corners,
+    /// which pass over NaN coordinates). Taken where a test needs them, not kept in the box:
+    /// far fewer boxes are tested for overlap than placed.
+    #[inline]
+    pub fn aabb(&self) -> [f64; 4] {
+        let mut aabb = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
+        for p in &self.corners {
+            aabb[0] = aabb[0].min(p.x);
+            aabb[1] = aabb[1].max(p.x);
+            aabb[2] = aabb[2].min(p.y);
+            aabb[3] = aabb[3].max(p.y);
+        }
+        aabb
     }
 
     /// Box overlap by the separating-axis test (planner-spec 5.6). Touching counts as overlap.
@@ -236,10 +254,11 @@ impl OrientedBox {
     pub fn overlaps(&self, other: &OrientedBox) -> bool {
         // Axis-aligned pre-check: a strict gap in x or in y means no collision. Written with
         // `!(a <= b)` so that NaN bounds also count as "no collision", as in the reference.
-        if !(self.aabb[0] <= other.aabb[1] && other.aabb[0] <= self.aabb[1]) {
+        let (mine, theirs) = (self.aabb(), other.aabb());
+        if !(mine[0] <= theirs[1] && theirs[0] <= mine[1]) {
             return false;
         }
-        if !(self.aabb[2] <= other.aabb[3] && other.aabb[2] <= self.aabb[3]) {
+        if !(mine[2] <= theirs[3] && theirs[2] <= mine[3]) {
             return false;
         }
         let axes = [
@@ -505,7 +524,7 @@ mod tests {
             },
             0.2,
         );
-        assert_eq!(b.aabb, [-0.2, 5.2, -1.3, 1.3]);
+        assert_eq!(b.aabb(), [-0.2, 5.2, -1.3, 1.3]);
     }
 
     #[test]
@@ -597,6 +616,23 @@ mod tests {
             // Overlap may flip only when the boxes are within round-off of touching.
             if d1 > 1e-9 || d2 > 1e-9 { prop_assert!((d1 - d2).abs() < 1e-9, "{d1} vs {d2}"); }
             else if a.overlaps(&b) != a2.overlaps(&b2) { prop_assert!(d1 < 1e-9 && d2 < 1e-9); }
+        }
+
+        #[test]
+        fn a_placed_box_knows_whether_its_corners_are_finite_issue15(
+            p in pose(),
+            which in 0usize..4,
+            bad in prop::sample::select(vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e308, -1e308, 0.5]),
+            clearance in 0.0f64..1.0,
+        ) {
+            // One coordinate of the pose replaced by a non-finite or huge value (or none).
+            let mut q = [p.x, p.y, p.yaw];
+            if which < 3 {
+                q[which] = bad;
+            }
+            let b = OrientedBox::from_rear_pose(&Pose2::new(q[0], q[1], q[2]), CAR, clearance);
+            let published = b.corners().iter().fold(true, |ok, c| ok & c.x.is_finite() & c.y.is_finite());
+            prop_assert_eq!(b.is_finite(), published);
         }
 
         #[test]
