@@ -9,6 +9,7 @@ use crate::scene::Scene;
 use crate::sensors::SensorModel;
 use serde_json::{json, Value};
 
+pub mod decimal;
 mod error;
 pub mod integrity;
 pub mod run_dir;
@@ -61,7 +62,6 @@ pub const TRACE_COLUMNS: &[&str] = &[
 /// [m/s²].
 pub const TRACKING_COLUMNS: &[&str] = &["track_lon_m", "track_lat_m", "track_yaw_rad", "steer_rad", "accel_m_s2"];
 
-/// A float as the shortest text that reads back to the same bits; empty for ±∞ and NaN.
 /// The per-frame trace: one row per planning frame (the goal frame is not a row).
 pub fn trace_csv(ep: &Episode) -> String {
     let tracked = ep.records.iter().any(|r| r.tracking.is_some());
@@ -72,13 +72,12 @@ pub fn trace_csv(ep: &Episode) -> String {
     }
     out.push('\n');
     out.reserve(ep.records.len() * 640);
-    // Every field is written straight into `out` (a finite number as `{v}`, any other as nothing),
-    // without a String per field and a join per row: issue 15, a third of the run's output instructions).
+    // Every field is written straight into `out` (a finite number as `{v}` would write it, any
+    // other as nothing), without a String per field, a join per row or `core::fmt` (issue 15).
     let put = |out: &mut String, v: f64| {
+        out.push(',');
         if v.is_finite() {
-            let _ = write!(out, ",{v}");
-        } else {
-            out.push(',');
+            decimal::push_f64(out, v);
         }
     };
     for r in &ep.records {

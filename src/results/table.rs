@@ -47,7 +47,7 @@ impl Value {
     pub fn csv(&self) -> String {
         match self {
             Value::U64(v) => v.to_string(),
-            Value::F64(v) => format!("{v}"),
+            Value::F64(v) => super::decimal::f64_text(*v),
             Value::Str(s) => sanitize(s),
             Value::Bool(b) => b.to_string(),
             Value::Null => String::new(),
