@@ -65,6 +65,17 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    /// A xorshift generator's successive states (deterministic test inputs).
+    fn xorshift(seed: u64) -> impl FnMut() -> u64 {
+        let mut x = seed;
+        move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        }
+    }
+
     fn check(v: f64) {
         assert_eq!(f64_text(v), format!("{v}"), "bits {:#018x}", v.to_bits());
     }
@@ -119,11 +130,9 @@ mod tests {
     fn every_bit_pattern_sample_matches_display_issue15() {
         // 400 k patterns spread over the whole bit range (all exponents, both signs), plus
         // their neighbours, whose shortest digits are the hardest to get right.
-        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        let mut next = xorshift(0x9E37_79B9_7F4A_7C15);
         for _ in 0..200_000 {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
+            let x = next();
             check(f64::from_bits(x));
             check(f64::from_bits(x.wrapping_add(1)));
         }
@@ -133,11 +142,9 @@ mod tests {
     fn halfway_ties_match_display_issue15() {
         // Values with few binary digits after the point at the magnitudes where the shortest
         // text has 16–17 digits: their exact decimal ends one digit after a shortest candidate.
-        let mut x: u64 = 0x2545_F491_4F6C_DD1D;
+        let mut next = xorshift(0x2545_F491_4F6C_DD1D);
         for _ in 0..200_000 {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
+            let x = next();
             let k = (x % 12) as i32;
             let m = (x >> 11) as f64;
             check(m / 2f64.powi(k));

@@ -142,27 +142,36 @@ fn abs_sums_in_one_pass_match_the_sample_order_sums_issue15() {
     }
 }
 
-#[test]
-fn limits_tested_value_by_value_decide_as_the_largest_value_issue15() {
-    let mut state = 0x853c_49e6_748f_ea9bu64;
-    let mut random = move |m: u64| {
+/// Uniform draws below `m` from a xorshift generator (deterministic test inputs).
+fn xorshift(seed: u64) -> impl FnMut(u64) -> u64 {
+    let mut state = seed;
+    move |m: u64| {
         state ^= state << 13;
         state ^= state >> 7;
         state ^= state << 17;
         state % m
-    };
-    let specials = [
-        0.0,
-        -0.0,
-        f64::NAN,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        15.0,
-        -16.0,
-        25.0,
-        26.0,
-    ];
-    let limits = [0.0, -1.0, 15.0, 15.5, 25.0, f64::INFINITY, f64::NAN];
+    }
+}
+
+/// Values the limit tests mix into random rows: signed zeros, NaN, infinities and values at and
+/// beside the limits below.
+const LIMIT_SPECIALS: [f64; 9] = [
+    0.0,
+    -0.0,
+    f64::NAN,
+    f64::INFINITY,
+    f64::NEG_INFINITY,
+    15.0,
+    -16.0,
+    25.0,
+    26.0,
+];
+const LIMITS: [f64; 7] = [0.0, -1.0, 15.0, 15.5, 25.0, f64::INFINITY, f64::NAN];
+
+#[test]
+fn limits_tested_value_by_value_decide_as_the_largest_value_issue15() {
+    let mut random = xorshift(0x853c_49e6_748f_ea9b);
+    let (specials, limits) = (LIMIT_SPECIALS, LIMITS);
     for round in 0..20_000 {
         let n = random(60) as usize;
         let values: Vec<f64> = (0..n)
@@ -298,25 +307,8 @@ fn padded_fills_match_the_sample_by_sample_profiles_issue15() {
 /// first held one: the same answers, bit for bit, as over the whole row.
 #[test]
 fn limits_and_maxima_from_the_first_held_sample_match_the_whole_row_issue15() {
-    let mut state = 0x9e37_79b9_7f4a_7c15u64;
-    let mut random = move |m: u64| {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        state % m
-    };
-    let specials = [
-        0.0,
-        -0.0,
-        f64::NAN,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        15.0,
-        -16.0,
-        25.0,
-        26.0,
-    ];
-    let limits = [0.0, -1.0, 15.0, 15.5, 25.0, f64::INFINITY, f64::NAN];
+    let mut random = xorshift(0x9e37_79b9_7f4a_7c15);
+    let (specials, limits) = (LIMIT_SPECIALS, LIMITS);
     let sample = |random: &mut dyn FnMut(u64) -> u64| match random(4) {
         0 => specials[random(specials.len() as u64) as usize],
         _ => (random(6_000) as f64 - 3_000.0) / 100.0,
