@@ -263,17 +263,20 @@ pub fn lateral_offsets(kind: LateralOffsets, lane_width: f64, step: f64) -> Vec<
     out
 }
 
-pub(super) fn inclusive_range(start: f64, stop: f64, step: f64, tolerance: f64) -> Vec<f64> {
-    let mut out = Vec::new();
+/// `start`, `start + step`, … (each the previous plus `step`) while `<= stop + tolerance`, at
+/// most 10 001 values; none for a NaN bound. An iterator, so that the following candidates'
+/// horizons need no `Vec` per stop (issue 15).
+pub(super) fn inclusive_range(start: f64, stop: f64, step: f64, tolerance: f64) -> impl Iterator<Item = f64> {
     let mut v = start;
-    while v <= stop + tolerance {
-        out.push(v);
-        v += step;
-        if out.len() > 10_000 {
-            break;
-        }
-    }
-    out
+    let mut count = 0usize;
+    std::iter::from_fn(move || {
+        (count <= 10_000 && v <= stop + tolerance).then(|| {
+            let value = v;
+            v += step;
+            count += 1;
+            value
+        })
+    })
 }
 
 #[inline]
@@ -642,14 +645,15 @@ pub(super) fn velocity_keeping(
     let (s0, s0d, s0dd) = (f0.s, f0.s_d, f0.s_dd);
     let (d0, d0d, d0dd) = (f0.d, f0.d_d, f0.d_dd);
     let offsets = lateral_offsets(sw.lateral_offsets, req.lane.width, h.d_road_w);
-    let horizons = inclusive_range(h.mint, h.maxt, h.t_sample_step, 1e-9);
+    let horizons: Vec<f64> = inclusive_range(h.mint, h.maxt, h.t_sample_step, 1e-9).collect();
     let spread = h.v_sample_step * h.n_s_sample;
-    let speeds = inclusive_range(
+    let speeds: Vec<f64> = inclusive_range(
         req.target_speed - spread,
         req.target_speed + spread,
         h.v_sample_step,
         1e-9,
-    );
+    )
+    .collect();
     let lon_base = lons.len();
     for &horizon in &horizons {
         for &v in &speeds {
@@ -744,7 +748,10 @@ pub(super) fn following(
             stops = vec![target.s_m];
         }
     }
-    let mut flw_lats: Vec<(f64, usize)> = Vec::new();
+    // (T_lat, lateral profile) of the laterals made so far, each T_lat once, so a look-up from
+    // either end finds the same entry; from the newest it is shorter (horizons beyond 5 s all
+    // share the last T_lat).
+    let mut flw_lats: Vec<(f64, usize)> = Vec::with_capacity(32);
     for &s_f in &stops {
         let t_mid = 2.0 * (s_f - s0).abs() / s0d.abs().max(1.0);
         let t_lo = (t_mid - FOLLOW_T_HALF_WINDOW_S).max(FOLLOW_T_STEP_S);
@@ -757,7 +764,7 @@ pub(super) fn following(
             // Every following candidate ends at d = 0, so its lateral profile depends on T_lat
             // alone; horizons beyond 5 s all share T_lat = 5 s.
             let t_lat = t_f.min(TRAJECTORY_LENGTH_S);
-            let lat = match flw_lats.iter().find(|(t, _)| *t == t_lat) {
+            let lat = match flw_lats.iter().rev().find(|(t, _)| *t == t_lat) {
                 Some(&(_, index)) => index,
                 None => {
                     let lat_poly = Poly5::quintic(d0, d0d, d0dd, 0.0, 0.0, 0.0, t_lat);

@@ -329,3 +329,46 @@ fn limits_and_maxima_from_the_first_held_sample_match_the_whole_row_issue15() {
         }
     }
 }
+
+/// The horizons and speeds as an iterator: the same values, bit for bit, as the accumulating loop
+/// that pushed them into a `Vec` (also for NaN bounds, a zero step and the 10 001-value cap).
+#[test]
+fn inclusive_range_iterates_the_values_the_accumulating_loop_pushed_issue15() {
+    fn pushed(start: f64, stop: f64, step: f64, tolerance: f64) -> Vec<f64> {
+        let mut out = Vec::new();
+        let mut v = start;
+        while v <= stop + tolerance {
+            out.push(v);
+            v += step;
+            if out.len() > 10_000 {
+                break;
+            }
+        }
+        out
+    }
+    let mut random = xorshift(0x2545_f491_4f6c_dd1d);
+    let mut cases = vec![
+        (0.0, 1.0, 0.0, 1e-9),
+        (f64::NAN, 1.0, 0.1, 1e-9),
+        (0.0, f64::NAN, 0.1, 1e-9),
+        (0.0, f64::INFINITY, 0.5, 1e-9),
+        (3.0, 5.0, 0.2, 1e-6),
+        (5.0, 3.0, 0.2, 1e-6),
+    ];
+    for _ in 0..5_000 {
+        let start = (random(20_000) as f64 - 10_000.0) / 1_000.0;
+        let stop = start + (random(10_000) as f64 - 1_000.0) / 1_000.0;
+        let step = (random(1_000) as f64 + 1.0) / 997.0;
+        cases.push((start, stop, step, [0.0, 1e-9, 1e-6][random(3) as usize]));
+    }
+    for (start, stop, step, tolerance) in cases {
+        let iterated: Vec<u64> = inclusive_range(start, stop, step, tolerance)
+            .map(f64::to_bits)
+            .collect();
+        let expected: Vec<u64> = pushed(start, stop, step, tolerance)
+            .into_iter()
+            .map(f64::to_bits)
+            .collect();
+        assert_eq!(iterated, expected, "{start} {stop} {step} {tolerance}");
+    }
+}
