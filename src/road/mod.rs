@@ -34,6 +34,12 @@ pub struct Spline1d {
     d: Vec<f64>,
 }
 
+/// `lo <= t <= hi`, false for a NaN `t`: the covering test of [`Spline1d::covers`].
+#[inline(always)]
+fn in_range((lo, hi): (f64, f64), t: f64) -> bool {
+    lo <= t && t <= hi
+}
+
 impl Spline1d {
     /// Builds the spline through `(x[i], a[i])`. `x` must be strictly increasing with at least
     /// two knots (the callers guarantee it: [`Spline2d::new`] removes duplicates).
@@ -141,19 +147,24 @@ impl Spline1d {
         self.a[i] + self.b[i] * u + self.c[i] * u * u + self.d[i] * u * u * u
     }
 
-    /// Whether `t` lies in [x_0, x_{n-1}] (where [`Spline1d::segment`] finds a segment).
+    /// The knot range [x_0, x_{n-1}] (where [`Spline1d::segment`] finds a segment).
+    #[inline]
+    fn range(&self) -> (f64, f64) {
+        (self.x[0], self.x[self.x.len() - 1])
+    }
+
+    /// Whether `t` lies in [`Self::range`]; never for a NaN (both comparisons are false).
     #[inline]
     fn covers(&self, t: f64) -> bool {
-        !(t.is_nan() || t < self.x[0] || t > self.x[self.x.len() - 1])
+        in_range(self.range(), t)
     }
 
     /// The number of leading values of `ts` that [`Self::covers`], up to the first it does not,
-    /// with the range's ends read once: `lo <= t && t <= hi` is the same test (both comparisons
-    /// are false for a NaN).
+    /// with the range's ends read once.
     #[inline]
     fn covered_prefix(&self, ts: &[f64]) -> usize {
-        let (lo, hi) = (self.x[0], self.x[self.x.len() - 1]);
-        ts.iter().position(|&t| !(lo <= t && t <= hi)).unwrap_or(ts.len())
+        let range = self.range();
+        ts.iter().position(|&t| !in_range(range, t)).unwrap_or(ts.len())
     }
 
     /// Value and slope on segment `i` at offset `u` (the same arithmetic as `eval3`).
