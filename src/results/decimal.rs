@@ -12,26 +12,31 @@ use std::fmt::Write;
 /// any. Non-finite values (`NaN`, `inf`, `-inf`), magnitudes outside ryu's decimal range and
 /// halfway ties go through `Display` itself.
 pub fn push_f64(out: &mut String, v: f64) {
-    if !v.is_finite() {
-        let _ = write!(out, "{v}");
-        return;
-    }
     let mut buf = ryu::Buffer::new();
-    let text = buf.format_finite(v);
-    // Within ryu's decimal range (magnitudes from 1e-5 to 1e16, where trace values live) its text
-    // is `Display`'s but for the `.0` it gives integers, unless the value lies exactly halfway
-    // between the two closest shortest candidates: ryu then rounds the last digit to even,
-    // `Display` up (0x42eecca2762eb774 = 270913982526907.625: ryu `…907.62`, `Display` `…907.63`).
-    // Only that tie, and ryu's exponent notation, go through `Display` itself.
-    if !text.contains('e') {
-        let text = text.strip_suffix(".0").unwrap_or(text);
-        let fraction_digits = text.find('.').map_or(0, |point| text.len() - point - 1);
-        if fraction_bits(v) != fraction_digits + 1 {
-            out.push_str(text);
-            return;
+    match shortest_positional(&mut buf, v) {
+        Some(text) => out.push_str(text),
+        None => {
+            let _ = write!(out, "{v}");
         }
     }
-    let _ = write!(out, "{v}");
+}
+
+/// ryu's text of `v` where it is `Display`'s: finite, in ryu's decimal range (magnitudes from
+/// 1e-5 to 1e16, where trace values live), the `.0` it gives integers dropped, and not exactly
+/// halfway between the two closest shortest candidates, where ryu rounds the last digit to even
+/// and `Display` up (0x42eecca2762eb774 = 270913982526907.625: ryu `…907.62`, `Display`
+/// `…907.63`). None for the rest, which [`push_f64`] leaves to `Display`.
+fn shortest_positional(buf: &mut ryu::Buffer, v: f64) -> Option<&str> {
+    if !v.is_finite() {
+        return None;
+    }
+    let text = buf.format_finite(v);
+    if text.contains('e') {
+        return None;
+    }
+    let text = text.strip_suffix(".0").unwrap_or(text);
+    let fraction_digits = text.find('.').map_or(0, |point| text.len() - point - 1);
+    (fraction_bits(v) != fraction_digits + 1).then_some(text)
 }
 
 /// The number of binary digits after the point of finite `v` (0 for integers), which is also
