@@ -77,6 +77,11 @@ pub(super) struct Evaluated {
 /// sorted search. That holds without NaN costs: with `lazy` a NaN cheap cost or total returns
 /// None (the caller then samples every profile and searches again without `lazy`, as the
 /// sorted search did).
+// `search`, `evaluate` and `trace` (one call site each) are always inlined into
+// `plan_lane_with`, as the inliner did while they shared its code generation unit: a change
+// elsewhere in the crate that cut the units differently left them out of line, one after the
+// other (paper_stop +1.4 % instructions; issue 15v).
+#[inline(always)]
 pub(super) fn search(
     lane: &Lane<'_>,
     b: &Builder<'_>,
@@ -156,6 +161,7 @@ pub(super) fn search(
 
 /// Evaluates one candidate: its geometry and obstacle cost, or None (counted in `counts`) if it
 /// is off the spline, collides, is too curved, turns too fast or provably exceeds `bound`.
+#[inline(always)]
 fn evaluate(
     lane: &Lane<'_>,
     lons: &Profiles,
@@ -204,6 +210,7 @@ fn evaluate(
 
 /// Traces candidate `c` (see [`trace_candidate`]) with the collision test against the perceived
 /// obstacles and the two-tier obstacle-cost lower bounds against `bound`.
+#[inline(always)]
 fn trace(
     lane: &Lane<'_>,
     lons: &Profiles,
