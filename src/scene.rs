@@ -7,7 +7,7 @@
 
 use crate::geometry::{BoxShape, BoxSize, OrientedBox, Pose2, EGO_SIZE};
 use crate::road::{
-    pose_at_cached, to_cartesian, to_frenet, CartesianState, FrenetState, Point, Projection, Road, RoadEnd,
+    pose_at_cached, to_cartesian, to_frenet, CartesianState, FrenetState, LinePoint, Point, Projection, Road, RoadEnd,
     SegmentCache, Spline2d, StopTarget, Twist,
 };
 
@@ -385,6 +385,49 @@ pub struct Obstacle {
     /// The inputs of the last prediction along the lane: that prediction is a function of
     /// them alone, so equal inputs skip the work.
     pub predicted_from: Option<PredictionInputs>,
+    /// Per step of the last prediction along the lane: the bits of its arc length and the
+    /// lane spline's point there. The next prediction along the same lane reuses a step's point
+    /// where its arc length is the same bit for bit: under the published per-lane prediction, an
+    /// obstacle moved along its lane is predicted again for the next lane from the pose it was
+    /// snapped to, whose Frenet round trip gives back its arc length and heading but not always
+    /// its offset (two_lanes: 400 of 834 predictions walk the same arc lengths as the one just
+    /// before), so only the offset's share of each pose is computed again.
+    pub(crate) line_points: LinePoints,
+}
+
+/// The lane spline's points at the arc lengths of an obstacle's last prediction along its lane
+/// ([`Obstacle::line_points`]).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct LinePoints {
+    /// The lane they lie on.
+    lane_id: usize,
+    /// Per step: the bits of the arc length and the point there.
+    points: Vec<(u64, LinePoint)>,
+}
+
+impl LinePoints {
+    /// The point of lane `lane_id`'s `spline` at step `i` of a prediction, arc length `s`: the
+    /// kept one where step `i` had the same arc length on the same lane, else computed (through
+    /// `seg`) and kept.
+    #[inline]
+    fn at(&mut self, lane_id: usize, i: usize, spline: &Spline2d, s: f64, seg: &mut SegmentCache) -> LinePoint {
+        if self.lane_id != lane_id {
+            self.lane_id = lane_id;
+            self.points.clear();
+        }
+        let bits = s.to_bits();
+        match self.points.get_mut(i) {
+            Some(&mut (kept, p)) if kept == bits => p,
+            slot => {
+                let p = LinePoint::at_cached(spline, s, seg);
+                match slot {
+                    Some(entry) => *entry = (bits, p),
+                    None => self.points.push((bits, p)),
+                }
+                p
+            }
+        }
+    }
 }
 
 impl Obstacle {
@@ -410,6 +453,7 @@ impl Obstacle {
             active: true,
             lateral: spec.lateral,
             predicted_from: None,
+            line_points: LinePoints::default(),
         }
     }
 
@@ -446,7 +490,7 @@ impl Obstacle {
                 self.predict_lateral(spline, &f, lateral, t_now_s, settings);
                 true
             }
-            None => self.predict_along_if_changed(spline, t_now_s, settings),
+            None => self.predict_along_if_changed(lane_id, spline, t_now_s, settings),
         };
         let before = self.pose;
         match self.predicted.first() {
@@ -473,7 +517,13 @@ impl Obstacle {
     /// pose is the one last projected, or projects to the same Frenet start bit for bit, and the
     /// speeds ahead are the same (a standing obstacle), the prediction is the same: keep it.
     /// True when it was computed again.
-    fn predict_along_if_changed(&mut self, spline: &Spline2d, t_now_s: f64, settings: &PredictionSettings) -> bool {
+    fn predict_along_if_changed(
+        &mut self,
+        lane_id: usize,
+        spline: &Spline2d,
+        t_now_s: f64,
+        settings: &PredictionSettings,
+    ) -> bool {
         let PredictionSettings { dt_s, projection, .. } = *settings;
         let bits = |v: [f64; 3]| v.map(f64::to_bits);
         let pose_bits = bits([self.pose.x, self.pose.y, self.pose.yaw]);
@@ -501,14 +551,22 @@ impl Obstacle {
             inputs.start_bits = start_bits;
             inputs.speeds = speeds;
             self.predicted.clear();
-            self.predict_along(spline, &mut f, t_now_s, settings);
+            self.predict_along(lane_id, spline, &mut f, t_now_s, settings);
         }
         self.predicted_from = Some(inputs);
         !same
     }
 
-    /// The published prediction: constant Frenet heading, the speed table along it.
-    fn predict_along(&mut self, spline: &Spline2d, f: &mut FrenetState, t_now_s: f64, settings: &PredictionSettings) {
+    /// The published prediction: constant Frenet heading, the speed table along it (on lane
+    /// `lane_id`, whose spline is `spline`; its points kept in [`Obstacle::line_points`]).
+    fn predict_along(
+        &mut self,
+        lane_id: usize,
+        spline: &Spline2d,
+        f: &mut FrenetState,
+        t_now_s: f64,
+        settings: &PredictionSettings,
+    ) {
         let PredictionSettings {
             dt_s, steps, road_end, ..
         } = *settings;
@@ -524,7 +582,8 @@ impl Obstacle {
             if road_end != RoadEnd::NanIgnored && f.s > s_end {
                 break;
             }
-            self.predicted.push(pose_at_cached(spline, f.s, f.d, yaw_f, &mut seg));
+            let point = self.line_points.at(lane_id, i, spline, f.s, &mut seg);
+            self.predicted.push(point.pose(f.d, yaw_f));
         }
     }
 
@@ -587,6 +646,56 @@ impl Obstacle {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn kept_line_points_give_the_published_poses_bit_for_bit_issue15() {
+        use crate::road::WaypointFilter;
+        // The published pose at (s, d, yaw_f): the tangent heading, its sine and cosine.
+        let published = |spline: &Spline2d, s: f64, d: f64, yaw_f: f64| match spline.position_heading(s) {
+            None => Pose2::new(f64::NAN, f64::NAN, f64::NAN),
+            Some((x, y, theta)) => {
+                let (ts, tc) = theta.sin_cos();
+                Pose2::new(x + d * -ts, y + d * tc, yaw_f + theta)
+            }
+        };
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(15);
+        let splines: Vec<Spline2d> = [[3.0, -8.0], [-12.0, 20.0]]
+            .iter()
+            .map(|w| {
+                let points = [[0.0, 0.0], [40.0, w[0]], [90.0, w[1]], [150.0, 0.0], [220.0, w[0]]];
+                Spline2d::new(&points, WaypointFilter::DedupeOnly).expect("valid spline")
+            })
+            .collect();
+        let bits = |p: Pose2| [p.x, p.y, p.yaw].map(f64::to_bits);
+        let (mut kept, mut hits) = (LinePoints::default(), 0);
+        let mut last: Vec<f64> = vec![0.0; 51];
+        for case in 0..3_000 {
+            // Mostly the same lane and arc lengths as the prediction before (the per-lane
+            // re-prediction), sometimes another lane, new arc lengths, or beyond the spline.
+            let lane = usize::from(case % 50 == 49);
+            let spline = &splines[lane];
+            let (d, yaw_f) = (rng.random_range(-4.0..4.0), rng.random_range(-0.3..0.3));
+            let mut seg = SegmentCache::default();
+            for (i, s) in last.iter_mut().enumerate() {
+                if rng.random_range(0..4) == 0 {
+                    *s = match rng.random_range(0..20) {
+                        0 => f64::NAN,
+                        1 => spline.s_end() + 1.0,
+                        _ => rng.random_range(0.0..spline.s_end()),
+                    };
+                }
+                hits += usize::from(kept.lane_id == lane && kept.points.get(i).is_some_and(|p| p.0 == s.to_bits()));
+                let pose = kept.at(lane, i, spline, *s, &mut seg).pose(d, yaw_f);
+                assert_eq!(
+                    bits(pose),
+                    bits(published(spline, *s, d, yaw_f)),
+                    "case {case} step {i} s {s}"
+                );
+            }
+        }
+        assert!(hits > 50_000, "{hits}");
+    }
 
     #[test]
     fn speed_table_interpolates_and_extrapolates() {

@@ -519,17 +519,48 @@ pub fn pose_at(spline: &Spline2d, s: f64, d: f64, yaw_f: f64) -> Pose2 {
 /// segment look-up while `s` stays in the kept segment (a prediction walks along s).
 #[inline]
 pub fn pose_at_cached(spline: &Spline2d, s: f64, d: f64, yaw_f: f64, seg: &mut SegmentCache) -> Pose2 {
-    match spline.position_tangent_cached(s, seg) {
-        None => Pose2::new(f64::NAN, f64::NAN, f64::NAN),
-        Some((x, y, dx, dy)) => {
-            // The heading of `Spline2d::position_heading`.
+    LinePoint::at_cached(spline, s, seg).pose(d, yaw_f)
+}
+
+/// What [`pose_at`] reads of the spline at one arc length: the position, the tangent heading
+/// and its sine and cosine (None outside the range). A function of the arc length alone, so a
+/// caller that meets the same arc length again (bit for bit) may keep it and place other
+/// offsets and headings from it, with the same poses bit for bit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinePoint(Option<LinePointAt>);
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LinePointAt {
+    x: f64,
+    y: f64,
+    /// The heading of [`Spline2d::position_heading`] [rad], and its sine and cosine.
+    theta: f64,
+    sin: f64,
+    cos: f64,
+}
+
+impl LinePoint {
+    /// The point at arc length `s` through a [`SegmentCache`] (updated).
+    #[inline]
+    pub fn at_cached(spline: &Spline2d, s: f64, seg: &mut SegmentCache) -> LinePoint {
+        LinePoint(spline.position_tangent_cached(s, seg).map(|(x, y, dx, dy)| {
             let theta = dy.atan2(dx);
-            let (ts, tc) = theta.sin_cos();
-            Pose2 {
-                x: x + d * -ts,
-                y: y + d * tc,
-                yaw: yaw_f + theta,
-            }
+            let (sin, cos) = theta.sin_cos();
+            LinePointAt { x, y, theta, sin, cos }
+        }))
+    }
+
+    /// The pose at lateral offset `d` [m] and Frenet heading `yaw_f` [rad] (NaN outside the
+    /// spline), as [`pose_at`] computes it.
+    #[inline]
+    pub fn pose(&self, d: f64, yaw_f: f64) -> Pose2 {
+        match self.0 {
+            None => Pose2::new(f64::NAN, f64::NAN, f64::NAN),
+            Some(p) => Pose2 {
+                x: p.x + d * -p.sin,
+                y: p.y + d * p.cos,
+                yaw: yaw_f + p.theta,
+            },
         }
     }
 }
