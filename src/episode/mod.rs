@@ -173,6 +173,14 @@ struct Ending {
     first_off_road_time: Option<f64>,
 }
 
+thread_local! {
+    /// The planner's working memory, kept per thread between episodes, so that a sweep worker's
+    /// episodes do not allocate it and page-fault it in again (issue 15: ~160 minor faults an
+    /// episode). Its contents never influence a result (see [`PlanScratch`]); an episode takes
+    /// it and puts it back when it ends.
+    static PLAN_SCRATCH: std::cell::RefCell<PlanScratch> = std::cell::RefCell::new(PlanScratch::default());
+}
+
 /// Runs one episode with the executed truth.
 pub fn run(
     scene: &Scene,
@@ -212,7 +220,8 @@ pub fn run_with_truth(
             config.estimator == Estimator::Accelerometer,
         )?),
     };
-    let mut plan_scratch = PlanScratch::default();
+    let mut plan_scratch = PLAN_SCRATCH.take();
+    plan_scratch.start_episode();
     let mut records: Vec<FrameRecord> = Vec::with_capacity(config.frame_limit);
     let mut ending = Ending::default();
     let mut local_splines: Vec<Spline2d> = Vec::with_capacity(ctx.road.lanes.len());
@@ -265,6 +274,7 @@ pub fn run_with_truth(
             ctx.execute(&mut state, planned_next, best.lane_id);
         }
     }
+    PLAN_SCRATCH.set(plan_scratch);
     Ok(ctx.finish(state, records, ending))
 }
 

@@ -215,6 +215,14 @@ pub struct PlanScratch {
     lower_rest: Vec<f64>,
 }
 
+impl PlanScratch {
+    /// Forgets what the last episode's searches learnt about their lanes' depth, so that an
+    /// episode's work does not depend on the episodes planned before it with this scratch.
+    pub fn start_episode(&mut self) {
+        self.deep_lanes.clear();
+    }
+}
+
 /// Plans one lane (planner-spec 4 and 6) and adds the lane-change cost to its best, with
 /// caller-owned working memory (planning a lane then allocates almost nothing).
 ///

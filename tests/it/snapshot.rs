@@ -72,3 +72,35 @@ fn noisy_traces_are_unchanged() {
         check("two_lanes", profile, SensorModel::paper_baseline(), 3, "baseline_seed3");
     }
 }
+
+/// The planner's working memory is kept per thread between episodes (issue 15): an episode run
+/// after others on the same thread must give the same records, candidate counts included, as
+/// the same episode on a fresh thread.
+#[test]
+fn episodes_after_others_on_one_thread_equal_fresh_ones_issue15() {
+    let noisy = SensorModel::paper_baseline();
+    let cases = [
+        ("two_lanes", "reference", SensorModel::default(), 0),
+        ("paper_stop", "clean", noisy, 3),
+        ("two_lanes", "clean", noisy, 5),
+        ("paper_stop", "reference", SensorModel::default(), 0),
+    ];
+    let records = |(name, profile, sensors, seed): (&str, &str, SensorModel, u64)| {
+        let ep = run(
+            &scene(name),
+            &snapshot_profile(profile),
+            &sensors,
+            &EpisodeConfig::default(),
+            seed,
+        );
+        format!("{:?} {:?}", ep.outcome, ep.records)
+    };
+    // One thread runs them all in a row, each twice; a fresh thread runs each once.
+    let in_a_row: Vec<String> = std::thread::spawn(move || cases.iter().chain(&cases).map(|&c| records(c)).collect())
+        .join()
+        .expect("no panic");
+    for (i, &case) in cases.iter().enumerate() {
+        let fresh = std::thread::spawn(move || records(case)).join().expect("no panic");
+        assert!(fresh == in_a_row[i] && fresh == in_a_row[i + cases.len()], "{case:?}");
+    }
+}
