@@ -11,13 +11,65 @@ use super::STATIONARY_STEP_M;
 use crate::geometry::{BoxShape, Rect};
 use crate::profile::StationaryHeading;
 
-/// Approximate positions and box axes of one candidate (for lower bounds only).
+/// Approximate positions and box axes of one candidate (for lower bounds only), as rows of
+/// the m samples inside the spline.
 #[derive(Debug, Default)]
 pub(super) struct ApproxRows {
     pub(super) x: Vec<f64>,
     pub(super) y: Vec<f64>,
-    /// Unit vector along the ego box, or None where the heading is not known well enough.
-    pub(super) axis: Vec<Option<(f64, f64)>>,
+    /// Unit vector along the ego box (x and y components), valid where `has_axis` says so.
+    pub(super) ux: Vec<f64>,
+    pub(super) uy: Vec<f64>,
+    /// Whether the heading is known well enough for an axis.
+    pub(super) has_axis: Vec<bool>,
+}
+
+/// The rows of [`ApproxRows`] cut to one length, so that one range check covers a sample's
+/// reads from all of them.
+pub(super) struct RowsAt<'a> {
+    pub(super) x: &'a [f64],
+    pub(super) y: &'a [f64],
+    ux: &'a [f64],
+    uy: &'a [f64],
+    has_axis: &'a [bool],
+}
+
+impl RowsAt<'_> {
+    /// The unit vector along the ego box at sample `k`, or None where the heading is not known
+    /// well enough.
+    #[inline(always)]
+    pub(super) fn axis(&self, k: usize) -> Option<(f64, f64)> {
+        self.has_axis[k].then(|| (self.ux[k], self.uy[k]))
+    }
+}
+
+impl ApproxRows {
+    /// The rows' first `m` samples (every row holds at least that many after
+    /// [`Samples::approx_rows`]).
+    #[inline(always)]
+    pub(super) fn cut(&self, m: usize) -> RowsAt<'_> {
+        RowsAt {
+            x: &self.x[..m],
+            y: &self.y[..m],
+            ux: &self.ux[..m],
+            uy: &self.uy[..m],
+            has_axis: &self.has_axis[..m],
+        }
+    }
+
+    /// [`RowsAt::axis`] of all the rows.
+    #[inline(always)]
+    pub(super) fn axis(&self, k: usize) -> Option<(f64, f64)> {
+        self.cut(self.x.len()).axis(k)
+    }
+
+    /// Every row `m` long (the values are all rewritten by [`Samples::approx_rows`]).
+    fn resize(&mut self, m: usize) {
+        for row in [&mut self.x, &mut self.y, &mut self.ux, &mut self.uy] {
+            row.resize(m, 0.0);
+        }
+        self.has_axis.resize(m, false);
+    }
 }
 
 /// What the lower bounds of a candidate's obstacle cost found.
@@ -101,6 +153,7 @@ impl Samples<'_> {
     /// [`APPROX_MARGIN_M`], the published boxes overlap too: it stops with [`Bound::Collides`]
     /// at that sample. Each term is also written to `out` where the exact sum adds it (obstacle
     /// by obstacle, sample by sample; 0 for a non-finite obstacle box), for the second tier.
+    #[inline(never)]
     pub(super) fn obstacle_cost_lower_bounds(
         &mut self,
         obstacles: &[Vec<Ends>],
@@ -110,14 +163,15 @@ impl Samples<'_> {
         exceeds: impl Fn(f64) -> bool,
     ) -> Bound {
         let mut sum = 0.0;
-        let (x, y, axis) = (&self.approx.x, &self.approx.y, &self.approx.axis);
         let m = self.m;
+        let rows = self.approx.cut(m);
+        let (x, y) = (rows.x, rows.y);
         reset_terms(out, obstacles.iter().map(Vec::len), m);
         for k in order {
             let (px, py) = (x[k], y[k]);
             // The ego's end circles, or its reference point (a circle of radius 0) where the
             // heading is not known well enough.
-            let (ego_pts, r) = match axis[k] {
+            let (ego_pts, r) = match rows.axis(k) {
                 Some((ux, uy)) => (
                     ego_ends.map(|(bx, by)| (px + ux * bx - uy * by, py + uy * bx + ux * by)),
                     ego_r,
@@ -170,6 +224,7 @@ impl Samples<'_> {
     /// differences add a rounding of a few ulps of the sum per term, far inside the caller's
     /// relative margin). Stops early as [`Samples::obstacle_cost_lower_bounds`] does (`out`
     /// then mixes both tiers).
+    #[inline(never)]
     pub(super) fn obstacle_cost_tight_bounds(
         &self,
         obstacles: &[ObstacleRects],
@@ -178,12 +233,13 @@ impl Samples<'_> {
         out: &mut [f64],
         exceeds: impl Fn(f64) -> bool,
     ) -> Bound {
-        let ApproxRows { x, y, axis } = &*self.approx;
         let m = self.m;
+        let rows = self.approx.cut(m);
+        let (x, y) = (rows.x, rows.y);
         // Every term of the first tier, each replaced by its rectangle term below.
         let mut sum: f64 = out.iter().sum();
         for k in order {
-            let e = axis[k].map(|(ux, uy)| ego.rect_at(x[k], y[k], ux, uy));
+            let e = rows.axis(k).map(|(ux, uy)| ego.rect_at(x[k], y[k], ux, uy));
             let mut first = 0;
             for ObstacleRects { rects, .. } in obstacles {
                 let len = rects.len().min(m);
@@ -214,8 +270,10 @@ impl Samples<'_> {
         ego: &BoxShape,
         order: impl Iterator<Item = usize>,
     ) -> Option<usize> {
-        let ApproxRows { x, y, axis } = &*self.approx;
-        first_proven_collision(obstacles, ego, order, |k| axis[k].map(|(ux, uy)| (x[k], y[k], ux, uy)))
+        let rows = self.approx.cut(self.m);
+        first_proven_collision(obstacles, ego, order, |k| {
+            rows.axis(k).map(|(ux, uy)| (rows.x[k], rows.y[k], ux, uy))
+        })
     }
 
     /// [`Samples::approx_collision`] from [`Samples::approx_pose`], sample by sample (no rows):
@@ -258,49 +316,112 @@ impl Samples<'_> {
     }
 
     /// Approximate positions and box axes of every sample (see
-    /// [`Samples::obstacle_cost_lower_bounds`]).
+    /// [`Samples::obstacle_cost_lower_bounds`]): positions and unit chords of all samples in one
+    /// branch-free pass ([`chord_rows`], vectorised), then the rare chords under 1 mm decided in
+    /// sample order ([`short_chord_axis`], which reads the previous sample's axis).
     // Once per candidate that gets past the first proofs: kept out of line, so that the tracer
     // stays small enough to be inlined into the search (measured).
     #[inline(never)]
     pub(super) fn approx_rows(&mut self) {
         let m = self.m;
-        let ApproxRows { x, y, axis } = &mut *self.approx;
+        let rows = &mut *self.approx;
         let refs = self.refs.approx_all(self.slot, self.s, self.spline);
         let tangent0 = refs.first().map_or((f64::NAN, f64::NAN), |&[_, _, nx, ny]| (ny, -nx));
-        // Each row rewritten by one `extend` of an exactly sized iterator (one capacity check
-        // per row, not one per sample).
-        x.clear();
-        x.extend(refs.iter().zip(self.d).map(|(&[rx, _, nx, _], d)| rx + d * nx));
-        y.clear();
-        y.extend(refs.iter().zip(self.d).map(|(&[_, ry, _, ny], d)| ry + d * ny));
-        axis.clear();
+        rows.resize(m);
+        let (s, d) = (&self.s[..m], &self.d[..m]);
+        chord_rows(refs, d, rows, self.fix.is_none());
         if let Some(line) = &self.fix {
-            axis.extend((0..m).map(|k| {
+            for k in 0..m {
                 let (sin, cos) = line.heading(k).sin_cos();
-                Some((cos, sin))
-            }));
+                (rows.ux[k], rows.uy[k]) = (cos, sin);
+            }
+            rows.has_axis.fill(true);
             return;
         }
-        let (s, d) = (&self.s[..m], &self.d[..m]);
         let hold_previous = self.stationary == StationaryHeading::HoldPrevious;
-        // The previous sample's axis (the last sample and held samples repeat it).
-        let mut previous: Option<(f64, f64)> = None;
-        axis.extend(x.windows(2).zip(y.windows(2)).enumerate().map(|(k, (xs, ys))| {
-            let (dx, dy) = (xs[1] - xs[0], ys[1] - ys[0]);
+        for k in 0..m.saturating_sub(1) {
+            if rows.has_axis[k] {
+                continue;
+            }
+            // The same chord as in `chord_rows`, bit for bit.
+            let (dx, dy) = (rows.x[k + 1] - rows.x[k], rows.y[k + 1] - rows.y[k]);
             let len = (dx * dx + dy * dy).sqrt();
-            previous = if len >= APPROX_CHORD_MIN_M {
-                // Neither a repeated sample (whose chord is exactly 0) nor a stationary one
-                // (a step under STATIONARY_STEP_M, far below): the unit chord.
-                Some((dx / len, dy / len))
-            } else {
-                let same = s[k].to_bits() == s[k + 1].to_bits() && d[k].to_bits() == d[k + 1].to_bits();
-                short_chord_axis(same, len, hold_previous, if k == 0 { Some(tangent0) } else { previous })
-            };
-            previous
-        }));
-        if m > 0 {
-            axis.push(previous);
+            let same = s[k].to_bits() == s[k + 1].to_bits() && d[k].to_bits() == d[k + 1].to_bits();
+            let before = if k == 0 { Some(tangent0) } else { rows.axis(k - 1) };
+            if let Some((ux, uy)) = short_chord_axis(same, len, hold_previous, before) {
+                (rows.ux[k], rows.uy[k], rows.has_axis[k]) = (ux, uy, true);
+            }
         }
+        // The last sample repeats the previous one's axis (none for a single sample).
+        if m >= 2 {
+            (rows.ux[m - 1], rows.uy[m - 1]) = (rows.ux[m - 2], rows.uy[m - 2]);
+            rows.has_axis[m - 1] = rows.has_axis[m - 2];
+        } else if m == 1 {
+            rows.has_axis[0] = false;
+        }
+    }
+}
+
+/// Positions of the rows (`rows` resized to the m = `refs.len()` samples: reference point
+/// plus offset `d` along its unit normal) and, with `chords`, every sample's unit chord to the
+/// next one with `has_axis` set where it is at least [`APPROX_CHORD_MIN_M`] long (a NaN chord
+/// is not); the last sample's axis is left to the caller. One branch-free loop per row, which
+/// the compiler vectorises (AVX2 when the CPU has it: `sqrtpd` and `divpd` give the scalar
+/// bits lane by lane, and no multiply and add are fused).
+#[inline]
+fn chord_rows(refs: &[[f64; 4]], d: &[f64], rows: &mut ApproxRows, chords: bool) {
+    let ApproxRows { x, y, ux, uy, has_axis } = rows;
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (just detected), the one feature `chord_rows_avx2` enables.
+        #[allow(unsafe_code)]
+        unsafe {
+            chord_rows_avx2(refs, d, [x, y, ux, uy], has_axis, chords)
+        };
+        return;
+    }
+    chord_rows_portable(refs, d, [x, y, ux, uy], has_axis, chords);
+}
+
+/// [`chord_rows`] without target features (two samples a vector).
+#[inline(never)]
+fn chord_rows_portable(refs: &[[f64; 4]], d: &[f64], rows: [&mut [f64]; 4], has_axis: &mut [bool], chords: bool) {
+    chord_rows_inline(refs, d, rows, has_axis, chords);
+}
+
+/// [`chord_rows`] compiled with AVX2 (four samples a vector). It enables no fused multiply-add.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline(never)]
+fn chord_rows_avx2(refs: &[[f64; 4]], d: &[f64], rows: [&mut [f64]; 4], has_axis: &mut [bool], chords: bool) {
+    chord_rows_inline(refs, d, rows, has_axis, chords);
+}
+
+/// The body of [`chord_rows_portable`] and [`chord_rows_avx2`].
+#[inline(always)]
+fn chord_rows_inline(refs: &[[f64; 4]], d: &[f64], rows: [&mut [f64]; 4], has_axis: &mut [bool], chords: bool) {
+    let [x, y, ux, uy] = rows;
+    let m = refs.len();
+    let (d, x, y) = (&d[..m], &mut x[..m], &mut y[..m]);
+    for k in 0..m {
+        let [rx, ry, nx, ny] = refs[k];
+        x[k] = rx + d[k] * nx;
+        y[k] = ry + d[k] * ny;
+    }
+    if !chords {
+        return;
+    }
+    let n = m.saturating_sub(1);
+    let (x0, x1, y0, y1) = (&x[..n], &x[1..=n], &y[..n], &y[1..=n]);
+    let (ux, uy, has_axis) = (&mut ux[..n], &mut uy[..n], &mut has_axis[..n]);
+    for k in 0..n {
+        let (dx, dy) = (x1[k] - x0[k], y1[k] - y0[k]);
+        let len = (dx * dx + dy * dy).sqrt();
+        // Neither a repeated sample (whose chord is exactly 0) nor a stationary one (a step
+        // under STATIONARY_STEP_M, far below): the unit chord.
+        ux[k] = dx / len;
+        uy[k] = dy / len;
+        has_axis[k] = len >= APPROX_CHORD_MIN_M;
     }
 }
 
@@ -391,342 +512,4 @@ pub(super) fn prepare_obstacles(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::geometry::{wrap_angle, BoxSize, OrientedBox, Pose2, EGO_SIZE};
-    use crate::planner::trace::{visit_order, FixLine, HeadingFix, RefCache};
-    use crate::road::{Spline2d, WaypointFilter};
-    use rand::{Rng, SeedableRng};
-    use rand_chacha::ChaCha8Rng;
-    use std::f64::consts::PI;
-
-    const N: usize = 51;
-
-    /// One random candidate along a random curved lane: a profile that stops (held samples
-    /// repeat bit for bit) or keeps going, lateral offsets that ease from one value to another,
-    /// and the rows a [`Samples`] borrows.
-    struct Candidate {
-        spline: Spline2d,
-        s: Vec<f64>,
-        d: Vec<f64>,
-        times: Vec<f64>,
-        refs: RefCache,
-        slot: usize,
-        rows: [Vec<f64>; 3],
-        known: [Vec<u32>; 2],
-        approx: ApproxRows,
-        fix: Option<(f64, f64, usize)>,
-    }
-
-    impl Candidate {
-        fn random(rng: &mut ChaCha8Rng, with_fix: bool) -> Self {
-            let wiggle = rng.random_range(-15.0..15.0);
-            let points = [
-                [0.0, 0.0],
-                [40.0, wiggle],
-                [90.0, -wiggle * 0.5],
-                [150.0, wiggle],
-                [220.0, 0.0],
-            ];
-            let spline = Spline2d::new(&points, WaypointFilter::DedupeOnly).expect("valid spline");
-            let (v, stop_at) = (rng.random_range(0.0..20.0), rng.random_range(10..N + 10));
-            let (d0, d1) = (rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0));
-            let times: Vec<f64> = (0..N).map(|k| k as f64 * 0.1).collect();
-            let s: Vec<f64> = (0..N).map(|k| 5.0 + v * times[k.min(stop_at)]).collect();
-            let d = (0..N)
-                .map(|k| {
-                    let u = (k.min(stop_at) as f64 / N as f64).min(1.0);
-                    d0 + (d1 - d0) * u * u * (3.0 - 2.0 * u)
-                })
-                .collect();
-            let mut refs = RefCache::default();
-            refs.reset(1, N);
-            let slot = refs.slot(0, &s, &spline);
-            let m = refs.len[slot];
-            let fix = with_fix.then(|| {
-                let start = rng.random_range(-0.5..0.5);
-                (start, rng.random_range(0.5..5.0), rng.random_range(1..=m))
-            });
-            Candidate {
-                spline,
-                s,
-                d,
-                times,
-                refs,
-                slot,
-                rows: [vec![0.0; N], vec![0.0; N], vec![0.0; N]],
-                known: [vec![0; N], vec![0; N]],
-                approx: ApproxRows::default(),
-                fix,
-            }
-        }
-
-        fn samples(&mut self, stationary: StationaryHeading) -> Samples<'_> {
-            let [x, y, yaw] = &mut self.rows;
-            let [pos_known, yaw_known] = &mut self.known;
-            let mut samples = Samples {
-                spline: &self.spline,
-                d: &self.d,
-                s: &self.s,
-                refs: &mut self.refs,
-                slot: self.slot,
-                m: 0,
-                stationary,
-                fix: None,
-                x,
-                y,
-                pos_known,
-                yaw,
-                yaw_known,
-                current: 1,
-                approx: &mut self.approx,
-            };
-            samples.m = samples.refs.len[self.slot];
-            if let Some((yaw_start, horizon_s, n_inside)) = self.fix {
-                let fix = HeadingFix {
-                    yaw_start,
-                    horizon_s,
-                    n_inside,
-                    times: &self.times,
-                };
-                let yaw_end = wrap_angle(samples.ref_yaw(samples.m - 1));
-                let rate = wrap_angle(yaw_end - fix.yaw_start) / fix.horizon_s;
-                samples.fix = Some(FixLine { fix, yaw_end, rate });
-            }
-            samples.approx_rows();
-            samples
-        }
-    }
-
-    /// The published ego box at sample k.
-    fn published_box(samples: &mut Samples<'_>, k: usize) -> (Pose2, OrientedBox) {
-        let (px, py) = samples.position(k);
-        let pose = Pose2::new(px, py, samples.heading(k));
-        (pose, BoxShape::new(EGO_SIZE, 0.0).place(&pose))
-    }
-
-    fn stationary(case: usize) -> StationaryHeading {
-        if case.is_multiple_of(2) {
-            StationaryHeading::Chord
-        } else {
-            StationaryHeading::HoldPrevious
-        }
-    }
-
-    #[test]
-    fn approximate_collision_proofs_never_claim_what_the_published_test_rejects_issue15() {
-        let mut rng = ChaCha8Rng::seed_from_u64(15);
-        let ego = BoxShape::new(EGO_SIZE, 0.0);
-        let (mut proofs, mut touching) = (0, 0);
-        for case in 0..60 {
-            let mut cand = Candidate::random(&mut rng, case % 3 == 0);
-            let mut samples = cand.samples(stationary(case));
-            for k in 0..samples.m {
-                let (pose, e) = published_box(&mut samples, k);
-                let (c, s) = (pose.yaw.cos(), pose.yaw.sin());
-                for trial in 0..12 {
-                    let size = BoxSize {
-                        length: rng.random_range(1.0..6.0),
-                        width: rng.random_range(0.5..3.0),
-                    };
-                    let obstacle = if trial < 6 {
-                        // Anywhere near the ego box, any heading.
-                        let (dx, dy) = (rng.random_range(-6.0..9.0), rng.random_range(-5.0..5.0));
-                        Pose2::new(pose.x + dx, pose.y + dy, rng.random_range(-PI..PI))
-                    } else {
-                        // Touching the published box ahead of it or beside it, facing the same
-                        // way, the gap within ±2 µm (half of them within ±1 nm).
-                        let gap = if trial % 2 == 0 { 2e-6 } else { 1e-9 } * rng.random_range(-1.0..1.0);
-                        touching += 1;
-                        if trial < 9 {
-                            let ahead = EGO_SIZE.length + gap;
-                            Pose2::new(pose.x + c * ahead, pose.y + s * ahead, pose.yaw)
-                        } else {
-                            let side = EGO_SIZE.width / 2.0 + size.width / 2.0 + gap;
-                            Pose2::new(pose.x - s * side, pose.y + c * side, pose.yaw)
-                        }
-                    };
-                    let o = OrientedBox::from_rear_pose(&obstacle, size, 0.0);
-                    let mut row = ObstacleRects {
-                        rects: vec![None; N],
-                        reach_sq_m2: 0.0,
-                    };
-                    row.rects[k] = Some(o.rect());
-                    row.set_reach(&ego);
-                    let rows = [row];
-                    let by_rows = samples.approx_collision(&rows, &ego, std::iter::once(k)).is_some();
-                    let near = samples.approx_collision_near(&rows, &ego, std::iter::once(k)).is_some();
-                    let published = !e.circles_apart(&o) && e.overlaps(&o);
-                    assert!(!by_rows || published, "rows proof without a published overlap at {k}");
-                    assert!(!near || published, "pose proof without a published overlap at {k}");
-                    proofs += usize::from(by_rows) + usize::from(near);
-                }
-            }
-        }
-        // The proofs are exercised, not vacuous.
-        assert!(proofs > 10_000, "only {proofs} proofs");
-        assert!(touching > 10_000);
-    }
-
-    #[test]
-    fn stored_reach_never_filters_out_an_overlap_the_separating_axis_test_proves_issue15() {
-        let mut rng = ChaCha8Rng::seed_from_u64(18);
-        let ego = BoxShape::new(EGO_SIZE, 0.0);
-        let (mut proofs, mut filtered) = (0, 0);
-        for _ in 0..20_000 {
-            let (x, y, yaw) = (
-                rng.random_range(-50.0..50.0),
-                rng.random_range(-50.0..50.0),
-                rng.random_range(-PI..PI),
-            );
-            let e = ego.rect_at(x, y, yaw.cos(), yaw.sin());
-            // One obstacle of predicted boxes of different sizes (the reach takes the largest),
-            // anywhere near the ego box, some of them non-finite.
-            let rects = (0..3)
-                .map(|j| {
-                    let size = BoxSize {
-                        length: rng.random_range(0.5..7.0),
-                        width: rng.random_range(0.3..3.0),
-                    };
-                    let (dx, dy) = (rng.random_range(-8.0..8.0), rng.random_range(-6.0..6.0));
-                    let pose = Pose2::new(
-                        x + dx,
-                        y + dy,
-                        if j == 2 { f64::NAN } else { rng.random_range(-PI..PI) },
-                    );
-                    let o = OrientedBox::from_rear_pose(&pose, size, 0.0);
-                    o.is_finite().then(|| o.rect())
-                })
-                .collect();
-            let mut ob = ObstacleRects {
-                rects,
-                reach_sq_m2: 0.0,
-            };
-            ob.set_reach(&ego);
-            for o in ob.rects.iter().flatten() {
-                let sat = e.sat_overlaps_by_more_than(o, APPROX_MARGIN_M);
-                assert_eq!(proves_overlap(&e, o, ob.reach_sq_m2), sat, "{e:?} {o:?}");
-                proofs += usize::from(sat);
-                let (dx, dy) = (o.cx - e.cx, o.cy - e.cy);
-                filtered += usize::from(dx * dx + dy * dy > ob.reach_sq_m2);
-            }
-        }
-        // Both the proofs and the filter are exercised.
-        assert!(
-            proofs > 2_000 && filtered > 2_000,
-            "{proofs} proofs, {filtered} filtered"
-        );
-    }
-
-    #[test]
-    fn approximate_rows_stay_within_1e_9_of_the_published_poses_issue15() {
-        let mut rng = ChaCha8Rng::seed_from_u64(17);
-        let (mut axes, mut held) = (0, 0);
-        for case in 0..300 {
-            let mut cand = Candidate::random(&mut rng, case % 3 == 0);
-            let mut samples = cand.samples(stationary(case));
-            let rows = (
-                samples.approx.x.clone(),
-                samples.approx.y.clone(),
-                samples.approx.axis.clone(),
-            );
-            for k in 0..samples.m {
-                let (px, py) = samples.position(k);
-                assert!(
-                    (rows.0[k] - px).abs() < 1e-9 && (rows.1[k] - py).abs() < 1e-9,
-                    "case {case} sample {k}"
-                );
-                // Samples repeating the next one take the rows' slow path.
-                held += usize::from(k + 1 < samples.m && samples.s[k].to_bits() == samples.s[k + 1].to_bits());
-                let Some((ux, uy)) = rows.2[k] else {
-                    continue;
-                };
-                let yaw = samples.heading(k);
-                let err = (ux - yaw.cos()).abs() + (uy - yaw.sin()).abs();
-                assert!(
-                    err < 1e-9,
-                    "case {case} sample {k}: axis ({ux}, {uy}), published heading {yaw}"
-                );
-                axes += 1;
-            }
-        }
-        assert!(axes > 5_000 && held > 1_000, "{axes} axes, {held} held");
-    }
-
-    #[test]
-    fn both_tiers_bound_the_published_obstacle_cost_from_below_in_any_order_issue15() {
-        let mut rng = ChaCha8Rng::seed_from_u64(16);
-        let ego = BoxShape::new(EGO_SIZE, 0.0);
-        let (mut apart, mut collides) = (0, 0);
-        for case in 0..200 {
-            let mut cand = Candidate::random(&mut rng, case % 3 == 0);
-            let mut samples = cand.samples(stationary(case));
-            let m = samples.m;
-            // Obstacles keeping a random offset from the published ego pose (some cases
-            // close enough to touch or collide), some predicted boxes non-finite.
-            let published: Vec<OrientedBox> = (0..m).map(|k| published_box(&mut samples, k).1).collect();
-            let obstacles: Vec<PerceivedObstacle> = (0..3)
-                .map(|_| {
-                    let (along, across) = (rng.random_range(-8.0..8.0), rng.random_range(-4.5..4.5));
-                    let (turn, len) = (rng.random_range(-0.3..0.3), rng.random_range(20..N + 5));
-                    let boxes = (0..len.min(N))
-                        .map(|k| {
-                            let e = published[k.min(m - 1)].rect();
-                            let (c, s) = (e.ux, e.uy);
-                            let (x, y) = (e.cx + c * along - s * across, e.cy + s * along + c * across);
-                            let yaw = if k % 17 == 16 { f64::NAN } else { s.atan2(c) + turn };
-                            let size = BoxSize {
-                                length: 4.0,
-                                width: 2.0,
-                            };
-                            OrientedBox::from_rear_pose(&Pose2::new(x, y, yaw), size, 0.2)
-                        })
-                        .collect();
-                    PerceivedObstacle {
-                        lane_ids: vec![0],
-                        pose: Pose2::new(0.0, 0.0, 0.0),
-                        following_speed: 0.0,
-                        boxes,
-                    }
-                })
-                .collect();
-            let (mut ends, mut rects) = (Vec::new(), Vec::new());
-            prepare_obstacles(&obstacles, &ego, &mut ends, &mut rects);
-            // The published terms, in the exact sum's order.
-            let (mut terms, mut hit) = (Vec::new(), false);
-            for ob in &obstacles {
-                for (e, o) in published.iter().zip(&ob.boxes) {
-                    hit |= !e.circles_apart(o) && e.overlaps(o);
-                    let dist = e.distance(o);
-                    terms.push(if dist.is_finite() && dist > 0.0 {
-                        1.0 / dist
-                    } else {
-                        0.0
-                    });
-                }
-            }
-            let exact: f64 = terms.iter().sum();
-            let exceeds = |sum: f64| sum * (1.0 - 1e-9) > exact;
-            let start = rng.random_range(0..m);
-            let order = || visit_order(start, m);
-            let mut out = Vec::new();
-            let tier1 = samples.obstacle_cost_lower_bounds(&ends, ego.inscribed_circles(), order(), &mut out, exceeds);
-            let tier2 = samples.obstacle_cost_tight_bounds(&rects, &ego, order(), &mut out, exceeds);
-            if hit {
-                collides += 1;
-                continue;
-            }
-            apart += 1;
-            assert_eq!(tier1, Bound::Below, "case {case}");
-            assert_eq!(tier2, Bound::Below, "case {case}");
-            assert_eq!(out.len(), terms.len());
-            for (j, (&lower, &published)) in out.iter().zip(&terms).enumerate() {
-                assert!(
-                    lower <= published * (1.0 + 1e-9),
-                    "case {case} term {j}: {lower} > {published}"
-                );
-            }
-        }
-        assert!(apart > 50 && collides > 10, "{apart} apart, {collides} colliding");
-    }
-}
+mod tests;
