@@ -226,10 +226,13 @@ fn stored_reach_never_filters_out_an_overlap_the_separating_axis_test_proves_iss
     );
 }
 
+/// Rows as x, y and an optional unit axis per sample.
+type SampleRows = (Vec<f64>, Vec<f64>, Vec<Option<(f64, f64)>>);
+
 /// The approximate rows as computed sample by sample before the rows were split (one
 /// `Option` axis per sample, the short chords decided in the same pass): the form that
 /// [`Samples::approx_rows`] must reproduce bit for bit.
-fn rows_sample_by_sample(samples: &mut Samples<'_>) -> (Vec<f64>, Vec<f64>, Vec<Option<(f64, f64)>>) {
+fn rows_sample_by_sample(samples: &mut Samples<'_>) -> SampleRows {
     let m = samples.m;
     let refs = samples
         .refs
