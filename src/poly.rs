@@ -186,6 +186,9 @@ pub struct PowerColumns {
     /// t, t², t³, t⁴, t⁵ of every sample time, then padding up to [`padded_len`] of them (the
     /// powers of the last time again), so that a fill may run whole blocks of [`FILL_BLOCK`].
     columns: [Vec<f64>; 5],
+    /// `sums[m]`: Σ t^j over the first m sample times, j = 1..5, each summed in sample order
+    /// (for [`Prepared::abs_sum_lower_bounds`]).
+    sums: Vec<TimePowers>,
 }
 
 /// The samples a vectorised fill computes at once (four with AVX2).
@@ -211,7 +214,12 @@ impl PowerColumns {
                 column.push(power);
             }
         }
-        PowerColumns { columns }
+        let mut sums = vec![[0.0; 5]];
+        for k in 0..times.len() {
+            let (last, powers) = (sums[k], columns.each_ref().map(|column| column[k]));
+            sums.push(std::array::from_fn(|j| last[j] + powers[j]));
+        }
+        PowerColumns { columns, sums }
     }
 
     /// The powers of sample `k`.
@@ -285,6 +293,50 @@ impl Prepared {
     }
 }
 
+/// A row's sum over the samples ([`Prepared::abs_sum_lower_bounds`]): Σ_k Σ_j a_j·t_k^j as
+/// Σ_j a_j·(Σ_k t_k^j), and the same with |a_j| (a bound of every rounding error's scale).
+#[inline(always)]
+fn row_sum<const R: usize>(a: &[f64; R], m: f64, sums: &TimePowers) -> (f64, f64) {
+    let (mut sum, mut scale) = (a[0] * m, a[0].abs() * m);
+    for (c, p) in a[1..].iter().zip(sums) {
+        sum += c * p;
+        scale += c.abs() * p;
+    }
+    (sum, scale)
+}
+
+impl Prepared {
+    /// Lower bounds of Σ|v| of each row (value, first, second, third) over the first `m` samples
+    /// of `powers` as [`Prepared::fill`] computes them and a sum in sample order from −0 adds
+    /// them, without sampling: |Σ v| ≤ Σ|v|, and Σ v from the coefficients and the power sums.
+    ///
+    /// Rounding: with E = Σ_j |a_j|·Σ_k t_k^j (every power >= 0), each filled sample is within
+    /// 11·2⁻⁵³·Σ_j |a_j|·t_k^j of the exact polynomial at its powers (six products, five sums),
+    /// the power sums within 51·2⁻⁵³ relative (≤ 51 non-negative terms), the sum of products
+    /// within 12·2⁻⁵³·E, and the published sum of |v| no less than (1 − 51·2⁻⁵³)·Σ|v|. Each
+    /// bound is (|S| − 10⁻¹²·E)·(1 − 10⁻¹²), clamped at 0: its margins are about 100 times
+    /// those errors for a grid of 51 samples (and above them up to several thousand samples),
+    /// and cover its own three roundings. A NaN stays NaN.
+    pub fn abs_sum_lower_bounds(&self, powers: &PowerColumns, m: usize) -> [f64; 4] {
+        let sums = &powers.sums[m];
+        let m = m as f64;
+        let bound = |(sum, scale): (f64, f64)| {
+            let b = (sum.abs() - 1e-12 * scale) * (1.0 - 1e-12);
+            if b < 0.0 {
+                0.0
+            } else {
+                b
+            }
+        };
+        [
+            bound(row_sum(&self.value, m, sums)),
+            bound(row_sum(&self.first, m, sums)),
+            bound(row_sum(&self.second, m, sums)),
+            bound(row_sum(&self.third, m, sums)),
+        ]
+    }
+}
+
 /// [`Prepared::fill`] on rows and columns of one length: the same products and sums in the
 /// same order for every sample, which a vectorised loop keeps lane by lane (Rust never fuses
 /// a multiply and an add, so wider vectors change no bit). Not inlined: as separate arguments
@@ -343,6 +395,34 @@ mod tests {
     use proptest::prelude::*;
 
     proptest! {
+        /// The bounds without sampling never exceed the sums of |v| of the filled samples in
+        /// sample order from −0 (grids of 0.01–0.5 s steps, any number of leading samples),
+        /// and are exact up to the margin for a row of one sign.
+        #[test]
+        fn abs_sum_lower_bounds_never_exceed_the_sample_order_sums_issue15(
+            c in prop::array::uniform6(-1e3..1e3f64), scale in -6i32..3, dt in 0.01..0.5f64,
+            len in 1usize..120, m_fraction in 0.0..=1.0f64,
+        ) {
+            let c = c.map(|x| x * 10f64.powi(scale));
+            let times: Vec<f64> = (0..len).map(|k| k as f64 * dt).collect();
+            let powers = PowerColumns::new(&times);
+            let m = ((len as f64 * m_fraction) as usize).min(len);
+            let p = Poly5 { c }.prepared();
+            let n = padded_len(m);
+            let mut rows = [vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+            let [a, b, d, e] = &mut rows;
+            p.fill(&powers, [&mut a[..], &mut b[..], &mut d[..], &mut e[..]]);
+            let bounds = p.abs_sum_lower_bounds(&powers, m);
+            for (row, bound) in rows.iter().zip(bounds) {
+                let sum = row[..m].iter().fold(-0.0, |acc, v| acc + v.abs());
+                prop_assert!(bound <= sum, "{bound} > {sum}");
+                if row[..m].iter().all(|&v| v >= 0.0) || row[..m].iter().all(|&v| v <= 0.0) {
+                    let scale: f64 = row[..m].iter().map(|v| v.abs()).sum();
+                    prop_assert!(sum - bound <= 1e-6 * scale + 1e-300, "{bound} vs {sum}");
+                }
+            }
+        }
+
         #[test]
         fn quintic_meets_its_boundary_conditions(
             x0 in -50.0..50.0f64, v0 in -5.0..25.0f64, a0 in -5.0..5.0f64,

@@ -47,13 +47,13 @@ pub(super) struct Profiles {
     /// Blocks of `data` in use.
     blocks: usize,
     block: Vec<usize>,
-    /// The block of zeros that every longitudinal profile reads until it is sampled (see
-    /// [`Builder::longitudinal`]), so that a pending profile costs no rows of its own.
+    /// The block of zeros that every pending profile reads until it is sampled (see
+    /// [`Builder::longitudinal`], [`Builder::lateral`]), so that it costs no rows of its own.
     zero_block: Option<usize>,
     pub(super) costs: Vec<ProfileCosts>,
-    /// Per profile: what a longitudinal profile not yet sampled is made from (its rows are
-    /// zero and its cost is a lower bound until [`Builder::complete`]); None once sampled.
-    pub(super) pending: Vec<Option<LonSpec>>,
+    /// Per profile: what a profile not yet sampled is made from (its rows are zero and its
+    /// cost is a lower bound until [`Builder::complete`]); None once sampled.
+    pub(super) pending: Vec<Option<Spec>>,
 }
 
 impl Profiles {
@@ -132,9 +132,9 @@ impl Profiles {
         self.rows_mut(self.block.len() - 1)
     }
 
-    /// Appends a pending longitudinal profile made from `spec` with cost `cost` (a lower bound
-    /// or NaN), reading the zero block until [`Builder::complete`] gives it a block of its own.
-    fn push_pending(&mut self, spec: LonSpec, cost: f64) -> usize {
+    /// Appends a pending profile made from `spec` with cost `cost` (a lower bound or NaN),
+    /// reading the zero block until [`Builder::complete`] gives it a block of its own.
+    fn push_pending(&mut self, spec: Spec, cost: f64) -> usize {
         let block = match self.zero_block {
             Some(block) => block,
             None => {
@@ -160,6 +160,21 @@ impl Profiles {
         let n = self.stride;
         &mut self.data[4 * n * b..4 * n * (b + 1)]
     }
+}
+
+/// What a pending profile is made from.
+#[derive(Debug, Clone, Copy)]
+pub(super) enum Spec {
+    Lateral(LatSpec),
+    Longitudinal(LonSpec),
+}
+
+/// What a lateral profile is made from (see [`Builder::lateral`]).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct LatSpec {
+    pub(super) poly: Poly5,
+    pub(super) horizon_s: f64,
+    pub(super) d_end: f64,
 }
 
 /// What a longitudinal profile is made from (see [`Builder::longitudinal`]).
@@ -418,13 +433,52 @@ impl<'a> Builder<'a> {
     }
 
     /// Lateral profile: polynomial inside, then hold `d_end` (planner-spec 4.4, 4.5). Returns
-    /// its index in `out`. Every sum runs in sample order from −0, as `Iterator::sum` does.
-    pub(super) fn lateral(&self, poly: &Poly5, horizon_s: f64, d_end: f64, out: &mut Profiles) -> usize {
+    /// its index in `out`.
+    ///
+    /// With `Some(lower_bound)` ([`Builder::lateral_lower_bound`] of `spec`) the profile is
+    /// stored unsampled, with that cost, and sampled by [`Builder::complete`] when a candidate
+    /// with it comes first in the search (issue 15: in two_lanes 72 % of the laterals, and 55 %
+    /// are following ones, are read by no candidate the search pops; see `following`).
+    pub(super) fn lateral(&self, spec: LatSpec, out: &mut Profiles, lower_bound: Option<f64>) -> usize {
+        match lower_bound {
+            Some(cost) => out.push_pending(Spec::Lateral(spec), cost),
+            None => {
+                let costs = self.sample_lateral(&spec, out.push_rows());
+                out.costs.push(costs);
+                out.len() - 1
+            }
+        }
+    }
+
+    /// [`Builder::lateral`]'s lower bound of the cost, without sampling: the four sums over the
+    /// samples inside the horizon bounded from below ([`crate::poly::Prepared::abs_sum_lower_bounds`]),
+    /// then Σ|d| with the m = n − n_in held |d_end| added one by one, so at least
+    /// (Σ_inside + m·|d_end|)·(1 − m·2⁻⁵³): the bound takes that sum times (1 − 10⁻¹²), whose
+    /// two roundings (2⁻⁵³ each) keep it below for any m up to thousands. |d| at the last
+    /// sample is |d_end| when it is held, else the polynomial's (bounded by 0). Float sums
+    /// and products by the non-negative weights are monotone, so the cost is no smaller.
+    pub(super) fn lateral_lower_bound(&self, spec: &LatSpec) -> f64 {
+        let h = &self.profile.hyper;
+        let n = self.times.t.len();
+        let n_in = self.times.inside(spec.horizon_s);
+        let [c_d_inside, c_dd, c_ddd, c_dddd] = spec.poly.prepared().abs_sum_lower_bounds(&self.times.powers, n_in);
+        let held = spec.d_end.abs();
+        let (c_d, c_ed) = if n_in < n {
+            ((c_d_inside + (n - n_in) as f64 * held) * (1.0 - 1e-12), held)
+        } else {
+            (c_d_inside, 0.0)
+        };
+        h.kd * c_d + h.k_ed * c_ed + h.kv * c_dd + h.ka * c_ddd + h.kj * c_dddd
+    }
+
+    /// Samples a lateral profile into `rows`: its cost terms. Every sum runs in sample order
+    /// from −0, as `Iterator::sum` does.
+    fn sample_lateral(&self, spec: &LatSpec, rows: [&mut [f64]; 4]) -> ProfileCosts {
+        let LatSpec { poly, horizon_s, d_end } = *spec;
         let h = &self.profile.hyper;
         let n = self.times.t.len();
         let n_in = self.times.inside(horizon_s);
         let poly = poly.prepared();
-        let rows = out.push_rows();
         let [value, first, second, third] = fill_inside(&poly, &self.times.powers, rows, n_in, n);
         value[n_in..].fill(d_end);
         for row in [&mut *first, &mut *second, &mut *third] {
@@ -433,13 +487,12 @@ impl<'a> Builder<'a> {
         let [c_d_inside, c_dd, c_ddd, c_dddd] = abs_sums([&*value, &*first, &*second, &*third], n_in);
         let c_d = abs_sum_from(c_d_inside, &value[n_in..]);
         let c_ed = value[n - 1].abs();
-        out.costs.push(ProfileCosts {
+        ProfileCosts {
             raw: [c_d, c_ed, c_dd, c_ddd, c_dddd],
             cost: h.kd * c_d + h.k_ed * c_ed + h.kv * c_dd + h.ka * c_ddd + h.kj * c_dddd,
             ok_speed: true,
             ok_accel: true,
-        });
-        out.len() - 1
+        }
     }
 
     /// Longitudinal profile. `hold` is `Some(s_f)` for stopping (hold s_f after the horizon),
@@ -475,20 +528,23 @@ impl<'a> Builder<'a> {
         } else {
             f64::NAN
         };
-        let i = out.push_pending(spec, cost);
+        let i = out.push_pending(Spec::Longitudinal(spec), cost);
         if !pending {
             self.complete(out, i);
         }
         i
     }
 
-    /// Samples pending profile `i` of `lons` (see [`Builder::longitudinal`]); nothing if it
-    /// already is.
-    pub(super) fn complete(&self, lons: &mut Profiles, i: usize) {
-        if let Some(spec) = lons.pending[i].take() {
-            lons.block[i] = lons.push_block();
-            let costs = self.sample_longitudinal(&spec, lons.rows_mut(i));
-            lons.costs[i] = costs;
+    /// Samples pending profile `i` of `profiles` (see [`Builder::lateral`],
+    /// [`Builder::longitudinal`]); nothing if it already is.
+    pub(super) fn complete(&self, profiles: &mut Profiles, i: usize) {
+        if let Some(spec) = profiles.pending[i].take() {
+            profiles.block[i] = profiles.push_block();
+            let rows = profiles.rows_mut(i);
+            profiles.costs[i] = match spec {
+                Spec::Lateral(spec) => self.sample_lateral(&spec, rows),
+                Spec::Longitudinal(spec) => self.sample_longitudinal(&spec, rows),
+            };
         }
     }
 
@@ -653,8 +709,12 @@ pub(super) fn velocity_keeping(
     }
     for &d_end in &offsets {
         for (ti, &horizon) in horizons.iter().enumerate() {
-            let poly = Poly5::quintic(d0, d0d, d0dd, d_end, 0.0, 0.0, horizon);
-            let lat = b.lateral(&poly, horizon, d_end, lats);
+            let spec = LatSpec {
+                poly: Poly5::quintic(d0, d0d, d0dd, d_end, 0.0, 0.0, horizon),
+                horizon_s: horizon,
+                d_end,
+            };
+            let lat = b.lateral(spec, lats, None);
             for (vi, &v) in speeds.iter().enumerate() {
                 let lon = lon_base + ti * speeds.len() + vi;
                 cands.push(Candidate {

@@ -203,9 +203,8 @@ pub struct PlanScratch {
     /// not known to be infeasible, and per candidate whether its key is exact.
     order: Vec<queue::QueueEntry>,
     exact: Vec<bool>,
-    /// Per lane id: whether its last search popped more than the queue's first block (its
-    /// next queue is then sorted at once, see `queue::SearchQueue::new`).
-    deep_lanes: Vec<bool>,
+    /// Per lane id: what its last search found (see [`LaneHistory`]).
+    lanes: Vec<LaneHistory>,
     refs: RefCache,
     trace: TraceScratch,
     /// Per obstacle and time index: the end circles of its box, and the box as a rectangle.
@@ -213,6 +212,27 @@ pub struct PlanScratch {
     obstacle_rects: Vec<bounds::ObstacleRects>,
     /// Suffix sums of the lower bounds of the obstacle-cost terms of the candidate in hand.
     lower_rest: Vec<f64>,
+}
+
+/// What the last search of a lane found, which shapes the next one's work (never its result).
+#[derive(Debug, Clone, Copy)]
+struct LaneHistory {
+    /// Whether it popped more than the queue's first block (the next queue is then sorted at
+    /// once, see `queue::SearchQueue::new`).
+    deep: bool,
+    /// Its best total (cheap plus obstacle cost; +∞ if nothing was feasible): the following
+    /// laterals whose candidates' cheap costs are bounded above it are sampled only when a
+    /// candidate with one comes first (`candidates::following`).
+    best_total: f64,
+}
+
+impl Default for LaneHistory {
+    fn default() -> Self {
+        LaneHistory {
+            deep: false,
+            best_total: f64::INFINITY,
+        }
+    }
 }
 
 /// Plans one lane (planner-spec 4 and 6) and adds the lane-change cost to its best, with
@@ -233,7 +253,7 @@ pub fn plan_lane_with(
         cands,
         order,
         exact,
-        deep_lanes,
+        lanes,
         refs,
         trace,
         obstacle_ends,
@@ -247,12 +267,17 @@ pub fn plan_lane_with(
     let sw = &profile.switches;
     let f0 = to_frenet(req.lane.spline, req.start, sw.projection);
     let b = Builder::new(profile, times);
-    // Velocity keeping (planner-spec 4.4), then following / stopping (4.5, 6). Longitudinal
-    // profiles are sampled only when a candidate with one may still win (see `select::search`).
+    if lanes.len() <= req.lane.id {
+        lanes.resize(req.lane.id + 1, LaneHistory::default());
+    }
+    let history = &mut lanes[req.lane.id];
+    // Velocity keeping (planner-spec 4.4), then following / stopping (4.5, 6). Following
+    // longitudinal profiles, and following laterals unlikely to be read, are sampled only when a
+    // candidate with one may still win (see `select::search`).
     candidates::velocity_keeping(&b, req, &f0, lats, lons, cands);
     let leader = candidates::find_leader(req, &f0, sw.projection, sw.leader_selection);
     if let Some(leader) = leader {
-        candidates::following(&b, req, &f0, leader, lats, lons, cands);
+        candidates::following(&b, req, &f0, leader, history.best_total, (lats, lons), cands);
     }
     bounds::prepare_obstacles(
         req.obstacles,
@@ -264,16 +289,11 @@ pub fn plan_lane_with(
         req,
         profile,
         times,
-        lats,
         cands,
         s0: f0.s,
         collect_all,
     };
     let mut lazy = true;
-    if deep_lanes.len() <= req.lane.id {
-        deep_lanes.resize(req.lane.id + 1, false);
-    }
-    let deep = &mut deep_lanes[req.lane.id];
     let (best, feasible, counts) = loop {
         let mut counts = queue::queue_by_cheap_cost(cands, lats, lons, &profile.hyper, order, exact);
         trace.hint = None;
@@ -285,17 +305,24 @@ pub fn plan_lane_with(
             obstacle_rects,
             rest: lower_rest,
         };
-        match select::search(&lane, &b, lons, (order, exact, deep), &mut work, &mut counts, lazy) {
+        let queue = (&mut *order, &mut exact[..], &mut history.deep);
+        match select::search(&lane, &b, (lats, lons), queue, &mut work, &mut counts, lazy) {
             Some((best, feasible)) => break (best, feasible, counts),
             None => {
                 // A NaN cost: search again in the sorted order, every profile sampled.
-                for i in 0..lons.len() {
-                    b.complete(lons, i);
+                for profiles in [&mut *lats, &mut *lons] {
+                    for i in 0..profiles.len() {
+                        b.complete(profiles, i);
+                    }
                 }
                 order.clear();
                 lazy = false;
             }
         }
     };
-    select::lane_plan(&lane, lons, best, feasible, counts, leader.map(|l| l.0))
+    history.best_total = best.as_ref().map_or(f64::INFINITY, |b| b.total);
+    select::lane_plan(&lane, (lats, lons), best, feasible, counts, leader.map(|l| l.0))
 }
+
+#[cfg(test)]
+mod tests;

@@ -1,5 +1,5 @@
 //! The search queue of one lane (planner-spec 6): candidates ordered by their cheap cost (or its
-//! lower bound while a longitudinal profile is pending), as integer keys that order floats as
+//! lower bound while a lateral or longitudinal profile is pending), as integer keys that order floats as
 //! `f64::total_cmp` does.
 
 use super::candidates::{Candidate, Profiles};
@@ -152,8 +152,8 @@ impl SearchQueue {
 
 /// Kinematic feasibility (Frenet only) and cheap costs: fills `queue` with the [`queue_entry`]
 /// (cheap cost, index) of every candidate not known to be infeasible, and `exact` (per
-/// candidate) with whether that key is its cheap cost or, while its longitudinal profile is
-/// pending, a lower bound of it. Returns the counts so far (generated, too fast, too much
+/// candidate) with whether that key is its cheap cost or, while its lateral or longitudinal
+/// profile is pending, a lower bound of it. Returns the counts so far (generated, too fast, too much
 /// acceleration).
 pub(super) fn queue_by_cheap_cost(
     cands: &[Candidate],
@@ -170,7 +170,7 @@ pub(super) fn queue_by_cheap_cost(
     exact.clear();
     for (i, c) in cands.iter().enumerate() {
         let lon = lons.costs[c.lon];
-        let known = !lons.is_pending(c.lon);
+        let known = !lats.is_pending(c.lat) && !lons.is_pending(c.lon);
         exact.push(known);
         if known && !lon.ok_speed {
             counts.too_fast += 1;
@@ -185,7 +185,7 @@ pub(super) fn queue_by_cheap_cost(
     counts
 }
 
-/// The cheap cost of candidate `c` (a lower bound while its longitudinal profile is pending).
+/// The cheap cost of candidate `c` (a lower bound while one of its profiles is pending).
 #[inline]
 pub(super) fn cheap_cost(h: &Hyper, lats: &Profiles, lons: &Profiles, c: &Candidate) -> f64 {
     h.klat * lats.costs[c.lat].cost + h.klon * lons.costs[c.lon].cost

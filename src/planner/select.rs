@@ -19,7 +19,6 @@ pub(super) struct Lane<'a> {
     pub(super) req: &'a PlanRequest<'a>,
     pub(super) profile: &'a Profile,
     pub(super) times: &'a TimeSamples,
-    pub(super) lats: &'a Profiles,
     pub(super) cands: &'a [Candidate],
     /// Arc length of the start state [m].
     pub(super) s0: f64,
@@ -70,8 +69,8 @@ pub(super) struct Evaluated {
 /// [`SearchQueue`]: the best candidate (lowest total; ties to the later index)
 /// and, with `collect_all`, every feasible one.
 ///
-/// A candidate whose key is a lower bound (its longitudinal profile pending) is sampled when it
-/// comes first (`b`), and goes back with its cheap cost, unless infeasible. The candidates that
+/// A candidate whose key is a lower bound (its lateral or longitudinal profile pending) is
+/// sampled when it comes first (`b`), and goes back with its cheap cost, unless infeasible. The candidates that
 /// can win are then all evaluated whatever the order (everything skipped is strictly worse
 /// than a candidate evaluated, and ties go to the later index), so the best is the one of the
 /// sorted search. That holds without NaN costs: with `lazy` a NaN cheap cost or total returns
@@ -80,7 +79,7 @@ pub(super) struct Evaluated {
 pub(super) fn search(
     lane: &Lane<'_>,
     b: &Builder<'_>,
-    lons: &mut Profiles,
+    (lats, lons): (&mut Profiles, &mut Profiles),
     (entries, exact, deep): (&mut Vec<QueueEntry>, &mut [bool], &mut bool),
     work: &mut SearchScratch<'_>,
     counts: &mut CandidateCounts,
@@ -103,6 +102,7 @@ pub(super) fn search(
         }
         let c = Candidate { cheap, ..lane.cands[i] };
         if !exact[i] {
+            b.complete(lats, c.lat);
             b.complete(lons, c.lon);
             let lon = lons.costs[c.lon];
             if !lon.ok_speed {
@@ -111,7 +111,7 @@ pub(super) fn search(
                 counts.too_much_accel += 1;
             } else {
                 exact[i] = true;
-                queue.put_back(queue_entry(cheap_cost(h, lane.lats, lons, &c), i as u32));
+                queue.put_back(queue_entry(cheap_cost(h, lats, lons, &c), i as u32));
             }
             continue;
         }
@@ -122,7 +122,7 @@ pub(super) fn search(
         } else {
             best.as_ref().map_or(f64::INFINITY, |b| b.total)
         };
-        let Some((g, c_o)) = evaluate(lane, lons, &c, bound, &ego, work, counts) else {
+        let Some((g, c_o)) = evaluate(lane, (lats, lons), &c, bound, &ego, work, counts) else {
             continue;
         };
         let total = c.cheap + h.ko * c_o;
@@ -158,7 +158,7 @@ pub(super) fn search(
 /// is off the spline, collides, is too curved, turns too fast or provably exceeds `bound`.
 fn evaluate(
     lane: &Lane<'_>,
-    lons: &Profiles,
+    (lats, lons): (&Profiles, &Profiles),
     c: &Candidate,
     bound: f64,
     ego: &Ego,
@@ -166,7 +166,7 @@ fn evaluate(
     counts: &mut CandidateCounts,
 ) -> Option<(Geometry, f64)> {
     let (h, sw) = (&lane.profile.hyper, &lane.profile.switches);
-    let g = match trace(lane, lons, c, bound, ego, work) {
+    let g = match trace(lane, (lats, lons), c, bound, ego, work) {
         Ok(g) => g,
         Err(TraceStop::OffSpline) => {
             counts.off_spline += 1;
@@ -206,7 +206,7 @@ fn evaluate(
 /// obstacles and the two-tier obstacle-cost lower bounds against `bound`.
 fn trace(
     lane: &Lane<'_>,
-    lons: &Profiles,
+    (lats, lons): (&Profiles, &Profiles),
     c: &Candidate,
     bound: f64,
     ego: &Ego,
@@ -214,7 +214,7 @@ fn trace(
 ) -> Result<Geometry, TraceStop> {
     let (req, times) = (lane.req, lane.times);
     let (h, sw) = (&lane.profile.hyper, &lane.profile.switches);
-    let (lat, lon) = (lane.lats.get(c.lat), lons.get(c.lon));
+    let (lat, lon) = (lats.get(c.lat), lons.get(c.lon));
     let fix = (c.mode == Mode::Following && (c.stop_point - lane.s0).abs() < SHORT_PATH_M).then(|| HeadingFix {
         yaw_start: req.start.pose.yaw,
         horizon_s: c.horizon_s,
@@ -326,7 +326,7 @@ fn exact_obstacle_cost(
 /// `collect_all`, the per-offset bests (planner-spec 4.12).
 pub(super) fn lane_plan(
     lane: &Lane<'_>,
-    lons: &Profiles,
+    (lats, lons): (&Profiles, &Profiles),
     best: Option<Evaluated>,
     mut feasible: Vec<Evaluated>,
     counts: CandidateCounts,
@@ -342,7 +342,7 @@ pub(super) fn lane_plan(
         build_path(
             req.lane.id,
             c,
-            &lane.lats.get(c.lat),
+            &lats.get(c.lat),
             &lons.get(c.lon),
             e.geometry,
             times,
@@ -360,7 +360,7 @@ pub(super) fn lane_plan(
     let mut groups: Vec<(f64, Path)> = Vec::new();
     for e in feasible {
         let i = e.index;
-        let key = (lane.lats.get(lane.cands[i].lat).value[times.t.len() - 1] * 10.0).round() / 10.0;
+        let key = (lats.get(lane.cands[i].lat).value[times.t.len() - 1] * 10.0).round() / 10.0;
         let lane_cost = if Some(i) == best_index { c_lane } else { 0.0 };
         let path = build(e, lane_cost);
         match groups.iter_mut().find(|(k, _)| *k == key) {

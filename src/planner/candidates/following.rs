@@ -2,7 +2,7 @@
 //! stop points behind the leader (or the scene's stop target), their horizons, one lateral
 //! profile per lateral horizon and a pending longitudinal profile per candidate.
 
-use super::{inclusive_range, Builder, Candidate, Profiles};
+use super::{inclusive_range, Builder, Candidate, LatSpec, Profiles};
 use crate::planner::{Mode, PlanRequest, TRAJECTORY_LENGTH_S};
 use crate::poly::Poly5;
 use crate::profile::LeaderSelection;
@@ -57,17 +57,23 @@ pub(in crate::planner) fn find_leader(
 }
 
 /// The following / stopping candidates behind the leader `(s_leader, v_leader_raw)`, or at the
-/// scene's stop target in its lane (planner-spec 4.5, 6.2).
+/// scene's stop target in its lane (planner-spec 4.5, 6.2). Their longitudinal profiles are
+/// pending ([`Builder::longitudinal`]), and so is a lateral profile ([`Builder::lateral`]) whose
+/// first candidate's cheap cost is bounded above `pending_above` (the lane's last best total,
+/// or +∞: then none is), so that it is sampled only if a candidate with it comes first in the
+/// search (one with a lower bound as its key is popped anyway, to sample its longitudinal
+/// profile). Which laterals are pending changes only the search's work, never its result.
 pub(in crate::planner) fn following(
     b: &Builder<'_>,
     req: &PlanRequest<'_>,
     f0: &FrenetState,
     (s_leader, v_leader_raw): (f64, f64),
-    lats: &mut Profiles,
-    lons: &mut Profiles,
+    pending_above: f64,
+    (lats, lons): (&mut Profiles, &mut Profiles),
     cands: &mut Vec<Candidate>,
 ) {
     let profile = b.profile;
+    let h = &profile.hyper;
     let (s0, s0d, s0dd) = (f0.s, f0.s_d, f0.s_dd);
     let (d0, d0d, d0dd) = (f0.d, f0.d_d, f0.d_dd);
     let v_leader = v_leader_raw.max(MIN_LEADER_SPEED);
@@ -101,17 +107,32 @@ pub(in crate::planner) fn following(
             // Every following candidate ends at d = 0, so its lateral profile depends on T_lat
             // alone; horizons beyond 5 s all share T_lat = 5 s.
             let t_lat = t_f.min(TRAJECTORY_LENGTH_S);
+            let lon_poly = Poly5::quintic(s0, s0d, s0dd, s_f, 0.0, 0.0, t_f);
+            let lon = b.longitudinal(&lon_poly, t_f, Some(s_f), 0.0, s_target, lons, true);
             let lat = match flw_lats.iter().rev().find(|(t, _)| *t == t_lat) {
                 Some(&(_, index)) => index,
                 None => {
-                    let lat_poly = Poly5::quintic(d0, d0d, d0dd, 0.0, 0.0, 0.0, t_lat);
-                    let index = b.lateral(&lat_poly, t_lat, 0.0, lats);
+                    let spec = LatSpec {
+                        poly: Poly5::quintic(d0, d0d, d0dd, 0.0, 0.0, 0.0, t_lat),
+                        horizon_s: t_lat,
+                        d_end: 0.0,
+                    };
+                    // Pending when the candidate's cheap cost is bounded above the last best:
+                    // by its longitudinal bound alone (the lateral cost, a sum of terms >= 0,
+                    // then bounded by 0, no bound computed), else with the lateral's bound.
+                    let lon_bound = h.klon * lons.costs[lon].cost;
+                    let bound = if pending_above == f64::INFINITY {
+                        None
+                    } else if lon_bound > pending_above {
+                        Some(0.0)
+                    } else {
+                        Some(b.lateral_lower_bound(&spec)).filter(|&bound| h.klat * bound + lon_bound > pending_above)
+                    };
+                    let index = b.lateral(spec, lats, bound);
                     flw_lats.push((t_lat, index));
                     index
                 }
             };
-            let lon_poly = Poly5::quintic(s0, s0d, s0dd, s_f, 0.0, 0.0, t_f);
-            let lon = b.longitudinal(&lon_poly, t_f, Some(s_f), 0.0, s_target, lons, true);
             cands.push(Candidate {
                 lat,
                 lon,

@@ -64,7 +64,7 @@ fn profiles_in_reused_blocks_match_fresh_ones_issue15() {
                 let horizon = HORIZONS[h];
                 for (s0, v0, a0) in [(0.0, 5.0, 0.0), (12.5, 14.0, -1.5), (3.0, 0.5, 2.0)] {
                     let lat = Poly5::quintic(v0 - 5.0, a0, 0.3, 0.5, 0.0, 0.0, horizon);
-                    built[h].push(b.lateral(&lat, horizon, 0.5, store));
+                    built[h].push(b.lateral(lat_spec(lat, horizon, 0.5), store, None));
                     for (hold, end_speed) in [(None, 18.0), (Some(s0 + 30.0), 0.0)] {
                         let poly = match hold {
                             None => Poly5::quartic(s0, v0, a0, end_speed, 0.0, horizon),
@@ -84,7 +84,7 @@ fn profiles_in_reused_blocks_match_fresh_ones_issue15() {
         let mut stale = Profiles::default();
         stale.reset(times.t.len());
         for _ in 0..100 {
-            b.lateral(&Poly5 { c: [f64::NAN; 6] }, 6.2, f64::NAN, &mut stale);
+            b.lateral(lat_spec(Poly5 { c: [f64::NAN; 6] }, 6.2, f64::NAN), &mut stale, None);
         }
         for shift in [0, 4] {
             let got = build(&mut stale, shift);
@@ -143,6 +143,10 @@ fn abs_sums_in_one_pass_match_the_sample_order_sums_issue15() {
 }
 
 /// Uniform draws below `m` from a xorshift generator (deterministic test inputs).
+fn lat_spec(poly: Poly5, horizon_s: f64, d_end: f64) -> LatSpec {
+    LatSpec { poly, horizon_s, d_end }
+}
+
 fn xorshift(seed: u64) -> impl FnMut(u64) -> u64 {
     let mut state = seed;
     move |m: u64| {
@@ -280,7 +284,7 @@ fn padded_fills_match_the_sample_by_sample_profiles_issue15() {
                 let (d_end, s_f) = (x0 + 1.25, x0 + 30.0);
                 let lat_poly = Poly5::quintic(x0, v0, a0, d_end, 0.0, 0.0, horizon.max(0.1));
                 let lon_poly = Poly5::quintic(x0, v0, a0, s_f, 0.0, 0.0, horizon.max(0.1));
-                let lat = b.lateral(&lat_poly, horizon, d_end, &mut lats);
+                let lat = b.lateral(lat_spec(lat_poly, horizon, d_end), &mut lats, None);
                 let lon = b.longitudinal(&lon_poly, horizon, Some(s_f), 0.0, 20.0, &mut lons, false);
                 let n_in = times.inside(horizon);
                 for (got, poly, hold) in [(lats.get(lat), lat_poly, d_end), (lons.get(lon), lon_poly, s_f)] {
@@ -370,5 +374,47 @@ fn inclusive_range_iterates_the_values_the_accumulating_loop_pushed_issue15() {
             .map(f64::to_bits)
             .collect();
         assert_eq!(iterated, expected, "{start} {stop} {step} {tolerance}");
+    }
+}
+
+/// A pending lateral profile's cost is a lower bound of the sampled one, and once sampled it
+/// is the eager profile bit for bit: random start states, end offsets and horizons (beyond the
+/// grid, within one sample, and the one that covers every sample), both profiles.
+#[test]
+fn pending_lateral_profiles_bound_their_cost_and_sample_as_eager_ones_issue15() {
+    let mut random = xorshift(0x51_7cc1_b727_220a);
+    let mut uniform = move |lo: f64, hi: f64| lo + (hi - lo) * (random(1 << 40) as f64 / (1u64 << 40) as f64);
+    for profile in [Profile::reference(), Profile::clean()] {
+        let times = TimeSamples::new(profile.switches.time_grid, profile.hyper.dt);
+        let b = Builder::new(&profile, &times);
+        let (mut lazy, mut eager) = (Profiles::default(), Profiles::default());
+        lazy.reset(times.t.len());
+        eager.reset(times.t.len());
+        for round in 0..3000 {
+            let horizon = match round % 5 {
+                0 => [0.05, 0.1, 0.15, 5.0, 6.2][round / 5 % 5],
+                _ => uniform(0.1, 5.5),
+            };
+            let (d0, d0d, d0dd) = (uniform(-3.0, 3.0), uniform(-2.0, 2.0), uniform(-1.5, 1.5));
+            let d_end = if round % 3 == 0 { 0.0 } else { uniform(-1.5, 1.5) };
+            let spec = lat_spec(Poly5::quintic(d0, d0d, d0dd, d_end, 0.0, 0.0, horizon), horizon, d_end);
+            let bound = b.lateral_lower_bound(&spec);
+            let i = b.lateral(spec, &mut lazy, Some(bound));
+            let j = b.lateral(spec, &mut eager, None);
+            assert!(lazy.is_pending(i) && !eager.is_pending(j));
+            b.complete(&mut lazy, i);
+            let (l, e) = (lazy.get(i), eager.get(j));
+            assert!(bound <= e.cost, "round {round}: {bound} > {}", e.cost);
+            assert_eq!(l.cost.to_bits(), e.cost.to_bits());
+            assert!(l.raw.iter().zip(e.raw).all(|(x, y)| x.to_bits() == y.to_bits()));
+            for (x, y) in [
+                (l.value, e.value),
+                (l.first, e.first),
+                (l.second, e.second),
+                (l.third, e.third),
+            ] {
+                assert!(x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()));
+            }
+        }
     }
 }

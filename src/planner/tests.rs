@@ -1,0 +1,112 @@
+//! Tests of planning a lane as a whole.
+
+use super::*;
+use crate::profile::Profile;
+use crate::road::{Point, Twist};
+
+fn xorshift(seed: u64) -> impl FnMut() -> f64 {
+    let mut state = seed;
+    move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// Whatever the lane's history says (the best total its last search found, which decides the
+/// following laterals left pending), a lane plans the same best path, evaluating the same
+/// candidates, as with no history (every lateral sampled at once): random starts, leaders and
+/// obstacles on a gently curved lane, both profiles.
+#[test]
+fn pending_laterals_plan_as_eager_ones_issue15() {
+    let mut random = xorshift(0x9e37_79b9_7f4a_7c15);
+    for profile in [Profile::reference(), Profile::clean()] {
+        let times = TimeSamples::new(profile.switches.time_grid, profile.hyper.dt);
+        let points: Vec<Point> = (0..30)
+            .map(|i| {
+                let x = i as f64 * 8.0;
+                [x, 3.0 * (x / 60.0).sin()]
+            })
+            .collect();
+        let Ok(spline) = Spline2d::new(&points, profile.switches.waypoint_filter) else {
+            panic!("spline");
+        };
+        let shape = BoxShape::new(EGO_SIZE, profile.hyper.obstacle_clearance);
+        let mut pending_seen = 0usize;
+        for round in 0..60 {
+            let speed = 2.0 + 12.0 * random();
+            let start = CartesianState {
+                pose: Pose2 {
+                    x: 5.0 + 10.0 * random(),
+                    y: 2.0 * random() - 1.0,
+                    yaw: 0.3 * random() - 0.15,
+                },
+                twist: Twist {
+                    vx: speed,
+                    ..Default::default()
+                },
+                ..Default::default()
+            };
+            let obstacles: Vec<PerceivedObstacle> = (0..1 + round % 3)
+                .map(|_| {
+                    let (x0, y0, v) = (
+                        start.pose.x + 8.0 + 40.0 * random(),
+                        3.0 * random() - 1.5,
+                        8.0 * random(),
+                    );
+                    let pose = Pose2 { x: x0, y: y0, yaw: 0.0 };
+                    PerceivedObstacle {
+                        lane_ids: vec![0],
+                        pose,
+                        following_speed: v,
+                        boxes: times
+                            .t
+                            .iter()
+                            .map(|t| shape.place(&Pose2 { x: x0 + v * t, ..pose }))
+                            .collect(),
+                    }
+                })
+                .collect();
+            let req = PlanRequest {
+                lane: LaneView {
+                    id: 0,
+                    width: 3.5,
+                    spline: &spline,
+                },
+                obstacles: &obstacles,
+                start: &start,
+                previous_lane: Some(0),
+                target_speed: 10.0,
+                stop_target: None,
+            };
+            let eager = plan_lane_with(&mut PlanScratch::default(), &req, &profile, &times, false);
+            let found = eager.best.as_ref().map_or(100.0, |p| p.costs.total);
+            for history in [0.0, 0.5 * found, found, 1.5 * found, 1e9] {
+                let mut scratch = PlanScratch {
+                    lanes: vec![LaneHistory {
+                        deep: round % 2 == 0,
+                        best_total: history,
+                    }],
+                    ..Default::default()
+                };
+                let lazy = plan_lane_with(&mut scratch, &req, &profile, &times, false);
+                pending_seen += scratch.lats.pending.iter().filter(|p| p.is_some()).count();
+                assert_eq!(format!("{:?}", lazy.best), format!("{:?}", eager.best), "round {round}");
+                // Every candidate evaluated is the same; one that a weaker key pops and finds
+                // kinematically infeasible (its longitudinal profile sampled) may instead be
+                // pruned unsampled in the other search.
+                let unevaluated = |c: &CandidateCounts| c.pruned + c.too_fast + c.too_much_accel;
+                let evaluated = |c: &CandidateCounts| CandidateCounts {
+                    pruned: 0,
+                    too_fast: 0,
+                    too_much_accel: 0,
+                    ..*c
+                };
+                assert_eq!(evaluated(&lazy.counts), evaluated(&eager.counts), "round {round}");
+                assert_eq!(unevaluated(&lazy.counts), unevaluated(&eager.counts), "round {round}");
+            }
+        }
+        assert!(pending_seen > 0, "no lateral was left pending");
+    }
+}
