@@ -155,6 +155,7 @@ impl SearchQueue {
 /// candidate) with whether that key is its cheap cost or, while its lateral or longitudinal
 /// profile is pending, a lower bound of it. Returns the counts so far (generated, too fast, too much
 /// acceleration).
+#[inline]
 pub(super) fn queue_by_cheap_cost(
     cands: &[Candidate],
     lats: &Profiles,
