@@ -1,23 +1,13 @@
 //! Candidate sampling (planner-spec 4.1–4.5, 6): the time grid, the sampled lateral and
-//! longitudinal profiles with their cheap costs and kinematic limits, the velocity-keeping and
-//! following/stopping candidates of one lane (their order by cheap cost: `queue`).
+//! longitudinal profiles with their cheap costs and kinematic limits, the velocity-keeping
+//! candidates of one lane (the leader and the following/stopping candidates: `following`; their
+//! order by cheap cost: `queue`).
 
 use super::{Mode, PlanRequest, TRAJECTORY_LENGTH_S};
 use crate::geometry::EGO_SIZE;
 use crate::poly::{padded_len, Poly5, PowerColumns};
-use crate::profile::{LateralOffsets, LeaderSelection, LimitCompare, Profile, TimeGrid};
-use crate::road::{to_frenet, CartesianState, FrenetState, Projection, Twist};
-
-/// Following time gaps [s] and the one the end-s cost aims at (planner-spec 6.2).
-const FOLLOW_GAPS_S: [f64; 5] = [2.0, 2.5, 3.0, 3.5, 4.0];
-const FOLLOW_TARGET_GAP_S: f64 = 3.0;
-/// Smallest leader speed used in the gap formula [m/s].
-const MIN_LEADER_SPEED: f64 = 3.0;
-/// Leader search window [s] (times max(v_lead, v_ego, 1 m/s)).
-const LEADER_WINDOW_S: f64 = 20.0;
-/// Following horizon sampling step and half window [s].
-const FOLLOW_T_STEP_S: f64 = 0.1;
-const FOLLOW_T_HALF_WINDOW_S: f64 = 1.0;
+use crate::profile::{LateralOffsets, LimitCompare, Profile, TimeGrid};
+use crate::road::FrenetState;
 
 /// A one-dimensional sampled profile (lateral d(t) or longitudinal s(t)), borrowed from its
 /// [`Profiles`] store.
@@ -57,13 +47,13 @@ pub(super) struct Profiles {
     /// Blocks of `data` in use.
     blocks: usize,
     block: Vec<usize>,
-    /// The block of zeros that every longitudinal profile reads until it is sampled (see
-    /// [`Builder::longitudinal`]), so that a pending profile costs no rows of its own.
+    /// The block of zeros that every pending profile reads until it is sampled (see
+    /// [`Builder::longitudinal`], [`Builder::lateral`]), so that it costs no rows of its own.
     zero_block: Option<usize>,
     pub(super) costs: Vec<ProfileCosts>,
-    /// Per profile: what a longitudinal profile not yet sampled is made from (its rows are
-    /// zero and its cost is a lower bound until [`Builder::complete`]); None once sampled.
-    pub(super) pending: Vec<Option<LonSpec>>,
+    /// Per profile: what a profile not yet sampled is made from (its rows are zero and its
+    /// cost is a lower bound until [`Builder::complete`]); None once sampled.
+    pub(super) pending: Vec<Option<Spec>>,
 }
 
 impl Profiles {
@@ -142,9 +132,9 @@ impl Profiles {
         self.rows_mut(self.block.len() - 1)
     }
 
-    /// Appends a pending longitudinal profile made from `spec` with cost `cost` (a lower bound
-    /// or NaN), reading the zero block until [`Builder::complete`] gives it a block of its own.
-    fn push_pending(&mut self, spec: LonSpec, cost: f64) -> usize {
+    /// Appends a pending profile made from `spec` with cost `cost` (a lower bound or NaN),
+    /// reading the zero block until [`Builder::complete`] gives it a block of its own.
+    fn push_pending(&mut self, spec: Spec, cost: f64) -> usize {
         let block = match self.zero_block {
             Some(block) => block,
             None => {
@@ -170,6 +160,21 @@ impl Profiles {
         let n = self.stride;
         &mut self.data[4 * n * b..4 * n * (b + 1)]
     }
+}
+
+/// What a pending profile is made from.
+#[derive(Debug, Clone, Copy)]
+pub(super) enum Spec {
+    Lateral(LatSpec),
+    Longitudinal(LonSpec),
+}
+
+/// What a lateral profile is made from (see [`Builder::lateral`]).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct LatSpec {
+    pub(super) poly: Poly5,
+    pub(super) horizon_s: f64,
+    pub(super) d_end: f64,
 }
 
 /// What a longitudinal profile is made from (see [`Builder::longitudinal`]).
@@ -428,13 +433,52 @@ impl<'a> Builder<'a> {
     }
 
     /// Lateral profile: polynomial inside, then hold `d_end` (planner-spec 4.4, 4.5). Returns
-    /// its index in `out`. Every sum runs in sample order from −0, as `Iterator::sum` does.
-    pub(super) fn lateral(&self, poly: &Poly5, horizon_s: f64, d_end: f64, out: &mut Profiles) -> usize {
+    /// its index in `out`.
+    ///
+    /// With `Some(lower_bound)` ([`Builder::lateral_lower_bound`] of `spec`) the profile is
+    /// stored unsampled, with that cost, and sampled by [`Builder::complete`] when a candidate
+    /// with it comes first in the search (issue 15: in two_lanes 72 % of the laterals, and 55 %
+    /// are following ones, are read by no candidate the search pops; see `following`).
+    pub(super) fn lateral(&self, spec: LatSpec, out: &mut Profiles, lower_bound: Option<f64>) -> usize {
+        match lower_bound {
+            Some(cost) => out.push_pending(Spec::Lateral(spec), cost),
+            None => {
+                let costs = self.sample_lateral(&spec, out.push_rows());
+                out.costs.push(costs);
+                out.len() - 1
+            }
+        }
+    }
+
+    /// [`Builder::lateral`]'s lower bound of the cost, without sampling: the four sums over the
+    /// samples inside the horizon bounded from below ([`crate::poly::Prepared::abs_sum_lower_bounds`]),
+    /// then Σ|d| with the m = n − n_in held |d_end| added one by one, so at least
+    /// (Σ_inside + m·|d_end|)·(1 − m·2⁻⁵³): the bound takes that sum times (1 − 10⁻¹²), whose
+    /// two roundings (2⁻⁵³ each) keep it below for any m up to thousands. |d| at the last
+    /// sample is |d_end| when it is held, else the polynomial's (bounded by 0). Float sums
+    /// and products by the non-negative weights are monotone, so the cost is no smaller.
+    pub(super) fn lateral_lower_bound(&self, spec: &LatSpec) -> f64 {
+        let h = &self.profile.hyper;
+        let n = self.times.t.len();
+        let n_in = self.times.inside(spec.horizon_s);
+        let [c_d_inside, c_dd, c_ddd, c_dddd] = spec.poly.prepared().abs_sum_lower_bounds(&self.times.powers, n_in);
+        let held = spec.d_end.abs();
+        let (c_d, c_ed) = if n_in < n {
+            ((c_d_inside + (n - n_in) as f64 * held) * (1.0 - 1e-12), held)
+        } else {
+            (c_d_inside, 0.0)
+        };
+        h.kd * c_d + h.k_ed * c_ed + h.kv * c_dd + h.ka * c_ddd + h.kj * c_dddd
+    }
+
+    /// Samples a lateral profile into `rows`: its cost terms. Every sum runs in sample order
+    /// from −0, as `Iterator::sum` does.
+    fn sample_lateral(&self, spec: &LatSpec, rows: [&mut [f64]; 4]) -> ProfileCosts {
+        let LatSpec { poly, horizon_s, d_end } = *spec;
         let h = &self.profile.hyper;
         let n = self.times.t.len();
         let n_in = self.times.inside(horizon_s);
         let poly = poly.prepared();
-        let rows = out.push_rows();
         let [value, first, second, third] = fill_inside(&poly, &self.times.powers, rows, n_in, n);
         value[n_in..].fill(d_end);
         for row in [&mut *first, &mut *second, &mut *third] {
@@ -443,13 +487,12 @@ impl<'a> Builder<'a> {
         let [c_d_inside, c_dd, c_ddd, c_dddd] = abs_sums([&*value, &*first, &*second, &*third], n_in);
         let c_d = abs_sum_from(c_d_inside, &value[n_in..]);
         let c_ed = value[n - 1].abs();
-        out.costs.push(ProfileCosts {
+        ProfileCosts {
             raw: [c_d, c_ed, c_dd, c_ddd, c_dddd],
             cost: h.kd * c_d + h.k_ed * c_ed + h.kv * c_dd + h.ka * c_ddd + h.kj * c_dddd,
             ok_speed: true,
             ok_accel: true,
-        });
-        out.len() - 1
+        }
     }
 
     /// Longitudinal profile. `hold` is `Some(s_f)` for stopping (hold s_f after the horizon),
@@ -485,20 +528,23 @@ impl<'a> Builder<'a> {
         } else {
             f64::NAN
         };
-        let i = out.push_pending(spec, cost);
+        let i = out.push_pending(Spec::Longitudinal(spec), cost);
         if !pending {
             self.complete(out, i);
         }
         i
     }
 
-    /// Samples pending profile `i` of `lons` (see [`Builder::longitudinal`]); nothing if it
-    /// already is.
-    pub(super) fn complete(&self, lons: &mut Profiles, i: usize) {
-        if let Some(spec) = lons.pending[i].take() {
-            lons.block[i] = lons.push_block();
-            let costs = self.sample_longitudinal(&spec, lons.rows_mut(i));
-            lons.costs[i] = costs;
+    /// Samples pending profile `i` of `profiles` (see [`Builder::lateral`],
+    /// [`Builder::longitudinal`]); nothing if it already is.
+    pub(super) fn complete(&self, profiles: &mut Profiles, i: usize) {
+        if let Some(spec) = profiles.pending[i].take() {
+            profiles.block[i] = profiles.push_block();
+            let rows = profiles.rows_mut(i);
+            profiles.costs[i] = match spec {
+                Spec::Lateral(spec) => self.sample_lateral(&spec, rows),
+                Spec::Longitudinal(spec) => self.sample_longitudinal(&spec, rows),
+            };
         }
     }
 
@@ -663,8 +709,12 @@ pub(super) fn velocity_keeping(
     }
     for &d_end in &offsets {
         for (ti, &horizon) in horizons.iter().enumerate() {
-            let poly = Poly5::quintic(d0, d0d, d0dd, d_end, 0.0, 0.0, horizon);
-            let lat = b.lateral(&poly, horizon, d_end, lats);
+            let spec = LatSpec {
+                poly: Poly5::quintic(d0, d0d, d0dd, d_end, 0.0, 0.0, horizon),
+                horizon_s: horizon,
+                d_end,
+            };
+            let lat = b.lateral(spec, lats, None);
             for (vi, &v) in speeds.iter().enumerate() {
                 let lon = lon_base + ti * speeds.len() + vi;
                 cands.push(Candidate {
@@ -682,112 +732,9 @@ pub(super) fn velocity_keeping(
     }
 }
 
-/// The lane's leader (planner-spec 6.1): the arc length [m] and following speed [m/s] of an
-/// obstacle assigned to the lane ahead of the start `f0` within the leader window, chosen by
-/// `selection`; None if there is none.
-pub(super) fn find_leader(
-    req: &PlanRequest<'_>,
-    f0: &FrenetState,
-    projection: Projection,
-    selection: LeaderSelection,
-) -> Option<(f64, f64)> {
-    let (s0, s0d) = (f0.s, f0.s_d);
-    let mut leader: Option<(f64, f64)> = None;
-    for ob in req.obstacles {
-        if !ob.lane_ids.contains(&req.lane.id) {
-            continue;
-        }
-        let state = CartesianState {
-            pose: ob.pose,
-            twist: Twist {
-                vx: ob.following_speed,
-                ..Default::default()
-            },
-            ..Default::default()
-        };
-        let f = to_frenet(req.lane.spline, &state, projection);
-        if f.s < s0 {
-            continue;
-        }
-        if f.s - s0 < LEADER_WINDOW_S * f.s_d.max(s0d).max(1.0) {
-            match (selection, leader) {
-                (LeaderSelection::Nearest, Some((s_prev, _))) if s_prev <= f.s => {}
-                _ => leader = Some((f.s, ob.following_speed)),
-            }
-        }
-    }
-    leader
-}
+mod following;
 
-/// The following / stopping candidates behind the leader `(s_leader, v_leader_raw)`, or at the
-/// scene's stop target in its lane (planner-spec 4.5, 6.2).
-pub(super) fn following(
-    b: &Builder<'_>,
-    req: &PlanRequest<'_>,
-    f0: &FrenetState,
-    (s_leader, v_leader_raw): (f64, f64),
-    lats: &mut Profiles,
-    lons: &mut Profiles,
-    cands: &mut Vec<Candidate>,
-) {
-    let profile = b.profile;
-    let (s0, s0d, s0dd) = (f0.s, f0.s_d, f0.s_dd);
-    let (d0, d0d, d0dd) = (f0.d, f0.d_d, f0.d_dd);
-    let v_leader = v_leader_raw.max(MIN_LEADER_SPEED);
-    let s_target = s_leader - FOLLOW_TARGET_GAP_S * v_leader;
-    let mut stops: Vec<f64> = FOLLOW_GAPS_S
-        .iter()
-        .map(|tau| s_leader - tau * v_leader)
-        .filter(|&s| s > s0)
-        .collect();
-    if stops.is_empty() || s_target < s0 {
-        stops.push(s0 + 1e-6);
-    }
-    if let Some(target) = req.stop_target {
-        if target.lane_id == req.lane.id {
-            stops = vec![target.s_m];
-        }
-    }
-    // (T_lat, lateral profile) of the laterals made so far, each T_lat once, so a look-up from
-    // either end finds the same entry; from the newest it is shorter (horizons beyond 5 s all
-    // share the last T_lat).
-    let mut flw_lats: Vec<(f64, usize)> = Vec::with_capacity(32);
-    for &s_f in &stops {
-        let t_mid = 2.0 * (s_f - s0).abs() / s0d.abs().max(1.0);
-        let t_lo = (t_mid - FOLLOW_T_HALF_WINDOW_S).max(FOLLOW_T_STEP_S);
-        let t_hi = t_mid + FOLLOW_T_HALF_WINDOW_S;
-        for t_f in inclusive_range(t_lo, t_hi, FOLLOW_T_STEP_S, 1e-6) {
-            if profile.switches.guard_short_horizons && t_f < 2.0 * profile.hyper.dt - 1e-9 {
-                // At least two samples after the start (issue 10).
-                continue;
-            }
-            // Every following candidate ends at d = 0, so its lateral profile depends on T_lat
-            // alone; horizons beyond 5 s all share T_lat = 5 s.
-            let t_lat = t_f.min(TRAJECTORY_LENGTH_S);
-            let lat = match flw_lats.iter().rev().find(|(t, _)| *t == t_lat) {
-                Some(&(_, index)) => index,
-                None => {
-                    let lat_poly = Poly5::quintic(d0, d0d, d0dd, 0.0, 0.0, 0.0, t_lat);
-                    let index = b.lateral(&lat_poly, t_lat, 0.0, lats);
-                    flw_lats.push((t_lat, index));
-                    index
-                }
-            };
-            let lon_poly = Poly5::quintic(s0, s0d, s0dd, s_f, 0.0, 0.0, t_f);
-            let lon = b.longitudinal(&lon_poly, t_f, Some(s_f), 0.0, s_target, lons, true);
-            cands.push(Candidate {
-                lat,
-                lon,
-                mode: Mode::Following,
-                d_end: 0.0,
-                end_value: s_f,
-                horizon_s: t_f,
-                stop_point: s_f,
-                cheap: 0.0,
-            });
-        }
-    }
-}
+pub(super) use following::{find_leader, following};
 
 #[cfg(test)]
 mod tests;
