@@ -2,7 +2,9 @@
 //! to lane and frame to frame: an obstacle whose pose and prediction did not change since the
 //! previous lane is not transformed again (every obstacle under `once_per_frame`, a standing one
 //! under the published `per_lane` re-prediction), the buffers are reused instead of allocated
-//! per lane, and the ego frame's sine and cosine are taken once per obstacle, not per pose.
+//! per lane, the ego frame's sine and cosine are taken once per obstacle, not per pose, and a
+//! box's heading's sine and cosine are kept for the next perception of that box at the same
+//! heading bits (a re-predicted obstacle keeps its headings).
 
 use super::PlanningMode;
 use crate::geometry::{BoxShape, LocalFrame, Pose2};
@@ -19,6 +21,18 @@ pub(super) struct Perception {
     of: Vec<usize>,
     /// Per obstacle: its pose or prediction changed since its entry was made.
     stale: Vec<bool>,
+    /// Per entry of `perceived`, per box: the bits of its local heading and that heading's sine
+    /// and cosine, so a box perceived again at the same heading (a re-predicted obstacle keeps
+    /// its headings) does not take them again.
+    turns: Vec<Vec<Turn>>,
+}
+
+/// A heading's bits with its sine and cosine (from `f64::sin_cos` of those bits).
+#[derive(Clone, Copy)]
+struct Turn {
+    yaw_bits: u64,
+    sin: f64,
+    cos: f64,
 }
 
 impl Perception {
@@ -51,11 +65,15 @@ impl Perception {
             self.of.clear();
             self.of.extend(active);
             self.perceived.resize_with(self.of.len(), empty);
+            self.turns.resize_with(self.of.len(), Vec::new);
+            for turns in &mut self.turns {
+                turns.clear();
+            }
             self.stale.fill(true);
         }
-        for (entry, &i) in self.perceived.iter_mut().zip(&self.of) {
+        for ((entry, turns), &i) in self.perceived.iter_mut().zip(&mut self.turns).zip(&self.of) {
             if self.stale.get(i).copied().unwrap_or(true) {
-                perceive_into(entry, &obstacles[i], ego, t_s, mode, leader_speed);
+                perceive_into(entry, turns, &obstacles[i], ego, t_s, mode, leader_speed);
             }
         }
         self.stale.fill(false);
@@ -72,9 +90,11 @@ fn empty() -> PerceivedObstacle {
     }
 }
 
-/// Writes obstacle `ob` as perceived from `ego` at `t_s` into `entry`, reusing its buffers.
+/// Writes obstacle `ob` as perceived from `ego` at `t_s` into `entry`, reusing its buffers and
+/// the sines and cosines in `turns` of its boxes' headings where they repeat bit for bit.
 fn perceive_into(
     entry: &mut PerceivedObstacle,
+    turns: &mut Vec<Turn>,
     ob: &Obstacle,
     ego: &Pose2,
     t_s: f64,
@@ -92,13 +112,97 @@ fn perceive_into(
             entry.pose = frame.to_local(&ob.pose);
             let shape = BoxShape::new(ob.size, ob.clearance);
             entry.boxes.clear();
-            entry
-                .boxes
-                .extend(ob.predicted.iter().map(|p| shape.place(&frame.to_local(p))));
+            turns.truncate(ob.predicted.len());
+            for (k, p) in ob.predicted.iter().enumerate() {
+                let local = frame.to_local(p);
+                let yaw_bits = local.yaw.to_bits();
+                let turn = match turns.get(k) {
+                    Some(t) if t.yaw_bits == yaw_bits => *t,
+                    _ => {
+                        let (sin, cos) = local.yaw.sin_cos();
+                        let t = Turn { yaw_bits, sin, cos };
+                        match turns.get_mut(k) {
+                            Some(slot) => *slot = t,
+                            None => turns.push(t),
+                        }
+                        t
+                    }
+                };
+                entry.boxes.push(shape.place_rotated(&local, turn.sin, turn.cos));
+            }
         }
         PlanningMode::Global => {
             entry.pose = ob.pose;
             ob.predicted_boxes_into(&mut entry.boxes);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::BoxSize;
+    use crate::road::Twist;
+    use crate::scene::SpeedTable;
+
+    fn obstacle(predicted: Vec<Pose2>) -> Obstacle {
+        Obstacle {
+            size: BoxSize {
+                length: 4.5,
+                width: 1.9,
+            },
+            clearance: 0.3,
+            pose: predicted.first().copied().unwrap_or_default(),
+            initial_twist: Twist::default(),
+            lane_ids: vec![0],
+            speed: SpeedTable::new(&[[0.0, 5.0]]),
+            predicted,
+            active: true,
+            lateral: None,
+            predicted_from: None,
+            line_points: Default::default(),
+        }
+    }
+
+    /// Boxes perceived again (kept, changed and new headings, longer and shorter predictions,
+    /// NaN) are bit for bit the published `place` of the pose in the ego frame.
+    #[test]
+    fn kept_sines_place_the_published_boxes_issue15() {
+        let ego = Pose2::new(3.0, -1.5, 0.37);
+        let frame = LocalFrame::new(&ego);
+        let mut perception = Perception::default();
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut poses: Vec<Pose2> = Vec::new();
+        for round in 0..200 {
+            let n = 1 + (next() * 12.0) as usize;
+            poses.resize(n, Pose2::default());
+            for p in &mut poses {
+                p.x = 100.0 * next() - 20.0;
+                p.y = 10.0 * next() - 5.0;
+                if next() < 0.4 {
+                    p.yaw = 6.0 * next() - 3.0;
+                }
+            }
+            if round % 17 == 3 {
+                poses[0].yaw = f64::NAN;
+            }
+            let mut obstacles = vec![obstacle(poses.clone())];
+            perception.new_frame(1);
+            perception.mark(0);
+            let perceived = perception.update(&obstacles, &ego, 0.0, PlanningMode::Local, LeaderSpeed::TableAtTime);
+            let shape = BoxShape::new(obstacles[0].size, obstacles[0].clearance);
+            let expected: Vec<_> = poses.iter().map(|p| shape.place(&frame.to_local(p))).collect();
+            assert_eq!(perceived[0].boxes.len(), expected.len());
+            for (got, want) in perceived[0].boxes.iter().zip(&expected) {
+                assert_eq!(format!("{got:?}"), format!("{want:?}"));
+            }
+            obstacles.clear();
         }
     }
 }

@@ -195,6 +195,13 @@ impl BoxShape {
     #[inline]
     pub fn place(&self, pose: &Pose2) -> OrientedBox {
         let (s, c) = pose.yaw.sin_cos();
+        self.place_rotated(pose, s, c)
+    }
+
+    /// [`BoxShape::place`] with the sine `s` and cosine `c` of `pose.yaw` already taken (by
+    /// `f64::sin_cos` of the same bits, so the box is the same bit for bit).
+    #[inline(always)]
+    pub fn place_rotated(&self, pose: &Pose2, s: f64, c: f64) -> OrientedBox {
         let (front, rear, half_w) = (self.front, self.rear, self.half_w);
         let body = [(front, half_w), (front, -half_w), (rear, -half_w), (rear, half_w)];
         let corners = body.map(|(bx, by)| Vector2::new(c * bx - s * by + pose.x, s * bx + c * by + pose.y));
