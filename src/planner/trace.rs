@@ -494,11 +494,22 @@ pub(super) fn trace_candidate(
         return Err(why);
     }
     // No proof: the published conversion and collision test at every sample.
+    // A held heading (a stationary ego, the samples past the fix line) repeats bit for bit:
+    // its sine and cosine are taken once.
     ego_boxes.clear();
+    let mut turn: Option<(u64, f64, f64)> = None;
     for k in 0..m {
         let heading = samples.heading(k);
+        let (sin, cos) = match turn {
+            Some((bits, sin, cos)) if bits == heading.to_bits() => (sin, cos),
+            _ => {
+                let (sin, cos) = heading.sin_cos();
+                turn = Some((heading.to_bits(), sin, cos));
+                (sin, cos)
+            }
+        };
         let (px, py) = samples.position(k);
-        let e = ego_shape.place(&Pose2::new(px, py, heading));
+        let e = ego_shape.place_rotated(&Pose2::new(px, py, heading), sin, cos);
         if collides(k, &e) {
             *hint = Some(k);
             return Err(TraceStop::Collision);
