@@ -26,14 +26,19 @@ fn snapshot_profile(name: &str) -> Profile {
     }
 }
 
-fn check(name: &str, profile: &str, sensors: SensorModel, seed: u64, tag: &str) {
-    let ep = run(
+/// The episode of a snapshot: shipped scene `name`, profile `profile` (see [`snapshot_profile`]).
+fn episode(name: &str, profile: &str, sensors: SensorModel, seed: u64) -> driftsweep::episode::Episode {
+    run(
         &scene(name),
         &snapshot_profile(profile),
         &sensors,
         &EpisodeConfig::default(),
         seed,
-    );
+    )
+}
+
+fn check(name: &str, profile: &str, sensors: SensorModel, seed: u64, tag: &str) {
+    let ep = episode(name, profile, sensors, seed);
     let text = trace_csv(&ep);
     let path = root()
         .join("tests/data/snapshots")
@@ -86,13 +91,7 @@ fn episodes_after_others_on_one_thread_equal_fresh_ones_issue15() {
         ("paper_stop", "reference", SensorModel::default(), 0),
     ];
     let records = |(name, profile, sensors, seed): (&str, &str, SensorModel, u64)| {
-        let ep = run(
-            &scene(name),
-            &snapshot_profile(profile),
-            &sensors,
-            &EpisodeConfig::default(),
-            seed,
-        );
+        let ep = episode(name, profile, sensors, seed);
         format!("{:?} {:?}", ep.outcome, ep.records)
     };
     // One thread runs them all in a row, each twice; a fresh thread runs each once.

@@ -32,14 +32,7 @@ fn pending_longitudinal_profiles_bound_their_cost_and_sample_as_eager_ones_issue
                     assert_eq!(l.cost.to_bits(), e.cost.to_bits());
                     let (lc, ec) = (lazy.costs[i], eager.costs[i]);
                     assert_eq!((l.raw, lc.ok_speed, lc.ok_accel), (e.raw, ec.ok_speed, ec.ok_accel));
-                    for (a, b) in [
-                        (l.value, e.value),
-                        (l.first, e.first),
-                        (l.second, e.second),
-                        (l.third, e.third),
-                    ] {
-                        assert!(a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()));
-                    }
+                    assert!(same_rows(&l, &e));
                 }
             }
         }
@@ -143,6 +136,18 @@ fn abs_sums_in_one_pass_match_the_sample_order_sums_issue15() {
 }
 
 /// Uniform draws below `m` from a xorshift generator (deterministic test inputs).
+/// Whether two profiles' four sample rows are the same bit for bit.
+fn same_rows(a: &Profile1d<'_>, b: &Profile1d<'_>) -> bool {
+    [
+        (a.value, b.value),
+        (a.first, b.first),
+        (a.second, b.second),
+        (a.third, b.third),
+    ]
+    .iter()
+    .all(|(x, y)| x.len() == y.len() && x.iter().zip(*y).all(|(p, q)| p.to_bits() == q.to_bits()))
+}
+
 fn lat_spec(poly: Poly5, horizon_s: f64, d_end: f64) -> LatSpec {
     LatSpec { poly, horizon_s, d_end }
 }
@@ -407,14 +412,7 @@ fn pending_lateral_profiles_bound_their_cost_and_sample_as_eager_ones_issue15() 
             assert!(bound <= e.cost, "round {round}: {bound} > {}", e.cost);
             assert_eq!(l.cost.to_bits(), e.cost.to_bits());
             assert!(l.raw.iter().zip(e.raw).all(|(x, y)| x.to_bits() == y.to_bits()));
-            for (x, y) in [
-                (l.value, e.value),
-                (l.first, e.first),
-                (l.second, e.second),
-                (l.third, e.third),
-            ] {
-                assert!(x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()));
-            }
+            assert!(same_rows(&l, &e), "round {round}");
         }
     }
 }
