@@ -7,7 +7,7 @@
 //! heading bits (a re-predicted obstacle keeps its headings).
 
 use super::PlanningMode;
-use crate::geometry::{BoxShape, LocalFrame, Pose2};
+use crate::geometry::{BoxShape, LocalFrame, Pose2, Turn};
 use crate::planner::PerceivedObstacle;
 use crate::profile::LeaderSpeed;
 use crate::scene::Obstacle;
@@ -25,14 +25,6 @@ pub(super) struct Perception {
     /// and cosine, so a box perceived again at the same heading (a re-predicted obstacle keeps
     /// its headings) does not take them again.
     turns: Vec<Vec<Turn>>,
-}
-
-/// A heading's bits with its sine and cosine (from `f64::sin_cos` of those bits).
-#[derive(Clone, Copy)]
-struct Turn {
-    yaw_bits: u64,
-    sin: f64,
-    cos: f64,
 }
 
 impl Perception {
@@ -115,19 +107,11 @@ fn perceive_into(
             turns.truncate(ob.predicted.len());
             for (k, p) in ob.predicted.iter().enumerate() {
                 let local = frame.to_local(p);
-                let yaw_bits = local.yaw.to_bits();
-                let turn = match turns.get(k) {
-                    Some(t) if t.yaw_bits == yaw_bits => *t,
-                    _ => {
-                        let (sin, cos) = local.yaw.sin_cos();
-                        let t = Turn { yaw_bits, sin, cos };
-                        match turns.get_mut(k) {
-                            Some(slot) => *slot = t,
-                            None => turns.push(t),
-                        }
-                        t
-                    }
-                };
+                let turn = Turn::reuse(turns.get(k).copied(), local.yaw);
+                match turns.get_mut(k) {
+                    Some(slot) => *slot = turn,
+                    None => turns.push(turn),
+                }
                 entry.boxes.push(shape.place_rotated(&local, turn.sin, turn.cos));
             }
         }

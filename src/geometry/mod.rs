@@ -82,6 +82,33 @@ impl Pose2 {
     }
 }
 
+/// A heading's bits with its sine and cosine (`f64::sin_cos` of those bits), kept so that a
+/// heading that repeats bit for bit is turned once, with the same values bit for bit.
+#[derive(Debug, Clone, Copy)]
+pub struct Turn {
+    yaw_bits: u64,
+    pub sin: f64,
+    pub cos: f64,
+}
+
+impl Turn {
+    /// The turn of `yaw`: `kept` if it is the turn of the same bits, else computed.
+    #[inline]
+    pub fn reuse(kept: Option<Turn>, yaw: f64) -> Turn {
+        match kept {
+            Some(t) if t.yaw_bits == yaw.to_bits() => t,
+            _ => {
+                let (sin, cos) = yaw.sin_cos();
+                Turn {
+                    yaw_bits: yaw.to_bits(),
+                    sin,
+                    cos,
+                }
+            }
+        }
+    }
+}
+
 /// A frame to express many poses in ([`Pose2::to_local`]): its origin and the sine and cosine
 /// of its heading, taken once.
 #[derive(Debug, Clone, Copy)]

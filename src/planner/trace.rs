@@ -13,7 +13,7 @@
 use super::bounds::{ApproxRows, Bound, ObstacleRects, Tier};
 use super::candidates::Profile1d;
 use super::STATIONARY_STEP_M;
-use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Pose2, EGO_SIZE};
+use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Pose2, Turn, EGO_SIZE};
 use crate::profile::{CurvatureAngle, StationaryHeading, Switches};
 use crate::road::{SegmentCache, Spline2d};
 use std::f64::consts::{FRAC_PI_2, PI};
@@ -398,7 +398,7 @@ pub(super) fn trace_candidate(
     switches: &Switches,
     scratch: &mut TraceScratch,
     obstacle_rects: &[ObstacleRects],
-    mut collides: impl FnMut(usize, &OrientedBox) -> bool,
+    collides: impl FnMut(usize, &OrientedBox) -> bool,
     mut bounded: impl FnMut(&mut Samples<'_>, Tier) -> Bound,
 ) -> Result<Geometry, TraceStop> {
     let slot = refs.slot(lon_index, lon.value, spline);
@@ -494,29 +494,37 @@ pub(super) fn trace_candidate(
         return Err(why);
     }
     // No proof: the published conversion and collision test at every sample.
-    // A held heading (a stationary ego, the samples past the fix line) repeats bit for bit:
-    // its sine and cosine are taken once.
+    published_boxes(&mut samples, &ego_shape, ego_boxes, hint, collides)?;
+    Ok(geometry(&mut samples, m, switches.curvature_angle))
+}
+
+/// The published conversion and collision test at every sample inside the spline: the ego
+/// boxes, in sample order, into `ego_boxes`, or the first collision (its sample into `hint`).
+/// A held heading (a stationary ego, the samples past the fix line) repeats bit for bit: its
+/// sine and cosine are taken once.
+#[inline(always)]
+fn published_boxes(
+    samples: &mut Samples<'_>,
+    ego_shape: &BoxShape,
+    ego_boxes: &mut Vec<OrientedBox>,
+    hint: &mut Option<usize>,
+    mut collides: impl FnMut(usize, &OrientedBox) -> bool,
+) -> Result<(), TraceStop> {
     ego_boxes.clear();
-    let mut turn: Option<(u64, f64, f64)> = None;
-    for k in 0..m {
+    let mut turn: Option<Turn> = None;
+    for k in 0..samples.m {
         let heading = samples.heading(k);
-        let (sin, cos) = match turn {
-            Some((bits, sin, cos)) if bits == heading.to_bits() => (sin, cos),
-            _ => {
-                let (sin, cos) = heading.sin_cos();
-                turn = Some((heading.to_bits(), sin, cos));
-                (sin, cos)
-            }
-        };
+        let t = Turn::reuse(turn, heading);
+        turn = Some(t);
         let (px, py) = samples.position(k);
-        let e = ego_shape.place_rotated(&Pose2::new(px, py, heading), sin, cos);
+        let e = ego_shape.place_rotated(&Pose2::new(px, py, heading), t.sin, t.cos);
         if collides(k, &e) {
             *hint = Some(k);
             return Err(TraceStop::Collision);
         }
         ego_boxes.push(e);
     }
-    Ok(geometry(&mut samples, m, switches.curvature_angle))
+    Ok(())
 }
 
 /// The geometry of a traced candidate with `m` samples inside the spline: positions, headings,
