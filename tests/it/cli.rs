@@ -1,18 +1,15 @@
 //! The real `driftsweep` binary: outputs, determinism and error messages for bad input.
 
-use crate::support::{read_csv, root};
-use std::path::{Path, PathBuf};
+use crate::support::{read_csv, root, Scratch};
+use std::path::Path;
 use std::process::{Command, Output};
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_driftsweep"))
 }
 
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("driftsweep-it-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    dir
+fn temp_dir(name: &str) -> Scratch {
+    Scratch::new("it", name)
 }
 
 fn run_cli(args: &[&str]) -> Output {
@@ -273,7 +270,8 @@ fn an_unwritable_output_folder_fails_before_any_work() {
 #[test]
 fn bench_prints_the_readme_figures_and_writes_them_as_json() {
     // One timed run per episode and a 20-unit throughput run: checks the command, not the speed.
-    let json = temp_dir("bench").join("bench.json");
+    let dir = temp_dir("bench");
+    let json = dir.join("bench.json");
     let o = run_cli(&[
         "bench",
         "--runs",
@@ -315,7 +313,8 @@ fn bench_prints_the_readme_figures_and_writes_them_as_json() {
 #[test]
 fn bench_times_whole_processes_side_by_side_with_a_published_command_issue15() {
     // `true` stands in for the published binary: checks the rounds, rows and JSON, not a speed.
-    let json = temp_dir("bench_side_by_side").join("bench.json");
+    let dir = temp_dir("bench_side_by_side");
+    let json = dir.join("bench.json");
     let o = run_cli(&[
         "bench",
         "--published-cmd",

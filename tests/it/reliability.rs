@@ -59,7 +59,7 @@ fn nan_from_a_one_sample_following_path_issue10() {
 // ---------------------------------------------------------------------------------------------
 // The results folder, through the real binary.
 
-use crate::support::root;
+use crate::support::{root, Scratch};
 use crate::sweep::{assert_same_tables, bin, ok, reference_run, scratch};
 use std::path::{Path, PathBuf};
 use std::process::{Output, Stdio};
@@ -75,7 +75,7 @@ fn manifest(dir: &Path) -> serde_json::Value {
 
 /// A tiny sweep (8 units of 5 frames, chunks of 2) in its own folder, with its scene copied
 /// next to it.
-fn tiny_sweep(name: &str) -> (PathBuf, PathBuf) {
+fn tiny_sweep(name: &str) -> (Scratch, PathBuf) {
     let dir = scratch(&format!("tiny-{name}"));
     std::fs::create_dir_all(dir.join("scenes")).expect("scenes dir");
     std::fs::copy(

@@ -51,10 +51,8 @@ fn loaded() -> LoadedSweep {
     LoadedSweep::from_text(SWEEP, "api.toml", &read).expect("valid sweep")
 }
 
-fn fresh(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("driftsweep-run-dir-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
+fn fresh(name: &str) -> crate::support::Scratch {
+    crate::support::Scratch::absent("run-dir", name)
 }
 
 fn tables(dir: &Path) -> (String, String) {
@@ -110,7 +108,7 @@ fn a_run_stopped_halfway_and_resumed_through_the_api_equals_a_one_shot_run_issue
     assert_eq!(
         notices,
         vec![Notice::Resuming {
-            out: halves.clone(),
+            out: halves.to_path_buf(),
             done: 3,
             chunks: 6
         }]
@@ -143,7 +141,7 @@ fn a_run_stopped_halfway_and_resumed_through_the_api_equals_a_one_shot_run_issue
 }
 
 /// A finished folder made through the API.
-fn finished(name: &str, env: &FixedEnv, loaded: &LoadedSweep) -> std::path::PathBuf {
+fn finished(name: &str, env: &FixedEnv, loaded: &LoadedSweep) -> crate::support::Scratch {
     let dir = fresh(name);
     let pool = thread_pool(1).expect("pool");
     let mut run = SweepRun::open(loaded, &dir, Shard::WHOLE, 1, false, env, &mut |_| {}).expect("opens");
@@ -196,7 +194,4 @@ fn each_error_class_exits_with_its_code_issue9() {
         "{code}: {err}"
     );
     drop(_holding);
-    for d in [dir, busy] {
-        let _ = std::fs::remove_dir_all(d);
-    }
 }

@@ -45,16 +45,17 @@ fn sweep(file: &Path, out: &Path, extra: &[&str]) {
     );
 }
 
-/// One run of the family sweep, shared by the tests of this file.
-fn family_run() -> &'static PathBuf {
-    static RUN: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
-    RUN.get_or_init(|| {
-        let dir = scratch("families");
+/// One run of the family sweep, shared by the tests of this file (see
+/// [`crate::support::Scratch::shared`]: its folder stays until the next test run).
+fn family_run() -> PathBuf {
+    static RUN: std::sync::OnceLock<crate::support::Scratch> = std::sync::OnceLock::new();
+    let dir = RUN.get_or_init(|| {
+        let dir = crate::support::Scratch::shared("sweep", "families");
         let file = family_sweep(&dir, SENSOR_AXES);
-        let out = dir.join("run");
-        sweep(&file, &out, &["--threads", "2"]);
-        out
-    })
+        sweep(&file, &dir.join("run"), &["--threads", "2"]);
+        dir
+    });
+    dir.join("run")
 }
 
 #[test]
@@ -99,7 +100,7 @@ fn scenario_sweeps_are_identical_over_threads_shards_and_resume_issue12() {
     let file = family_sweep(&dir, SENSOR_AXES);
     let one = dir.join("one");
     sweep(&file, &one, &["--threads", "1"]);
-    assert_same_tables(family_run(), &one);
+    assert_same_tables(&family_run(), &one);
     let shards: Vec<PathBuf> = (0..2)
         .map(|i| {
             let out = dir.join(format!("shard-{i}"));
@@ -117,7 +118,7 @@ fn scenario_sweeps_are_identical_over_threads_shards_and_resume_issue12() {
             .expect("merge"),
         "merge",
     );
-    assert_same_tables(family_run(), &merged);
+    assert_same_tables(&family_run(), &merged);
     // Resume: a chunk whose checksum is gone is run again, and the tables come out the same.
     let chunks = one.join("chunks");
     let sum = std::fs::read_dir(&chunks)
@@ -127,7 +128,7 @@ fn scenario_sweeps_are_identical_over_threads_shards_and_resume_issue12() {
         .expect("a checksum file");
     std::fs::remove_file(&sum).expect("remove checksum");
     sweep(&file, &one, &["--threads", "2", "--resume"]);
-    assert_same_tables(family_run(), &one);
+    assert_same_tables(&family_run(), &one);
 }
 
 #[test]

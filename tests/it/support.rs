@@ -5,7 +5,7 @@ use driftsweep::profile::Profile;
 use driftsweep::scene::Scene;
 use driftsweep::sensors::SensorModel;
 use std::collections::HashMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -48,11 +48,88 @@ pub fn f(row: &HashMap<String, String>, col: &str) -> f64 {
         .unwrap_or_else(|_| panic!("column {col}: `{}` is not a number", row[col]))
 }
 
-/// The smoke sweep with 2 threads, run once per test binary and shared by the tests.
-pub fn smoke_run() -> &'static PathBuf {
-    static RUN: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+/// A test's scratch directory, `driftsweep-{kind}-{pid}-{name}` under the system's temp dir
+/// (the process id keeps concurrent test runs apart), emptied when it is made. The guard
+/// removes it when it goes out of scope, unless the test is failing: a failing test's files
+/// stay for inspection. Hold the guard for as long as the directory is used.
+pub struct Scratch(PathBuf);
+
+impl Scratch {
+    /// The directory, made empty.
+    pub fn new(kind: &str, name: &str) -> Scratch {
+        let dir = Scratch::absent(kind, name);
+        std::fs::create_dir_all(&dir.0).unwrap_or_else(|e| panic!("making {}: {e}", dir.0.display()));
+        dir
+    }
+
+    /// A directory shared by the tests of one test process through a static, which is never
+    /// dropped: made empty like [`Scratch::new`], after removing the directories of the same
+    /// kind and name that test processes no longer running left behind (Linux: a process is
+    /// running while `/proc/{pid}` exists; elsewhere nothing is removed).
+    pub fn shared(kind: &str, name: &str) -> Scratch {
+        let prefix = format!("driftsweep-{kind}-");
+        let suffix = format!("-{name}");
+        let entries = std::fs::read_dir(std::env::temp_dir()).into_iter().flatten().flatten();
+        for entry in entries {
+            let file = entry.file_name();
+            let Some(pid) = file
+                .to_str()
+                .and_then(|f| f.strip_prefix(&prefix))
+                .and_then(|f| f.strip_suffix(&suffix))
+                .and_then(|p| p.parse::<u32>().ok())
+            else {
+                continue;
+            };
+            let proc_root = Path::new("/proc");
+            if pid != std::process::id() && proc_root.is_dir() && !proc_root.join(pid.to_string()).exists() {
+                let _ = std::fs::remove_dir_all(entry.path());
+            }
+        }
+        Scratch::new(kind, name)
+    }
+
+    /// The directory's path, with nothing there (for commands that must make it themselves).
+    pub fn absent(kind: &str, name: &str) -> Scratch {
+        let dir = std::env::temp_dir().join(format!("driftsweep-{kind}-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        Scratch(dir)
+    }
+}
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<std::ffi::OsStr> for Scratch {
+    fn as_ref(&self) -> &std::ffi::OsStr {
+        self.0.as_os_str()
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+/// The smoke sweep with 2 threads, run once per test binary and shared by the tests (see
+/// [`Scratch::shared`]: its folder stays until the next test run).
+pub fn smoke_run() -> &'static Path {
+    static RUN: std::sync::OnceLock<Scratch> = std::sync::OnceLock::new();
     RUN.get_or_init(|| {
-        let out = crate::sweep::scratch("reference");
+        let out = Scratch::shared("sweep", "reference");
         crate::sweep::sweep_into(&out, &["--threads", "2"]);
         out
     })

@@ -1,7 +1,7 @@
 //! The sweep engine through the real binary: determinism over thread counts and shards, replay,
 //! resume after a kill, and bad sweep files.
 
-use crate::support::root;
+use crate::support::{root, Scratch};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -19,11 +19,8 @@ pub fn bin() -> Command {
     c
 }
 
-pub fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("driftsweep-sweep-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("scratch dir");
-    dir
+pub fn scratch(name: &str) -> Scratch {
+    Scratch::new("sweep", name)
 }
 
 pub fn ok(o: Output, what: &str) -> Output {

@@ -89,10 +89,8 @@ fn bin(args: &[&str]) -> std::process::Output {
         .expect("the binary runs")
 }
 
-fn out_dir(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("driftsweep-it-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
+fn out_dir(name: &str) -> crate::support::Scratch {
+    crate::support::Scratch::absent("it", name)
 }
 
 #[test]
