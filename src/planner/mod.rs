@@ -224,6 +224,10 @@ struct LaneHistory {
     /// laterals whose candidates' cheap costs are bounded above it are sampled only when a
     /// candidate with one comes first (`candidates::following`).
     best_total: f64,
+    /// Its best candidate (index, number of candidates, mode): the next search of the lane
+    /// evaluates the candidate of that index first if the lane has as many candidates again and
+    /// that one has the same mode (`select::search`'s warm start).
+    winner: Option<(usize, usize, Mode)>,
 }
 
 impl Default for LaneHistory {
@@ -231,7 +235,17 @@ impl Default for LaneHistory {
         LaneHistory {
             deep: false,
             best_total: f64::INFINITY,
+            winner: None,
         }
+    }
+}
+
+impl LaneHistory {
+    /// The candidate of `cands` to evaluate first: the last winner's index, if `cands` looks
+    /// like the last search's set (the same number, the same mode there).
+    fn warm(&self, cands: &[Candidate]) -> Option<usize> {
+        let (index, n, mode) = self.winner?;
+        (n == cands.len() && cands.get(index).is_some_and(|c| c.mode == mode)).then_some(index)
     }
 }
 
@@ -314,8 +328,9 @@ pub fn plan_lane_with(
             obstacle_rects,
             rest: lower_rest,
         };
+        let warm = history.warm(&lane.cands[..]);
         let queue = (&mut *order, &mut exact[..], &mut history.deep);
-        match select::search(&lane, &b, (lats, lons), queue, &mut work, &mut counts, lazy) {
+        match select::search(&lane, &b, (lats, lons), queue, &mut work, &mut counts, (lazy, warm)) {
             Some((best, feasible)) => break (best, feasible, counts),
             None => {
                 // A NaN cost: search again in the sorted order, every profile sampled.
@@ -330,6 +345,7 @@ pub fn plan_lane_with(
         }
     };
     history.best_total = best.as_ref().map_or(f64::INFINITY, |b| b.total);
+    history.winner = best.as_ref().map(|b| (b.index, cands.len(), cands[b.index].mode));
     select::lane_plan(&lane, (lats, lons), best, feasible, counts, leader.map(|l| l.0))
 }
 

@@ -9,7 +9,7 @@
 use super::bounds::{Bound, Ends, ObstacleRects, Tier};
 use super::candidates::{exceeds, Builder, Candidate, Profile1d, Profiles, TimeSamples};
 use super::queue::{cheap_cost, entry_parts, queue_entry, QueueEntry, SearchQueue};
-use super::trace::{trace_candidate, visit_order, Geometry, HeadingFix, RefCache, TraceScratch, TraceStop};
+use super::trace::{trace_candidate, visit_order, Geometry, HeadingFix, RefCache, TraceScratch, TraceStop, NEAR_HINT};
 use super::{CandidateCounts, Costs, LanePlan, Mode, Path, PlanRequest, SHORT_PATH_M};
 use crate::geometry::{wrap_angle, BoxShape, OrientedBox, EGO_SIZE};
 use crate::profile::Profile;
@@ -76,6 +76,20 @@ pub(super) struct Evaluated {
 /// sorted search. That holds without NaN costs: with `lazy` a NaN cheap cost or total returns
 /// None (the caller then samples every profile and searches again without `lazy`, as the
 /// sorted search did).
+///
+/// With `lazy` and without `collect_all`, candidate `warm` (the lane's last winner, see
+/// [`super::LaneHistory`]; any index) is evaluated first, against +∞ ([`warm_entry`]): if it
+/// is feasible it is the first best, and it is not evaluated again when popped. The result
+/// cannot change: every test that skips a candidate is strict (`cheap > best`, the tiers'
+/// `exceeds`, the exact sum's early stop all prove a total *above* the best's), so a candidate
+/// with the minimum total is never skipped whatever real candidate's total bounds the search,
+/// and `better` (ties to the later index) makes it the best once it is evaluated, whatever
+/// was evaluated before. As for the pending keys, that holds without NaN costs: a NaN total or
+/// cheap cost that the search reaches (the warm candidate's included) returns None, and the
+/// caller's sorted search runs without a warm start. Each candidate is counted once (the warm
+/// one when it is traced). Until the warm candidate's own entry comes, the tracer's collision
+/// proofs at the other samples run before the first tier of the bounds (`proofs_first`, an
+/// order only).
 // `search`, `evaluate` and `trace` (one call site each) are always inlined into
 // `plan_lane_with`, as the inliner did while they shared its code generation unit: a change
 // elsewhere in the crate that cut the units differently left them out of line, one after the
@@ -88,25 +102,41 @@ pub(super) fn search(
     (entries, exact, deep): (&mut Vec<QueueEntry>, &mut [bool], &mut bool),
     work: &mut SearchScratch<'_>,
     counts: &mut CandidateCounts,
-    lazy: bool,
+    (lazy, warm): (bool, Option<usize>),
 ) -> Option<(Option<Evaluated>, Vec<Evaluated>)> {
     let h = &lane.profile.hyper;
     let mut best: Option<Evaluated> = None;
     // With `collect_all`, every feasible candidate is evaluated and kept (for pictures, 4.12).
     let mut feasible: Vec<Evaluated> = Vec::new();
     let ego = Ego::new();
+    // The warm candidate's entry with its cheap cost, evaluated first; once it is, `warmed`
+    // holds its index while its own entry is still in the queue.
+    let mut first = warm
+        .filter(|&w| lazy && !lane.collect_all && w < lane.cands.len())
+        .and_then(|w| warm_entry(lane, b, (lats, lons), w));
+    let mut warmed = None;
     let mut queue = SearchQueue::new(std::mem::take(entries), *deep);
     let mut nan = false;
-    while let Some(entry) = queue.pop() {
+    loop {
+        let from_warm = first.is_some();
+        let Some(entry) = first.take().or_else(|| queue.pop()) else {
+            break;
+        };
         let (cheap, i) = entry_parts(entry);
         if let Some(b) = &best {
             if !lane.collect_all && cheap > b.total {
-                counts.pruned += 1 + queue.len() as u32;
+                counts.pruned += 1 + queue.len() as u32 - u32::from(warmed.is_some());
                 break;
             }
         }
+        if from_warm {
+            warmed = Some(i);
+        } else if warmed == Some(i) {
+            warmed = None;
+            continue;
+        }
         let c = Candidate { cheap, ..lane.cands[i] };
-        if !exact[i] {
+        if !exact[i] && !from_warm {
             b.complete(lats, c.lat);
             b.complete(lons, c.lon);
             let lon = lons.costs[c.lon];
@@ -127,7 +157,11 @@ pub(super) fn search(
         } else {
             best.as_ref().map_or(f64::INFINITY, |b| b.total)
         };
-        let Some((g, c_o)) = evaluate(lane, (lats, lons), &c, bound, &ego, work, counts) else {
+        // Until the warm candidate's entry comes, the candidates cheaper than it mostly
+        // collide (a cold search traces them against +∞): its bound lets the tiers reject
+        // those that do not, after the collision proofs for the others.
+        let proofs_first = warmed.is_some() && best.as_ref().is_some_and(|b| Some(b.index) == warmed);
+        let Some((g, c_o)) = evaluate(lane, (lats, lons), &c, (bound, proofs_first), &ego, work, counts) else {
             continue;
         };
         let total = c.cheap + h.ko * c_o;
@@ -159,6 +193,23 @@ pub(super) fn search(
     (!nan).then_some((best, feasible))
 }
 
+/// The queue entry (cheap cost, index) of candidate `w`, the first of a warm-started
+/// [`search`], with its pending profiles sampled, or None if it is kinematically infeasible
+/// (the search then meets it as any other).
+#[inline(always)]
+fn warm_entry(
+    lane: &Lane<'_>,
+    b: &Builder<'_>,
+    (lats, lons): (&mut Profiles, &mut Profiles),
+    w: usize,
+) -> Option<QueueEntry> {
+    let c = &lane.cands[w];
+    b.complete(lats, c.lat);
+    b.complete(lons, c.lon);
+    let lon = lons.costs[c.lon];
+    (lon.ok_speed && lon.ok_accel).then(|| queue_entry(cheap_cost(&lane.profile.hyper, lats, lons, c), w as u32))
+}
+
 /// Evaluates one candidate: its geometry and obstacle cost, or None (counted in `counts`) if it
 /// is off the spline, collides, is too curved, turns too fast or provably exceeds `bound`.
 #[inline(always)]
@@ -166,13 +217,13 @@ fn evaluate(
     lane: &Lane<'_>,
     (lats, lons): (&Profiles, &Profiles),
     c: &Candidate,
-    bound: f64,
+    (bound, proofs_first): (f64, bool),
     ego: &Ego,
     work: &mut SearchScratch<'_>,
     counts: &mut CandidateCounts,
 ) -> Option<(Geometry, f64)> {
     let (h, sw) = (&lane.profile.hyper, &lane.profile.switches);
-    let g = match trace(lane, (lats, lons), c, bound, ego, work) {
+    let g = match trace(lane, (lats, lons), c, (bound, proofs_first), ego, work) {
         Ok(g) => g,
         Err(TraceStop::OffSpline) => {
             counts.off_spline += 1;
@@ -209,13 +260,15 @@ fn evaluate(
 }
 
 /// Traces candidate `c` (see [`trace_candidate`]) with the collision test against the perceived
-/// obstacles and the two-tier obstacle-cost lower bounds against `bound`.
+/// obstacles and the two-tier obstacle-cost lower bounds against `bound`; with `proofs_first`
+/// the approximate collision proofs at the samples after the near-hint ones are tried before
+/// the first tier (and, if none holds, again after it, as always).
 #[inline(always)]
 fn trace(
     lane: &Lane<'_>,
     (lats, lons): (&Profiles, &Profiles),
     c: &Candidate,
-    bound: f64,
+    (bound, proofs_first): (f64, bool),
     ego: &Ego,
     work: &mut SearchScratch<'_>,
 ) -> Result<Geometry, TraceStop> {
@@ -266,6 +319,16 @@ fn trace(
             };
             match tier {
                 Tier::Circles(from) => {
+                    // The tracer's collision proofs at the other samples, tried before the
+                    // first tier instead of after it (a candidate that gets past them is
+                    // tried again there).
+                    let others = visit_order(from, samples.m).skip(NEAR_HINT);
+                    if let Some(k) = proofs_first
+                        .then(|| samples.approx_collision(obstacle_rects, &ego.shape, others))
+                        .flatten()
+                    {
+                        return Bound::Collides(k);
+                    }
                     let order = visit_order(from, samples.m);
                     samples.obstacle_cost_lower_bounds(obstacle_ends, ego.circles, order, rest, exceeds)
                 }

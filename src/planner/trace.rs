@@ -340,7 +340,7 @@ impl Samples<'_> {
 
 /// Samples (nearest first to the last collision) tried for a collision proof sample by
 /// sample, before the approximate rows of the whole candidate are computed.
-const NEAR_HINT: usize = 3;
+pub(super) const NEAR_HINT: usize = 3;
 
 /// Samples visited by the collision proofs: `start`, then outwards (start + 1, start − 1,
 /// start + 2, …), every one of 0..m exactly once.
