@@ -228,6 +228,9 @@ struct LaneHistory {
     /// evaluates the candidate of that index first if the lane has as many candidates again and
     /// that one has the same mode (`select::search`'s warm start).
     winner: Option<(usize, usize, Mode)>,
+    /// The sample at which its last rejected candidate collided: the next search's collision
+    /// proofs start there (`TraceScratch::hint`).
+    hint: Option<usize>,
 }
 
 impl Default for LaneHistory {
@@ -236,6 +239,7 @@ impl Default for LaneHistory {
             deep: false,
             best_total: f64::INFINITY,
             winner: None,
+            hint: None,
         }
     }
 }
@@ -319,7 +323,7 @@ pub fn plan_lane_with(
     let mut lazy = true;
     let (best, feasible, counts) = loop {
         let mut counts = queue::queue_by_cheap_cost(cands, lats, lons, &profile.hyper, order, exact);
-        trace.hint = None;
+        trace.hint = history.hint;
         refs.reset(lons.len(), times.t.len());
         let mut work = SearchScratch {
             refs,
@@ -345,6 +349,7 @@ pub fn plan_lane_with(
         }
     };
     history.best_total = best.as_ref().map_or(f64::INFINITY, |b| b.total);
+    history.hint = trace.hint;
     history.winner = best.as_ref().map(|b| (b.index, cands.len(), cands[b.index].mode));
     select::lane_plan(&lane, (lats, lons), best, feasible, counts, leader.map(|l| l.0))
 }

@@ -98,6 +98,7 @@ fn pending_laterals_plan_as_eager_ones_issue15() {
                     deep: round % 2 == 0,
                     best_total: history,
                     winner: None,
+                    hint: None,
                 }],
                 ..Default::default()
             };
@@ -153,6 +154,7 @@ fn warm_started_searches_find_the_cold_searchs_best_issue15() {
                     deep: round % 2 == 0,
                     best_total: f64::INFINITY,
                     winner,
+                    hint: None,
                 }],
                 ..Default::default()
             };
