@@ -332,7 +332,7 @@ pub fn plan_lane_with(
             obstacle_rects,
             rest: lower_rest,
         };
-        let warm = history.warm(&lane.cands[..]);
+        let warm = history.warm(lane.cands);
         let queue = (&mut *order, &mut exact[..], &mut history.deep);
         match select::search(&lane, &b, (lats, lons), queue, &mut work, &mut counts, (lazy, warm)) {
             Some((best, feasible)) => break (best, feasible, counts),
