@@ -20,6 +20,7 @@
 
 mod bounds;
 mod candidates;
+mod corridor;
 mod next_state;
 mod queue;
 mod select;

@@ -2,7 +2,10 @@
 //! demand (lane reference points shared between candidates), headings, ego boxes, the collision
 //! test and the candidate's geometry (step lengths, curvature).
 //!
-//! A candidate is first tested with the approximate geometry of [`super::bounds`] only:
+//! A candidate is first tested against its longitudinal profile's collision certificates
+//! ([`super::corridor`]: a sample and an interval of lateral offsets that put the pose point
+//! inside an obstacle's box, learnt from the profile's earlier collisions), then with the
+//! approximate geometry of [`super::bounds`] only:
 //! collision proofs at a few samples nearest the last collision (sample by sample), the
 //! approximate rows of the whole candidate, the first tier of the obstacle-cost lower bounds,
 //! collision proofs at every other sample, the second tier. An approximate proof can only
@@ -12,6 +15,7 @@
 
 use super::bounds::{ApproxRows, Bound, ObstacleRects, Tier};
 use super::candidates::Profile1d;
+use super::corridor::{self, Corridor};
 use super::STATIONARY_STEP_M;
 use crate::geometry::{wrap_angle, BoxShape, OrientedBox, Pose2, Turn, EGO_SIZE};
 use crate::profile::{CurvatureAngle, StationaryHeading, Switches};
@@ -90,6 +94,8 @@ pub(super) struct RefCache {
     pub(super) approx_known: Vec<bool>,
     /// Per slot: whether `approx` holds every sample inside the spline.
     pub(super) approx_complete: Vec<bool>,
+    /// Per slot: the collision certificates of the profile (see [`super::corridor`]).
+    pub(super) corridor: Vec<Corridor>,
     /// The lane spline's segment of the last [`RefCache::approx`] look-up (the samples a proof
     /// tries first lie close together); emptied with the cache, whose spline may change then.
     pub(super) near_seg: SegmentCache,
@@ -126,6 +132,7 @@ impl RefCache {
         self.pts_known.clear();
         self.approx_known.clear();
         self.approx_complete.clear();
+        self.corridor.clear();
         self.near_seg = SegmentCache::default();
     }
 
@@ -154,6 +161,7 @@ impl RefCache {
         self.pts_known.resize(end, false);
         self.approx_known.resize(end, false);
         self.approx_complete.push(false);
+        self.corridor.push(Corridor::EMPTY);
         self.slot_of[lon] = Some(slot);
         slot
     }
@@ -399,14 +407,56 @@ pub(super) fn trace_candidate(
     scratch: &mut TraceScratch,
     obstacle_rects: &[ObstacleRects],
     collides: impl FnMut(usize, &OrientedBox) -> bool,
-    mut bounded: impl FnMut(&mut Samples<'_>, Tier) -> Bound,
+    bounded: impl FnMut(&mut Samples<'_>, Tier) -> Bound,
 ) -> Result<Geometry, TraceStop> {
     let slot = refs.slot(lon_index, lon.value, spline);
     let m = refs.len[slot];
     if m < 2 {
         return Err(TraceStop::OffSpline);
     }
-    let n = lon.value.len();
+    // A certificate of the profile (the pose point inside an obstacle's box) proves the
+    // collision with a few comparisons; a collision proven otherwise may give the profile one.
+    let corridor = &refs.corridor[slot];
+    if let Some(k) = corridor.proves(lat.value) {
+        scratch.hint = Some(k);
+        return Err(TraceStop::Collision);
+    }
+    let learns = corridor.wants_more();
+    let traced = trace_samples(
+        spline,
+        lat,
+        lon.value,
+        (refs, slot, m),
+        fix,
+        switches,
+        scratch,
+        obstacle_rects,
+        collides,
+        bounded,
+    );
+    if let (true, Err(TraceStop::Collision), Some(kc)) = (learns, &traced, scratch.hint) {
+        corridor::learn(refs, slot, (lon.value, lat.value, spline), obstacle_rects, kc);
+    }
+    traced
+}
+
+/// [`trace_candidate`] of a candidate with `m` ≥ 2 samples inside the spline (its profile's
+/// reference points in `slot` of `refs`) that no certificate of its profile rejected.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn trace_samples(
+    spline: &Spline2d,
+    lat: &Profile1d,
+    s: &[f64],
+    (refs, slot, m): (&mut RefCache, usize, usize),
+    fix: Option<HeadingFix<'_>>,
+    switches: &Switches,
+    scratch: &mut TraceScratch,
+    obstacle_rects: &[ObstacleRects],
+    collides: impl FnMut(usize, &OrientedBox) -> bool,
+    mut bounded: impl FnMut(&mut Samples<'_>, Tier) -> Bound,
+) -> Result<Geometry, TraceStop> {
+    let n = s.len();
     let TraceScratch {
         x,
         y,
@@ -438,7 +488,7 @@ pub(super) fn trace_candidate(
     let mut samples = Samples {
         spline,
         d: lat.value,
-        s: lon.value,
+        s,
         refs,
         slot,
         m,
