@@ -100,7 +100,8 @@ pub(super) fn offsets_inside((rx, ry): (f64, f64), (nx, ny): (f64, f64), o: &Rec
     ] {
         if g == 0.0 {
             // The line runs parallel to this pair of edges: inside everywhere or nowhere.
-            if !(p0.abs() < h) {
+            let within = p0.abs() < h;
+            if !within {
                 return (f64::NAN, f64::NAN);
             }
             continue;
