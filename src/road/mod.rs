@@ -160,11 +160,19 @@ impl Spline1d {
     }
 
     /// The number of leading values of `ts` that [`Self::covers`], up to the first it does not,
-    /// with the range's ends read once.
+    /// with the range's ends read once: whole blocks of 8 values tested without a branch per
+    /// value (the same comparisons, folded with `&`), then value by value from the first block
+    /// with one outside.
     #[inline]
     fn covered_prefix(&self, ts: &[f64]) -> usize {
         let range = self.range();
-        ts.iter().position(|&t| !in_range(range, t)).unwrap_or(ts.len())
+        let whole = ts
+            .chunks_exact(8)
+            .take_while(|block| block.iter().fold(true, |ok, &t| ok & in_range(range, t)))
+            .count()
+            * 8;
+        let rest = &ts[whole..];
+        whole + rest.iter().position(|&t| !in_range(range, t)).unwrap_or(rest.len())
     }
 
     /// Value and slope on segment `i` at offset `u` (the same arithmetic as `eval3`).
