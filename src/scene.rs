@@ -391,7 +391,9 @@ pub struct Obstacle {
     /// obstacle moved along its lane is predicted again for the next lane from the pose it was
     /// snapped to, whose Frenet round trip gives back its arc length and heading but not always
     /// its offset (two_lanes: 400 of 834 predictions walk the same arc lengths as the one just
-    /// before), so only the offset's share of each pose is computed again.
+    /// before), so only the offset's share of each pose is computed again; predicted once per
+    /// frame without the snap (`clean`), the next frame's prediction starts at the pose of step 1
+    /// and walks the same arc lengths one step later (two_lanes: 21.2 k of 24.5 k points).
     pub(crate) line_points: LinePoints,
 }
 
@@ -407,8 +409,9 @@ pub(crate) struct LinePoints {
 
 impl LinePoints {
     /// The point of lane `lane_id`'s `spline` at step `i` of a prediction, arc length `s`: the
-    /// kept one where step `i` had the same arc length on the same lane, else computed (through
-    /// `seg`) and kept.
+    /// kept one where step `i` (the per-lane re-prediction) or step `i + 1` (the next frame's
+    /// prediction under `once_per_frame`, which walks the last one's arc lengths a step later)
+    /// had the same arc length on the same lane, else computed (through `seg`); kept as step `i`.
     #[inline]
     fn at(&mut self, lane_id: usize, i: usize, spline: &Spline2d, s: f64, seg: &mut SegmentCache) -> LinePoint {
         if self.lane_id != lane_id {
@@ -416,17 +419,20 @@ impl LinePoints {
             self.points.clear();
         }
         let bits = s.to_bits();
-        match self.points.get_mut(i) {
-            Some(&mut (kept, p)) if kept == bits => p,
-            slot => {
-                let p = LinePoint::at_cached(spline, s, seg);
-                match slot {
-                    Some(entry) => *entry = (bits, p),
-                    None => self.points.push((bits, p)),
-                }
-                p
+        if let Some(&(kept, p)) = self.points.get(i) {
+            if kept == bits {
+                return p;
             }
         }
+        let p = match self.points.get(i + 1) {
+            Some(&(kept, p)) if kept == bits => p,
+            _ => LinePoint::at_cached(spline, s, seg),
+        };
+        match self.points.get_mut(i) {
+            Some(entry) => *entry = (bits, p),
+            None => self.points.push((bits, p)),
+        }
+        p
     }
 }
 
@@ -668,13 +674,18 @@ mod tests {
             })
             .collect();
         let bits = |p: Pose2| [p.x, p.y, p.yaw].map(f64::to_bits);
-        let (mut kept, mut hits) = (LinePoints::default(), 0);
+        let (mut kept, mut hits, mut shifted) = (LinePoints::default(), 0, 0);
         let mut last: Vec<f64> = vec![0.0; 51];
         for case in 0..3_000 {
             // Mostly the same lane and arc lengths as the prediction before (the per-lane
-            // re-prediction), sometimes another lane, new arc lengths, or beyond the spline.
+            // re-prediction) or those one step later (the next frame's once-per-frame
+            // prediction), sometimes another lane, new arc lengths, or beyond the spline.
             let lane = usize::from(case % 50 == 49);
             let spline = &splines[lane];
+            if case % 3 == 1 {
+                last.remove(0);
+                last.push(rng.random_range(0.0..spline.s_end()));
+            }
             let (d, yaw_f) = (rng.random_range(-4.0..4.0), rng.random_range(-0.3..0.3));
             let mut seg = SegmentCache::default();
             for (i, s) in last.iter_mut().enumerate() {
@@ -685,7 +696,9 @@ mod tests {
                         _ => rng.random_range(0.0..spline.s_end()),
                     };
                 }
-                hits += usize::from(kept.lane_id == lane && kept.points.get(i).is_some_and(|p| p.0 == s.to_bits()));
+                let kept_at = |j: usize| kept.points.get(j).is_some_and(|p| p.0 == s.to_bits());
+                hits += usize::from(kept.lane_id == lane && (kept_at(i) || kept_at(i + 1)));
+                shifted += usize::from(kept.lane_id == lane && !kept_at(i) && kept_at(i + 1));
                 let pose = kept.at(lane, i, spline, *s, &mut seg).pose(d, yaw_f);
                 assert_eq!(
                     bits(pose),
@@ -694,7 +707,7 @@ mod tests {
                 );
             }
         }
-        assert!(hits > 50_000, "{hits}");
+        assert!(hits > 50_000 && shifted > 10_000, "{hits} {shifted}");
     }
 
     #[test]
