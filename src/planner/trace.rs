@@ -617,6 +617,20 @@ fn geometry(samples: &mut Samples<'_>, m: usize, curvature_angle: CurvatureAngle
     }
 }
 
+/// A random 180 m lane spline that wiggles by up to ±15 m (tests of the tracer and its proofs).
+#[cfg(test)]
+pub(super) fn random_lane_spline(rng: &mut impl rand::Rng) -> Spline2d {
+    let wiggle = rng.random_range(-15.0..15.0);
+    let points = [
+        [0.0, 0.0],
+        [30.0, wiggle],
+        [70.0, -wiggle],
+        [120.0, wiggle * 0.5],
+        [180.0, 0.0],
+    ];
+    Spline2d::new(&points, crate::road::WaypointFilter::DedupeOnly).expect("valid spline")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -675,7 +689,6 @@ mod tests {
 
     #[test]
     fn approximate_reference_points_in_any_order_are_the_look_up_ones_issue15() {
-        use crate::road::WaypointFilter;
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(19);
         let n = 50;
@@ -683,15 +696,7 @@ mod tests {
         let mut checked = 0;
         for case in 0..200 {
             // A new spline per lane: the cache is reset in between, as for every lane.
-            let wiggle = rng.random_range(-15.0..15.0);
-            let points = [
-                [0.0, 0.0],
-                [30.0, wiggle],
-                [70.0, -wiggle],
-                [120.0, wiggle * 0.5],
-                [180.0, 0.0],
-            ];
-            let spline = Spline2d::new(&points, WaypointFilter::DedupeOnly).expect("valid spline");
+            let spline = random_lane_spline(&mut rng);
             refs.reset(2, n);
             let profiles: Vec<Vec<f64>> = (0..2)
                 .map(|_| {

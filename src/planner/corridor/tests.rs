@@ -1,20 +1,11 @@
 use super::*;
 use crate::geometry::{BoxShape, BoxSize, OrientedBox, Pose2, EGO_SIZE};
-use crate::road::WaypointFilter;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// A random lane spline and a longitudinal profile along it, in a fresh cache slot.
 fn lane(rng: &mut ChaCha8Rng, refs: &mut RefCache, n: usize) -> (Spline2d, Vec<f64>, usize) {
-    let wiggle = rng.random_range(-15.0..15.0);
-    let points = [
-        [0.0, 0.0],
-        [30.0, wiggle],
-        [70.0, -wiggle],
-        [120.0, wiggle * 0.5],
-        [180.0, 0.0],
-    ];
-    let spline = Spline2d::new(&points, WaypointFilter::DedupeOnly).expect("valid spline");
+    let spline = crate::planner::trace::random_lane_spline(rng);
     let (s0, v) = (rng.random_range(0.0..60.0), rng.random_range(0.0..25.0));
     let s: Vec<f64> = (0..n).map(|k| s0 + v * 0.1 * k as f64).collect();
     refs.reset(1, n);
