@@ -255,9 +255,9 @@ impl LaneHistory {
 }
 
 impl PlanScratch {
-    /// Forgets what the last episode's searches learnt about their lanes (their depth and best
-    /// totals), so that an episode's work does not depend on the episodes planned before it
-    /// with this scratch.
+    /// Forgets what the last episode's searches learnt about their lanes (their depth, best
+    /// totals, winners and collision hints), so that an episode's work does not depend on the
+    /// episodes planned before it with this scratch.
     pub fn start_episode(&mut self) {
         self.lanes.clear();
     }

@@ -9,7 +9,7 @@
 use super::bounds::{Bound, Ends, ObstacleRects, Tier};
 use super::candidates::{exceeds, Builder, Candidate, Profile1d, Profiles, TimeSamples};
 use super::queue::{cheap_cost, entry_parts, queue_entry, QueueEntry, SearchQueue};
-use super::trace::{trace_candidate, visit_order, Geometry, HeadingFix, RefCache, TraceScratch, TraceStop, NEAR_HINT};
+use super::trace::{trace_candidate, visit_order, Geometry, HeadingFix, RefCache, TraceScratch, TraceStop};
 use super::{CandidateCounts, Costs, LanePlan, Mode, Path, PlanRequest, SHORT_PATH_M};
 use crate::geometry::{wrap_angle, BoxShape, OrientedBox, EGO_SIZE};
 use crate::profile::Profile;
@@ -78,7 +78,7 @@ pub(super) struct Evaluated {
 /// sorted search did).
 ///
 /// With `lazy` and without `collect_all`, candidate `warm` (the lane's last winner, see
-/// [`super::LaneHistory`]; any index) is evaluated first, against +∞ ([`warm_entry`]): if it
+/// [`super::LaneHistory`]; any index) is evaluated first, against +∞ ([`sampled_entry`]): if it
 /// is feasible it is the first best, and it is not evaluated again when popped. The result
 /// cannot change: every test that skips a candidate is strict (`cheap > best`, the tiers'
 /// `exceeds`, the exact sum's early stop all prove a total *above* the best's), so a candidate
@@ -113,7 +113,7 @@ pub(super) fn search(
     // holds its index while its own entry is still in the queue.
     let mut first = warm
         .filter(|&w| lazy && !lane.collect_all && w < lane.cands.len())
-        .and_then(|w| warm_entry(lane, b, (lats, lons), w));
+        .and_then(|w| sampled_entry(lane, b, (lats, lons), w).ok());
     let mut warmed = None;
     let mut queue = SearchQueue::new(std::mem::take(entries), *deep);
     let mut nan = false;
@@ -135,21 +135,18 @@ pub(super) fn search(
             warmed = None;
             continue;
         }
-        let c = Candidate { cheap, ..lane.cands[i] };
         if !exact[i] && !from_warm {
-            b.complete(lats, c.lat);
-            b.complete(lons, c.lon);
-            let lon = lons.costs[c.lon];
-            if !lon.ok_speed {
-                counts.too_fast += 1;
-            } else if !lon.ok_accel {
-                counts.too_much_accel += 1;
-            } else {
-                exact[i] = true;
-                queue.put_back(queue_entry(cheap_cost(h, lats, lons, &c), i as u32));
+            match sampled_entry(lane, b, (lats, lons), i) {
+                Ok(entry) => {
+                    exact[i] = true;
+                    queue.put_back(entry);
+                }
+                Err(Limit::Speed) => counts.too_fast += 1,
+                Err(Limit::Accel) => counts.too_much_accel += 1,
             }
             continue;
         }
+        let c = Candidate { cheap, ..lane.cands[i] };
         // Obstacle cost, summed obstacle by obstacle as published; abandoned as soon as the
         // partial sum already makes this candidate worse than the best (the terms are >= 0).
         let bound = if lane.collect_all {
@@ -193,21 +190,33 @@ pub(super) fn search(
     (!nan).then_some((best, feasible))
 }
 
-/// The queue entry (cheap cost, index) of candidate `w`, the first of a warm-started
-/// [`search`], with its pending profiles sampled, or None if it is kinematically infeasible
-/// (the search then meets it as any other).
+/// The kinematic limit a candidate's longitudinal profile breaks.
+enum Limit {
+    Speed,
+    Accel,
+}
+
+/// The queue entry (exact cheap cost, index) of candidate `i` with its pending profiles
+/// sampled, or the limit it breaks: for a pending candidate that comes first in [`search`],
+/// and for the warm candidate (an infeasible one is then met by the search as any other).
 #[inline(always)]
-fn warm_entry(
+fn sampled_entry(
     lane: &Lane<'_>,
     b: &Builder<'_>,
     (lats, lons): (&mut Profiles, &mut Profiles),
-    w: usize,
-) -> Option<QueueEntry> {
-    let c = &lane.cands[w];
+    i: usize,
+) -> Result<QueueEntry, Limit> {
+    let c = &lane.cands[i];
     b.complete(lats, c.lat);
     b.complete(lons, c.lon);
     let lon = lons.costs[c.lon];
-    (lon.ok_speed && lon.ok_accel).then(|| queue_entry(cheap_cost(&lane.profile.hyper, lats, lons, c), w as u32))
+    if !lon.ok_speed {
+        Err(Limit::Speed)
+    } else if !lon.ok_accel {
+        Err(Limit::Accel)
+    } else {
+        Ok(queue_entry(cheap_cost(&lane.profile.hyper, lats, lons, c), i as u32))
+    }
 }
 
 /// Evaluates one candidate: its geometry and obstacle cost, or None (counted in `counts`) if it
@@ -262,7 +271,7 @@ fn evaluate(
 /// Traces candidate `c` (see [`trace_candidate`]) with the collision test against the perceived
 /// obstacles and the two-tier obstacle-cost lower bounds against `bound`; with `proofs_first`
 /// the approximate collision proofs at the samples after the near-hint ones are tried before
-/// the first tier (and, if none holds, again after it, as always).
+/// the first tier instead of after it.
 #[inline(always)]
 fn trace(
     lane: &Lane<'_>,
@@ -292,7 +301,7 @@ fn trace(
         fix,
         sw,
         work.trace,
-        obstacle_rects,
+        (obstacle_rects, proofs_first),
         |k, e| {
             req.obstacles
                 .iter()
@@ -319,16 +328,6 @@ fn trace(
             };
             match tier {
                 Tier::Circles(from) => {
-                    // The tracer's collision proofs at the other samples, tried before the
-                    // first tier instead of after it (a candidate that gets past them is
-                    // tried again there).
-                    let others = visit_order(from, samples.m).skip(NEAR_HINT);
-                    if let Some(k) = proofs_first
-                        .then(|| samples.approx_collision(obstacle_rects, &ego.shape, others))
-                        .flatten()
-                    {
-                        return Bound::Collides(k);
-                    }
                     let order = visit_order(from, samples.m);
                     samples.obstacle_cost_lower_bounds(obstacle_ends, ego.circles, order, rest, exceeds)
                 }

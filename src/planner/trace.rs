@@ -348,7 +348,7 @@ impl Samples<'_> {
 
 /// Samples (nearest first to the last collision) tried for a collision proof sample by
 /// sample, before the approximate rows of the whole candidate are computed.
-pub(super) const NEAR_HINT: usize = 3;
+const NEAR_HINT: usize = 3;
 
 /// Samples visited by the collision proofs: `start`, then outwards (start + 1, start − 1,
 /// start + 2, …), every one of 0..m exactly once.
@@ -391,8 +391,10 @@ impl Iterator for VisitOrder {
 /// obstacle-cost lower bounds. A colliding sample rejects the candidate whichever it is, so the
 /// approximate collision proofs (see the module docs) try the samples nearest first to where
 /// the last rejected candidate collided (neighbouring candidates collide at about the same
-/// time); the published conversion and test then run only for a candidate nothing rejected, at
-/// every sample. Its boxes are left in `trace_scratch.ego_boxes`, in sample order.
+/// time); the proofs at the other samples come after the first tier of the bounds, or before it
+/// with `proofs_first` (an order only); the published conversion and test then run only for a
+/// candidate nothing rejected, at every sample. Its boxes are left in
+/// `trace_scratch.ego_boxes`, in sample order.
 // Eight distinct inputs (spline, the two profiles, their shared reference cache, the heading fix,
 // switches, scratch, the collision oracle); bundling them would only hide what the function reads.
 #[allow(clippy::too_many_arguments)]
@@ -405,7 +407,7 @@ pub(super) fn trace_candidate(
     fix: Option<HeadingFix<'_>>,
     switches: &Switches,
     scratch: &mut TraceScratch,
-    obstacle_rects: &[ObstacleRects],
+    (obstacle_rects, proofs_first): (&[ObstacleRects], bool),
     collides: impl FnMut(usize, &OrientedBox) -> bool,
     bounded: impl FnMut(&mut Samples<'_>, Tier) -> Bound,
 ) -> Result<Geometry, TraceStop> {
@@ -430,7 +432,7 @@ pub(super) fn trace_candidate(
         fix,
         switches,
         scratch,
-        obstacle_rects,
+        (obstacle_rects, proofs_first),
         collides,
         bounded,
     );
@@ -452,7 +454,7 @@ fn trace_samples(
     fix: Option<HeadingFix<'_>>,
     switches: &Switches,
     scratch: &mut TraceScratch,
-    obstacle_rects: &[ObstacleRects],
+    (obstacle_rects, proofs_first): (&[ObstacleRects], bool),
     collides: impl FnMut(usize, &OrientedBox) -> bool,
     mut bounded: impl FnMut(&mut Samples<'_>, Tier) -> Bound,
 ) -> Result<Geometry, TraceStop> {
@@ -530,15 +532,23 @@ fn trace_samples(
         return Err(why);
     }
     samples.approx_rows();
+    // The proofs at the other samples after the first tier of the bounds, or with
+    // `proofs_first` before it.
+    let others = || visit_order(start, m).skip(NEAR_HINT);
+    if proofs_first {
+        let found = proven(samples.approx_collision(obstacle_rects, &ego_shape, others()));
+        if let Some(why) = stop(found, hint) {
+            return Err(why);
+        }
+    }
     if let Some(why) = stop(bounded(&mut samples, Tier::Circles(start)), hint) {
         return Err(why);
     }
-    let others = visit_order(start, m).skip(NEAR_HINT);
-    if let Some(why) = stop(
-        proven(samples.approx_collision(obstacle_rects, &ego_shape, others)),
-        hint,
-    ) {
-        return Err(why);
+    if !proofs_first {
+        let found = proven(samples.approx_collision(obstacle_rects, &ego_shape, others()));
+        if let Some(why) = stop(found, hint) {
+            return Err(why);
+        }
     }
     if let Some(why) = stop(bounded(&mut samples, Tier::Rectangles(start)), hint) {
         return Err(why);
